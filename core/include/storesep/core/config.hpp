@@ -1,0 +1,210 @@
+#pragma once
+// Everything a trajectory run needs, as plain value types. Decks (deck.hpp)
+// fill these; the deck reference in docs/deck-reference.md names the key, unit
+// and report symbol of every field. Units are the reports' (ft, lb, slug, s,
+// psf); angles are degrees here because these structs mirror the deck, and are
+// converted to radians once, when a TrajectoryModel is built.
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace storesep::core {
+
+/// Fifth-degree polynomial sum_{n=0..5} c_n x^n (App. F and G curve fits).
+using Poly5 = std::array<double, 6>;
+
+inline double EvaluatePoly5(const Poly5& c, double x) {
+  return ((((c[5] * x + c[4]) * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0];
+}
+
+/// Store physical and mass properties, full scale (Vol. II Section 5.2).
+struct StoreConfig {
+  std::string name = "store";
+  double weight_lb = 0.0;     ///< Wt
+  double ixx_slugft2 = 0.0;   ///< I_XX
+  double iyy_slugft2 = 0.0;   ///< I_YY
+  double izz_slugft2 = 0.0;   ///< I_ZZ
+  double ixy_slugft2 = 0.0;   ///< I_XY (the inertia matrix holds -I_XY, App. A)
+  double ixz_slugft2 = 0.0;   ///< I_XZ
+  double iyz_slugft2 = 0.0;   ///< I_YZ
+  double x_cg_ft = 0.0;       ///< X_cg, nose to cg along the store axis
+  double length_ft = 0.0;     ///< store length, nose to tail (nose/tail output)
+  double ref_area_ft2 = 0.0;  ///< A
+  double l1_ft = 0.0;         ///< l_1, pitching-moment reference length
+  double l2_ft = 0.0;         ///< l_2, yawing-moment reference length
+  double l3_ft = 0.0;         ///< l_3, rolling-moment reference length
+  double clp_per_rad = 0.0;   ///< C_l_p, roll damping
+  double cmq_per_rad = 0.0;   ///< C_m_q, pitch damping
+  double cnr_per_rad = 0.0;   ///< C_n_r, yaw damping
+  /// Delta X_m,cg and Delta X_n,cg: cg to the pitching- and yawing-moment
+  /// reference centers, +X_B (App. A). Moments are taken about these points.
+  double dx_m_cg_ft = 0.0;
+  double dx_n_cg_ft = 0.0;
+};
+
+/// Simulated flight (App. A, Section 5.2: h, N_Z, gamma, phi_A/C).
+struct FlightConfig {
+  double mach = 0.0;          ///< M_B
+  double altitude_ft = 0.0;   ///< h
+  double dive_deg = 0.0;      ///< gamma, positive for decreasing altitude
+  double bank_deg = 0.0;      ///< phi_A/C, positive clockwise looking upstream
+  double aircraft_alpha_deg = 0.0;  ///< alpha of the aircraft to the flight path
+  double aircraft_beta_deg = 0.0;   ///< beta of the aircraft
+};
+
+/// Store attitude at carriage relative to the aircraft axes (I_P, I_Y, I_R of
+/// App. A): pitch, yaw, roll in the pitch-yaw-roll sequence.
+struct CarriageConfig {
+  double incidence_pitch_deg = 0.0;
+  double incidence_yaw_deg = 0.0;
+  double incidence_roll_deg = 0.0;
+};
+
+/// Initial velocities and rates at release (u_o, v_o, w_o, p_o, q_o, r_o).
+struct InitialConfig {
+  double t_s = 0.0;  ///< t_o
+  double u_fps = 0.0;
+  double v_fps = 0.0;
+  double w_fps = 0.0;
+  double p_degps = 0.0;
+  double q_degps = 0.0;
+  double r_degps = 0.0;
+};
+
+/// App. D: constant offset coefficients and the ramp axial force.
+struct OffsetConfig {
+  double normal = 0.0;   ///< (C_N,o)_o
+  double side = 0.0;     ///< (C_Y,o)_o
+  double axial = 0.0;    ///< (C_A,o)_o
+  double roll = 0.0;     ///< (C_l,o)_o
+  double pitch = 0.0;    ///< (C_m,o)_o
+  double yaw = 0.0;      ///< (C_n,o)_o
+  double axial_ramp_per_s = 0.0;   ///< dC_A,o/dt
+  double axial_ramp_delay_s = 0.0; ///< t_COF
+  std::optional<double> axial_max; ///< (C_A,o)_max, the ramp's ceiling
+};
+
+/// App. F thrust options (THRUST).
+enum class ThrustMode { kNone = 0, kNoDelay = 1, kTimeDelay = 2, kLanyardThenTime = 3 };
+
+struct ThrustConfig {
+  ThrustMode mode = ThrustMode::kNone;
+  Poly5 poly1_lb{};             ///< a_n, F_T,X against t_t for t_t < t_2
+  Poly5 poly2_lb{};             ///< b_n, for t_t >= t_2
+  std::optional<double> breakpoint_s;  ///< t_2 (none: poly1 throughout)
+  double delay_s = 0.0;         ///< t_D
+  double lanyard_length_ft = 0.0;  ///< Z_L (THRUST = 3)
+  double jet_damping_roll_fts = 0.0;   ///< C_jd_l
+  double jet_damping_pitch_fts = 0.0;  ///< C_jd_m
+  double jet_damping_yaw_fts = 0.0;    ///< C_jd_n
+};
+
+/// App. G ejector options (EJECT).
+enum class EjectMode {
+  kNone = 0,
+  kTime = 1,              ///< forces and cutoff functions of time
+  kStroke = 2,            ///< forces and cutoff functions of stroke
+  kTimeForceStrokeCutoff = 3,  ///< forces of time, cutoff by stroke
+};
+
+struct EjectorPiston {
+  Poly5 poly1_lb{};  ///< c_n (forward) or e_n (aft)
+  Poly5 poly2_lb{};  ///< d_n (forward) or f_n (aft)
+  std::optional<double> breakpoint;  ///< C_1B / C_2B, s or ft as the mode says
+  double cutoff = 0.0;  ///< Z_E1 / Z_E2: stroke length (ft) or time of action (s)
+};
+
+struct EjectorConfig {
+  EjectMode mode = EjectMode::kNone;
+  double x_fe_ft = 0.0;    ///< X_FE, nose to the forward piston
+  double dx_ae_ft = 0.0;   ///< Delta X_AE, forward to aft piston
+  double omega_m_deg = 0.0;  ///< omega_m, ejector force angle from the X_B-Z_B plane
+  EjectorPiston forward;
+  EjectorPiston aft;
+};
+
+/// Lanyard attachment points (App. C), used for Z_L,C (THRUST = 3, STEP).
+struct LanyardConfig {
+  /// Store attachment point relative to the store cg, body axes (-X_o, -Y_o, -Z_o of App. C).
+  std::array<double, 3> store_point_B_ft{};
+  /// Aircraft attachment point relative to the store cg at carriage, carriage
+  /// body axes (-X_1, -Y_1, -Z_1 of App. C).
+  std::array<double, 3> aircraft_point_B_ft{};
+};
+
+/// How the aero source is sampled by the integrator (Section 3.5).
+enum class Sampling {
+  /// Every evaluation of the trajectory equations calls the source (RK stages,
+  /// predictor and corrector): a model-driven run with no extrapolation.
+  kContinuous,
+  /// The source is called once per data cycle of K_int integrations, at the
+  /// accepted point; predictor and RK stages use quadratic extrapolation
+  /// (Fig. 12) and in-between points pseudo data (Fig. 13): what a rig does.
+  kDataCycle,
+};
+
+/// Fig. 14 data cycle/integration interval increase option (STEP).
+enum class StepOption { kNone = 0, kDoubleBoth = 1, kDoubleDataCycle = 2 };
+
+struct IntegrationConfig {
+  double dt_s = 0.001;   ///< delta t, integration time increment
+  int kint = 1;          ///< K_int, integrations per data cycle (even if not 1)
+  Sampling sampling = Sampling::kDataCycle;
+  StepOption step = StepOption::kNone;
+  double zstep_ft = 0.0;  ///< ZSTEP, lanyard length at which STEP acts
+  bool record_every_step = false;  ///< record every integration pass, not only data points
+};
+
+struct TerminationConfig {
+  double t_final_s = 1.0;
+  /// Stop when the cg is this far from its carriage position, ft (none: no bound).
+  std::optional<double> max_miss_distance_ft;
+  /// Stop when |pitch| or |yaw| relative to the pylon axes exceeds this, deg.
+  std::optional<double> max_attitude_deg;
+};
+
+/// Closed-form aero source (linear derivatives plus Vol. I flow-field
+/// increments, Eqs. 4-5); see closed_form_aero.hpp.
+struct ClosedFormAeroConfig {
+  // Constant parts of C_N, C_Y, C_A, C_l, C_m, C_n.
+  double normal0 = 0.0, side0 = 0.0, axial0 = 0.0, roll0 = 0.0, pitch0 = 0.0, yaw0 = 0.0;
+  double normal_alpha_per_rad = 0.0;  ///< C_N_alpha
+  double pitch_alpha_per_rad = 0.0;   ///< C_m_alpha
+  double side_beta_per_rad = 0.0;     ///< C_Y_beta
+  double yaw_beta_per_rad = 0.0;      ///< C_n_beta
+  double roll_beta_per_rad = 0.0;     ///< C_l_beta
+  /// Vol. I flow-field increments (Eqs. 4-5): Delta alpha_s, Delta beta_s (deg)
+  /// and Delta C_m, Delta C_n at carriage, decaying as 1 / (1 + (Z_P / L)^2).
+  double dalpha_carriage_deg = 0.0;
+  double dbeta_carriage_deg = 0.0;
+  double dpitch_carriage = 0.0;
+  double dyaw_carriage = 0.0;
+  double decay_length_ft = 1.0;  ///< L
+};
+
+struct AeroConfig {
+  std::string source = "closed_form";  ///< which aero source the deck names
+  ClosedFormAeroConfig closed_form;
+};
+
+struct RunConfig {
+  std::string title;
+  StoreConfig store;
+  FlightConfig flight;
+  CarriageConfig carriage;
+  InitialConfig initial;
+  OffsetConfig offsets;
+  ThrustConfig thrust;
+  EjectorConfig ejector;
+  LanyardConfig lanyard;
+  IntegrationConfig integration;
+  TerminationConfig termination;
+  AeroConfig aero;
+};
+
+/// Checks physical possibility and consistency. Returns one message per
+/// problem, each naming the deck key (e.g. "store.weight_lb must be > 0 (got -5)").
+std::vector<std::string> ValidateRunConfig(const RunConfig& config);
+
+}  // namespace storesep::core

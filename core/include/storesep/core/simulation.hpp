@@ -1,0 +1,84 @@
+#pragma once
+// One trajectory run: the trajectory model (App. A, C-J) integrated by the
+// Adams-Moulton scheme (Section 3.5) against an aero source, with the output
+// processing, termination checks and STEP option of Section 3.6, feeding a
+// record sink point by point.
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "storesep/core/aero_source.hpp"
+#include "storesep/core/integrator.hpp"
+#include "storesep/core/model.hpp"
+#include "storesep/core/record.hpp"
+
+namespace storesep::core {
+
+struct RunSummary {
+  Termination termination;
+  std::size_t points = 0;        ///< points recorded
+  std::int64_t passes = 0;       ///< integration passes (NPASS)
+  std::int64_t aero_samples = 0; ///< calls of the aero source
+  std::int64_t derivative_evaluations = 0;
+  /// Time of the first point at which the aero source left its data, if any.
+  double first_extrapolated_t_s = std::numeric_limits<double>::quiet_NaN();
+  double step_doubled_at_s = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// The integrator settings written into records (method, dt_s, kint, ...).
+std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunConfig& config);
+
+class Simulation final : public IntegratedSystem {
+ public:
+  /// A run from release. `aero` must outlive the simulation.
+  Simulation(const RunConfig& config, const AeroSource& aero);
+  Simulation(const RunConfig& config, const AeroSource&& aero) = delete;  // would dangle
+  /// A run resumed from a snapshot written by Save (the same config and source
+  /// continue it exactly as the uninterrupted run).
+  Simulation(const RunConfig& config, const AeroSource& aero, const StateSnapshot& snapshot);
+
+  /// Integrates to t_final or a termination criterion. Calls sink->Begin with
+  /// `header` (integrator settings filled in if empty), records the current
+  /// point if `record_first`, then every data point (every pass if the deck
+  /// says so) and the last point, and finally sink->Finish with the snapshot.
+  /// `sink` may be null.
+  RunSummary Run(RecordSink* sink, RecordHeader header, bool record_first = true);
+
+  /// One integration pass with its commit and STEP check; false if the state
+  /// became non-finite (nothing changed). For tests and benchmarks.
+  bool Step();
+
+  double t() const { return integrator_->t(); }
+  const StateVector& P() const { return integrator_->P(); }
+  const TrajectoryModel& model() const { return model_; }
+  const AdamsMoultonIntegrator& integrator() const { return *integrator_; }
+  const ModuleFlags& flags() const { return flags_; }
+  const RunSummary& summary() const { return summary_; }
+
+  /// The current point's record columns.
+  TrajectoryPoint CurrentPoint() const;
+  /// Everything needed to resume exactly.
+  void Save(StateSnapshot* snapshot) const;
+
+  // IntegratedSystem
+  void Derivative(double t, const StateVector& P, const Coefficients& Cx,
+                  StateVector* Pdot) override;
+  AeroSample Sample(double t, const StateVector& P) override;
+
+ private:
+  /// Termination check at the current point; returns true and fills `out` if the run ends.
+  bool CheckTermination(Termination* out) const;
+
+  TrajectoryModel model_;
+  const AeroSource& aero_;
+  std::string label_;
+  ModuleFlags flags_;
+  bool step_done_ = false;
+  RunSummary summary_;
+  std::unique_ptr<AdamsMoultonIntegrator> integrator_;
+};
+
+}  // namespace storesep::core

@@ -1,0 +1,53 @@
+#include "storesep/core/frames.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace storesep::core {
+
+Mat3 Tme(double a, double a1, double a2, Sequence seq) {
+  const double ca = std::cos(a), sa = std::sin(a);
+  const double c1 = std::cos(a1), s1 = std::sin(a1);
+  const double c2 = std::cos(a2), s2 = std::sin(a2);
+  Mat3 T;
+  if (seq == Sequence::kPitchYawRoll) {
+    // App. M, TME(a, a1, a2, 1) row by row: a pitch, a1 yaw, a2 roll.
+    T << ca * c1, s1, -sa * c1,                          //
+        s2 * sa - c2 * ca * s1, c2 * c1, c2 * sa * s1 + ca * s2,  //
+        s2 * ca * s1 + c2 * sa, -s2 * c1, c2 * ca - s2 * s1 * sa;
+  } else {
+    // Euler yaw a (psi), pitch a1 (theta), roll a2 (phi): R_x(phi) R_y(theta) R_z(psi).
+    T << c1 * ca, c1 * sa, -s1,                          //
+        s2 * s1 * ca - c2 * sa, s2 * s1 * sa + c2 * ca, s2 * c1,  //
+        c2 * s1 * ca + s2 * sa, c2 * s1 * sa - s2 * ca, c2 * c1;
+  }
+  return T;
+}
+
+EulerAngles EulerFromMatrix(const Mat3& T) {
+  // App. C, Euler orientation; asin argument clamped against round-off past 1.
+  EulerAngles e;
+  e.theta = std::asin(std::clamp(-T(0, 2), -1.0, 1.0));
+  e.psi = std::atan2(T(0, 1), T(0, 0));
+  e.phi = std::atan2(T(1, 2), T(2, 2));
+  return e;
+}
+
+PitchYawRoll PitchYawRollFromMatrix(const Mat3& T) {
+  // App. C, pitch, yaw, roll orientation.
+  PitchYawRoll a;
+  a.eta = std::asin(std::clamp(T(0, 1), -1.0, 1.0));
+  a.nu = std::atan2(-T(0, 2), T(0, 0));
+  a.omega = std::atan2(-T(2, 1), T(1, 1));
+  return a;
+}
+
+Mat3 Skew(const Vec3& w) {
+  Mat3 S;
+  S << 0.0, -w.z(), w.y(),  //
+      w.z(), 0.0, -w.x(),   //
+      -w.y(), w.x(), 0.0;
+  return S;
+}
+
+}  // namespace storesep::core

@@ -1,0 +1,320 @@
+#include "storesep/core/integrator.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <fmt/core.h>
+
+namespace storesep::core {
+
+namespace {
+
+bool AllFinite(const StateVector& v) { return v.allFinite(); }
+
+std::vector<double> ToVector(const Coefficients& c) {
+  const auto a = c.ToArray();
+  return {a.begin(), a.end()};
+}
+
+}  // namespace
+
+std::string AdamsMoultonOptions::Validate() const {
+  if (!(dt_s > 0.0) || !std::isfinite(dt_s)) {
+    return fmt::format("integration step dt_s must be positive and finite (got {})", dt_s);
+  }
+  if (kint < 1 || (kint != 1 && kint % 2 != 0)) {
+    return fmt::format("K_int must be 1 or an even number (Vol. II Fig. 13), got {}", kint);
+  }
+  return {};
+}
+
+AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system,
+                                               const AdamsMoultonOptions& options, double t0,
+                                               const StateVector& P0)
+    : system_(system), sampling_(options.sampling), t0_(t0) {
+  if (const std::string why = options.Validate(); !why.empty()) throw std::invalid_argument(why);
+  tick_s_ = 0.5 * options.dt_s;
+  step_ticks_ = 2;
+  data_ticks_ = step_ticks_ * options.kint;
+  // The first data point is at release.
+  const AeroSample s = system_->Sample(t0_, P0);
+  P_ = P0;
+  C_ = s.coefficients;
+  extrapolated_ = s.extrapolated;
+  StateVector f;
+  system_->Derivative(t0_, P_, C_, &f);
+  history_[0] = {0, f};
+  history_count_ = 1;
+  Push(&extrapolator_, &extrapolator_count_, 0, C_);
+  Push(&tunnel_, &tunnel_count_, 0, C_);
+  data_count_ = 1;
+  last_data_tick_ = 0;
+  next_data_tick_ = data_ticks_ / 2;  // half data cycles first, Section 3.3
+}
+
+void AdamsMoultonIntegrator::Push(std::array<CoefficientValue, kStack>* stack, int* count,
+                                  std::int64_t tick, const Coefficients& c) {
+  // Newest first: (C)_i, (C)_i-1, (C)_i-2, ... as the report's stacks.
+  for (int i = kStack - 1; i > 0; --i) (*stack)[i] = (*stack)[i - 1];
+  (*stack)[0] = {tick, c};
+  if (*count < kStack) ++*count;
+}
+
+bool AdamsMoultonIntegrator::StackHas(const std::array<CoefficientValue, kStack>& stack,
+                                      int count, std::int64_t tick) {
+  for (int i = 0; i < count; ++i) {
+    if (stack[i].tick == tick) return true;
+  }
+  return false;
+}
+
+const StateVector* AdamsMoultonIntegrator::FindDerivative(std::int64_t tick) const {
+  const int n = std::min(history_count_, kHistory);
+  for (int back = 0; back < n; ++back) {
+    const Derivative& d = history_[head(history_count_, back)];
+    if (d.tick == tick) return &d.f;
+    if (d.tick < tick) break;
+  }
+  return nullptr;
+}
+
+Coefficients AdamsMoultonIntegrator::Extrapolate(const std::array<CoefficientValue, kStack>& stack,
+                                                 int count, double t) const {
+  // Quadratic extrapolation through the newest three values at their actual
+  // times (Fig. 12; the report's special constants for passes 4 and 5 are this
+  // Lagrange form for the uneven spacing of the start). Fewer values at the
+  // start: linear through two, constant through one.
+  if (count == 1) return stack[0].c;
+  const double t0 = TickTime(stack[0].tick), t1 = TickTime(stack[1].tick);
+  if (count == 2) {
+    const double w0 = (t - t1) / (t0 - t1);
+    return w0 * stack[0].c + (1.0 - w0) * stack[1].c;
+  }
+  const double t2 = TickTime(stack[2].tick);
+  const double w0 = (t - t1) * (t - t2) / ((t0 - t1) * (t0 - t2));
+  const double w1 = (t - t0) * (t - t2) / ((t1 - t0) * (t1 - t2));
+  const double w2 = (t - t0) * (t - t1) / ((t2 - t0) * (t2 - t1));
+  return w0 * stack[0].c + w1 * stack[1].c + w2 * stack[2].c;
+}
+
+Coefficients AdamsMoultonIntegrator::StageCoefficients(double t, const StateVector& P) {
+  if (sampling_ == Sampling::kContinuous) return system_->Sample(t, P).coefficients;
+  return Extrapolate(extrapolator_, extrapolator_count_, t);
+}
+
+StepStatus AdamsMoultonIntegrator::Step() {
+  // Passes 1-4: RK half steps; pass 5: RK full step; then Adams-Moulton (Fig. 11).
+  if (npass_ < 4) return RungeKutta(step_ticks_ / 2);
+  if (npass_ == 4) return RungeKutta(step_ticks_);
+  return AdamsMoulton();
+}
+
+StepStatus AdamsMoultonIntegrator::RungeKutta(std::int64_t h_ticks) {
+  const double h = static_cast<double>(h_ticks) * tick_s_;
+  const double t = this->t();
+  const StateVector& k1 = history_[head(history_count_, 0)].f;
+  StateVector k2, k3, k4;
+  const StateVector P2 = P_ + 0.5 * h * k1;
+  system_->Derivative(t + 0.5 * h, P2, StageCoefficients(t + 0.5 * h, P2), &k2);
+  const StateVector P3 = P_ + 0.5 * h * k2;
+  system_->Derivative(t + 0.5 * h, P3, StageCoefficients(t + 0.5 * h, P3), &k3);
+  const StateVector P4 = P_ + h * k3;
+  system_->Derivative(t + h, P4, StageCoefficients(t + h, P4), &k4);
+  const StateVector next = P_ + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  return Accept(tick_ + h_ticks, next);
+}
+
+StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
+  const double h = dt();
+  const StateVector* f0 = FindDerivative(tick_);
+  const StateVector* f1 = FindDerivative(tick_ - step_ticks_);
+  const StateVector* f2 = FindDerivative(tick_ - 2 * step_ticks_);
+  const StateVector* f3 = FindDerivative(tick_ - 3 * step_ticks_);
+  // Broken invariant, not a user error: the start and STEP keep this history.
+  if (!f0 || !f1 || !f2 || !f3) {
+    throw std::logic_error("Adams-Moulton derivative history incomplete at t = " +
+                           std::to_string(t()));
+  }
+  // Predictor (fourth-order Adams-Bashforth).
+  const StateVector Pp = P_ + (h / 24.0) * (55.0 * *f0 - 59.0 * *f1 + 37.0 * *f2 - 9.0 * *f3);
+  const double t_next = t() + h;
+  StateVector fp;
+  system_->Derivative(t_next, Pp, StageCoefficients(t_next, Pp), &fp);
+  // Corrector (fourth-order Adams-Moulton).
+  const StateVector Pc = P_ + (h / 24.0) * (9.0 * fp + 19.0 * *f0 - 5.0 * *f1 + *f2);
+  return Accept(tick_ + step_ticks_, Pc);
+}
+
+StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& P) {
+  if (!AllFinite(P)) return StepStatus::kNonFinite;
+  const double t = TickTime(tick);
+  const bool data = tick == next_data_tick_;
+  Coefficients C;
+  bool extrapolated = extrapolated_;
+  if (data || sampling_ == Sampling::kContinuous) {
+    const AeroSample s = system_->Sample(t, P);
+    C = s.coefficients;
+    extrapolated = s.extrapolated;
+  } else {
+    C = Extrapolate(tunnel_, tunnel_count_, t);  // pseudo data, Fig. 13
+  }
+  if (!C.AllFinite()) return StepStatus::kNonFinite;
+  StateVector f;
+  system_->Derivative(t, P, C, &f);
+  if (!AllFinite(f)) return StepStatus::kNonFinite;
+
+  tick_ = tick;
+  P_ = P;
+  C_ = C;
+  extrapolated_ = extrapolated;
+  history_[history_count_ % kHistory] = {tick, f};
+  ++history_count_;
+  Push(&extrapolator_, &extrapolator_count_, tick, C);
+  if (data) {
+    Push(&tunnel_, &tunnel_count_, tick, C);
+    ++data_count_;
+    last_data_tick_ = tick;
+    next_data_tick_ = tick + (data_count_ <= 4 ? data_ticks_ / 2 : data_ticks_);
+  }
+  ++npass_;
+  return StepStatus::kOk;
+}
+
+bool AdamsMoultonIntegrator::CanDouble(bool both) const {
+  if (npass_ < 5 || !at_data_point() || data_count_ < 5) return false;
+  const std::int64_t new_step = both ? 2 * step_ticks_ : step_ticks_;
+  // Derivative history for the predictor at the new step.
+  for (int k = 0; k < 4; ++k) {
+    if (!FindDerivative(tick_ - k * new_step)) return false;
+  }
+  for (int k = 0; k < 3; ++k) {
+    if (!StackHas(extrapolator_, extrapolator_count_, tick_ - k * new_step)) return false;
+    if (!StackHas(tunnel_, tunnel_count_, tick_ - k * 2 * data_ticks_)) return false;
+  }
+  return true;
+}
+
+void AdamsMoultonIntegrator::Double(bool both) {
+  if (!CanDouble(both)) throw std::logic_error("STEP: interval doubled before the stacks allow it");
+  if (both) step_ticks_ *= 2;
+  // Keep only the stack entries on the doubled spacing, newest first.
+  auto prune = [](std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t now,
+                  std::int64_t spacing) {
+    std::array<CoefficientValue, kStack> kept{};
+    int n = 0;
+    for (int i = 0; i < *count; ++i) {
+      if ((now - (*stack)[i].tick) % spacing == 0) kept[n++] = (*stack)[i];
+    }
+    *stack = kept;
+    *count = n;
+  };
+  prune(&extrapolator_, &extrapolator_count_, tick_, step_ticks_);
+  prune(&tunnel_, &tunnel_count_, tick_, 2 * data_ticks_);
+  data_ticks_ *= 2;
+  next_data_tick_ = tick_ + data_ticks_;
+}
+
+void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
+  s->strings["am.method"] = "adams-moulton";
+  s->strings["am.sampling"] = sampling_ == Sampling::kContinuous ? "continuous" : "data_cycle";
+  s->reals["am.t0_s"] = {t0_};
+  s->reals["am.tick_s"] = {tick_s_};
+  s->integers["am.tick"] = tick_;
+  s->integers["am.step_ticks"] = step_ticks_;
+  s->integers["am.data_ticks"] = data_ticks_;
+  s->integers["am.npass"] = npass_;
+  s->integers["am.data_count"] = data_count_;
+  s->integers["am.last_data_tick"] = last_data_tick_;
+  s->integers["am.next_data_tick"] = next_data_tick_;
+  s->integers["am.extrapolated"] = extrapolated_ ? 1 : 0;
+  s->reals["am.P"] = std::vector<double>(P_.data(), P_.data() + kStateSize);
+  s->reals["am.C"] = ToVector(C_);
+  // Derivative history, oldest first: ticks and f rows.
+  const int n = std::min(history_count_, kHistory);
+  std::vector<double> ticks, f;
+  for (int back = n - 1; back >= 0; --back) {
+    const Derivative& d = history_[head(history_count_, back)];
+    ticks.push_back(static_cast<double>(d.tick));
+    f.insert(f.end(), d.f.data(), d.f.data() + kStateSize);
+  }
+  s->reals["am.history_ticks"] = ticks;
+  s->reals["am.history_f"] = f;
+  auto save_stack = [&](const char* name, const std::array<CoefficientValue, kStack>& st,
+                        int count) {
+    std::vector<double> t, c;
+    for (int i = 0; i < count; ++i) {
+      t.push_back(static_cast<double>(st[i].tick));
+      const auto a = st[i].c.ToArray();
+      c.insert(c.end(), a.begin(), a.end());
+    }
+    s->reals[std::string(name) + "_ticks"] = t;
+    s->reals[std::string(name) + "_C"] = c;
+  };
+  save_stack("am.extrapolator", extrapolator_, extrapolator_count_);
+  save_stack("am.tunnel", tunnel_, tunnel_count_);
+}
+
+AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system, const StateSnapshot& s)
+    : system_(system) {
+  auto real = [&](const std::string& key) -> const std::vector<double>& {
+    const auto it = s.reals.find(key);
+    if (it == s.reals.end()) throw std::runtime_error("snapshot lacks " + key);
+    return it->second;
+  };
+  auto integer = [&](const std::string& key) {
+    const auto it = s.integers.find(key);
+    if (it == s.integers.end()) throw std::runtime_error("snapshot lacks " + key);
+    return it->second;
+  };
+  const auto method = s.strings.find("am.method");
+  if (method == s.strings.end() || method->second != "adams-moulton") {
+    throw std::runtime_error("snapshot is not an Adams-Moulton integrator state");
+  }
+  sampling_ = s.strings.at("am.sampling") == "continuous" ? Sampling::kContinuous
+                                                         : Sampling::kDataCycle;
+  t0_ = real("am.t0_s").at(0);
+  tick_s_ = real("am.tick_s").at(0);
+  tick_ = integer("am.tick");
+  step_ticks_ = integer("am.step_ticks");
+  data_ticks_ = integer("am.data_ticks");
+  npass_ = integer("am.npass");
+  data_count_ = integer("am.data_count");
+  last_data_tick_ = integer("am.last_data_tick");
+  next_data_tick_ = integer("am.next_data_tick");
+  extrapolated_ = integer("am.extrapolated") != 0;
+  const auto& P = real("am.P");
+  if (P.size() != kStateSize) throw std::runtime_error("snapshot am.P has the wrong size");
+  P_ = Eigen::Map<const StateVector>(P.data());
+  const auto& C = real("am.C");
+  if (C.size() != Coefficients::kSize) throw std::runtime_error("snapshot am.C has the wrong size");
+  C_ = Coefficients{C[0], C[1], C[2], C[3], C[4], C[5]};
+  const auto& ticks = real("am.history_ticks");
+  const auto& f = real("am.history_f");
+  if (f.size() != ticks.size() * kStateSize || ticks.size() > kHistory || ticks.empty()) {
+    throw std::runtime_error("snapshot derivative history is malformed");
+  }
+  history_count_ = 0;
+  for (std::size_t i = 0; i < ticks.size(); ++i) {
+    history_[history_count_ % kHistory] = {
+        static_cast<std::int64_t>(ticks[i]),
+        Eigen::Map<const StateVector>(f.data() + i * kStateSize)};
+    ++history_count_;
+  }
+  auto load_stack = [&](const char* name, std::array<CoefficientValue, kStack>* st, int* count) {
+    const auto& t = real(std::string(name) + "_ticks");
+    const auto& c = real(std::string(name) + "_C");
+    if (c.size() != t.size() * Coefficients::kSize || t.size() > kStack || t.empty()) {
+      throw std::runtime_error(std::string("snapshot ") + name + " is malformed");
+    }
+    *count = static_cast<int>(t.size());
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const double* v = c.data() + i * Coefficients::kSize;
+      (*st)[i] = {static_cast<std::int64_t>(t[i]), Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]}};
+    }
+  };
+  load_stack("am.extrapolator", &extrapolator_, &extrapolator_count_);
+  load_stack("am.tunnel", &tunnel_, &tunnel_count_);
+}
+
+}  // namespace storesep::core

@@ -1,0 +1,199 @@
+#include "storesep/core/simulation.hpp"
+
+#include <cmath>
+
+#include <fmt/core.h>
+
+#include "storesep/core/units.hpp"
+
+namespace storesep::core {
+
+namespace {
+
+AdamsMoultonOptions OptionsFor(const RunConfig& config) {
+  AdamsMoultonOptions o;
+  o.dt_s = config.integration.dt_s;
+  o.kint = config.integration.kint;
+  o.sampling = config.integration.sampling;
+  return o;
+}
+
+const char* SamplingName(Sampling s) {
+  return s == Sampling::kContinuous ? "continuous" : "data_cycle";
+}
+
+const char* StepName(StepOption s) {
+  switch (s) {
+    case StepOption::kNone: return "none";
+    case StepOption::kDoubleBoth: return "double_both";
+    case StepOption::kDoubleDataCycle: return "double_data_cycle";
+  }
+  return "?";
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunConfig& c) {
+  const IntegrationConfig& i = c.integration;
+  return {
+      {"method", "adams-moulton (RK4 start, ABM4 predictor-corrector, Vol. II Section 3.5)"},
+      {"dt_s", fmt::format("{:.17g}", i.dt_s)},
+      {"kint", std::to_string(i.kint)},
+      {"data_cycle_s", fmt::format("{:.17g}", i.dt_s * i.kint)},
+      {"sampling", SamplingName(i.sampling)},
+      {"step", StepName(i.step)},
+      {"zstep_ft", fmt::format("{:.17g}", i.zstep_ft)},
+      {"record_every_step", i.record_every_step ? "true" : "false"},
+  };
+}
+
+Simulation::Simulation(const RunConfig& config, const AeroSource& aero)
+    : model_(config), aero_(aero), label_(aero.Label()) {
+  integrator_ = std::make_unique<AdamsMoultonIntegrator>(this, OptionsFor(config), model_.t0(),
+                                                         model_.InitialState());
+  model_.Commit(t(), P(), &flags_);
+}
+
+Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
+                       const StateSnapshot& snapshot)
+    : model_(config), aero_(aero), label_(aero.Label()) {
+  integrator_ = std::make_unique<AdamsMoultonIntegrator>(this, snapshot);
+  auto integer = [&](const char* key) {
+    const auto it = snapshot.integers.find(key);
+    if (it == snapshot.integers.end()) throw std::runtime_error(std::string("snapshot lacks ") + key);
+    return it->second;
+  };
+  flags_.ejector1_cut = integer("flags.ejector1_cut") != 0;
+  flags_.ejector2_cut = integer("flags.ejector2_cut") != 0;
+  if (const auto it = snapshot.reals.find("flags.lanyard_pull_s");
+      it != snapshot.reals.end() && !it->second.empty() && !std::isnan(it->second.front())) {
+    flags_.lanyard_pull_s = it->second.front();
+  }
+  step_done_ = integer("flags.step_done") != 0;
+}
+
+void Simulation::Derivative(double t, const StateVector& P, const Coefficients& Cx,
+                            StateVector* Pdot) {
+  ++summary_.derivative_evaluations;
+  model_.Derivative(t, P, Cx, flags_, Pdot);
+}
+
+AeroSample Simulation::Sample(double t, const StateVector& P) {
+  ++summary_.aero_samples;
+  return aero_.Evaluate(model_.Query(t, model_.Convert(t, P)));
+}
+
+bool Simulation::Step() {
+  if (integrator_->Step() != StepStatus::kOk) return false;
+  model_.Commit(t(), P(), &flags_);
+  if (integrator_->extrapolated() && std::isnan(summary_.first_extrapolated_t_s)) {
+    summary_.first_extrapolated_t_s = t();
+  }
+  // Fig. 14: double the data cycle (and integration) interval once the
+  // lanyard length reaches ZSTEP and the stacks allow it.
+  const IntegrationConfig& ic = model_.config().integration;
+  if (ic.step != StepOption::kNone && !step_done_ && integrator_->at_data_point()) {
+    const bool both = ic.step == StepOption::kDoubleBoth;
+    if (model_.Convert(t(), P()).lanyard_ft >= ic.zstep_ft && integrator_->CanDouble(both)) {
+      integrator_->Double(both);
+      step_done_ = true;
+      summary_.step_doubled_at_s = t();
+    }
+  }
+  return true;
+}
+
+TrajectoryPoint Simulation::CurrentPoint() const {
+  TrajectoryPoint pt;
+  model_.FillPoint(t(), P(), integrator_->C(), flags_, &pt);
+  pt[Column::kPass] = static_cast<double>(integrator_->pass());
+  pt[Column::kDataPoint] = integrator_->at_data_point() ? 1.0 : 0.0;
+  pt[Column::kExtrapolated] = integrator_->extrapolated() ? 1.0 : 0.0;
+  pt[Column::kDt] = integrator_->dt();
+  pt.source = label_;
+  return pt;
+}
+
+bool Simulation::CheckTermination(Termination* out) const {
+  const TerminationConfig& tc = model_.config().termination;
+  const double t = this->t();
+  if (tc.max_miss_distance_ft) {
+    const double d = model_.Convert(t, P()).p_cg_F.norm();
+    if (d >= *tc.max_miss_distance_ft) {
+      *out = {TerminationKind::kMissDistance,
+              fmt::format("miss distance {:.3f} ft reached the bound {:.3f} ft at t = {:.4f} s", d,
+                          *tc.max_miss_distance_ft, t),
+              t};
+      return true;
+    }
+  }
+  if (tc.max_attitude_deg) {
+    const EulerAngles a = EulerFromMatrix(model_.Convert(t, P()).R_BP);
+    const double pitch = RadToDeg(a.theta), yaw = RadToDeg(a.psi);
+    if (std::abs(pitch) >= *tc.max_attitude_deg || std::abs(yaw) >= *tc.max_attitude_deg) {
+      const bool is_pitch = std::abs(pitch) >= std::abs(yaw);
+      *out = {TerminationKind::kAttitudeBound,
+              fmt::format("{} {:+.2f} deg relative to the pylon passed the bound {:.2f} deg at t = "
+                          "{:.4f} s",
+                          is_pitch ? "pitch" : "yaw", is_pitch ? pitch : yaw,
+                          *tc.max_attitude_deg, t),
+              t};
+      return true;
+    }
+  }
+  // Within a quarter tick of t_final: the clock is exact in ticks.
+  if (t >= tc.t_final_s - 0.25 * integrator_->tick_s()) {
+    *out = {TerminationKind::kEndTime, fmt::format("end time {:.4f} s reached", t), t};
+    return true;
+  }
+  return false;
+}
+
+RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_first) {
+  if (header.integrator.empty()) header.integrator = IntegratorSettings(model_.config());
+  if (header.aero_source.empty()) header.aero_source = aero_.Describe();
+  if (sink) sink->Begin(header);
+  const bool every = model_.config().integration.record_every_step;
+  auto record = [&] {
+    if (!sink) return;
+    sink->Append(CurrentPoint());
+    ++summary_.points;
+  };
+  if (record_first) record();
+  Termination end;
+  bool recorded_last = record_first;
+  while (!CheckTermination(&end)) {
+    if (!Step()) {
+      end = {TerminationKind::kNonFinite,
+             fmt::format("the state became non-finite after t = {:.4f} s; the last finite point "
+                         "is kept",
+                         t()),
+             t()};
+      break;
+    }
+    recorded_last = every || integrator_->at_data_point();
+    if (recorded_last) record();
+  }
+  if (!recorded_last) record();
+  summary_.passes = integrator_->pass();
+  summary_.termination = end;
+  if (sink) {
+    StateSnapshot snapshot;
+    Save(&snapshot);
+    sink->Finish(end, snapshot);
+  }
+  return summary_;
+}
+
+void Simulation::Save(StateSnapshot* s) const {
+  integrator_->Save(s);
+  s->integers["flags.ejector1_cut"] = flags_.ejector1_cut ? 1 : 0;
+  s->integers["flags.ejector2_cut"] = flags_.ejector2_cut ? 1 : 0;
+  // NaN: the lanyard has not been pulled.
+  s->reals["flags.lanyard_pull_s"] = {
+      flags_.lanyard_pull_s.value_or(std::numeric_limits<double>::quiet_NaN())};
+  s->integers["flags.step_done"] = step_done_ ? 1 : 0;
+  s->strings["source_label"] = label_;
+}
+
+}  // namespace storesep::core

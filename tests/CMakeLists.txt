@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+# One test program per library; each file under tests/<library>/ is one unit.
+file(GLOB STORESEP_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
+add_executable(storesep_core_tests ${STORESEP_CORE_TESTS})
+target_link_libraries(storesep_core_tests PRIVATE storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_core_tests PRIVATE
+  STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_precompile_headers(storesep_core_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
+gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60)
+
+# End-to-end tests run the storesep program itself.
+file(GLOB STORESEP_E2E_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*.cpp)
+if(STORESEP_E2E_TESTS AND TARGET storesep)
+  add_executable(storesep_e2e_tests ${STORESEP_E2E_TESTS})
+  target_link_libraries(storesep_e2e_tests PRIVATE storesep::core GTest::gtest_main fmt::fmt)
+  target_include_directories(storesep_e2e_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(storesep_e2e_tests PRIVATE
+    STORESEP_EXE="$<TARGET_FILE:storesep>" STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+  add_dependencies(storesep_e2e_tests storesep)
+  gtest_discover_tests(storesep_e2e_tests DISCOVERY_TIMEOUT 60)
+endif()
