@@ -1,4 +1,2 @@
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_core.cpp)
-  add_executable(storesep_bench_core bench_core.cpp)
-  target_link_libraries(storesep_bench_core PRIVATE storesep::core benchmark::benchmark)
-endif()
+add_executable(storesep_bench_core bench_core.cpp)
+target_link_libraries(storesep_bench_core PRIVATE storesep::core benchmark::benchmark)

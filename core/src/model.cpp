@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "storesep/core/units.hpp"
 
@@ -132,6 +133,18 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
   return q;
 }
 
+std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) const {
+  // App. G Section C: the piston displacement along the ejector line, with
+  // Delta theta, Delta psi the store's Euler pitch and yaw relative to the
+  // pylon axes. Unaccelerated flight: R_p (1 - cos theta_p) = 0.
+  const double dtheta = std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0));
+  const double dpsi = std::atan2(k.R_BP(0, 1), k.R_BP(0, 0));
+  const double c = std::cos(ejector_roll_), sn = std::sin(ejector_roll_);
+  const double Z = k.p_cg_I.z(), Y = k.p_cg_I.y();
+  return {(Z - x_e1_ft_ * std::sin(dtheta)) * c - (Y + x_e1_ft_ * std::sin(dpsi)) * sn,
+          (Z - x_e2_ft_ * std::sin(dtheta)) * c - (Y + x_e2_ft_ * std::sin(dpsi)) * sn};
+}
+
 Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coefficients& Cx,
                                     const ModuleFlags& flags) const {
   const StoreConfig& s = config_.store;
@@ -185,17 +198,10 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
   const Vec3 M_th_B(th.jet_damping_roll_fts * p * L.F_TX_lb, th.jet_damping_pitch_fts * q * L.F_TX_lb,
                  th.jet_damping_yaw_fts * r * L.F_TX_lb);
 
-  // Ejectors (App. G). Stroke lengths, Section C: the piston displacement along
-  // the ejector line, with Delta theta, Delta psi the store's Euler pitch and
-  // yaw relative to the pylon axes. Unaccelerated flight: R_p (1 - cos theta_p) = 0.
+  // Ejectors (App. G).
   const EjectorConfig& e = config_.ejector;
   if (e.mode != EjectMode::kNone) {
-    const double dtheta = std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0));
-    const double dpsi = std::atan2(k.R_BP(0, 1), k.R_BP(0, 0));
-    const double c = std::cos(ejector_roll_), sn = std::sin(ejector_roll_);
-    const double Z = k.p_cg_I.z(), Y = k.p_cg_I.y();
-    L.stroke1 = (Z - x_e1_ft_ * std::sin(dtheta)) * c - (Y + x_e1_ft_ * std::sin(dpsi)) * sn;
-    L.stroke2 = (Z - x_e2_ft_ * std::sin(dtheta)) * c - (Y + x_e2_ft_ * std::sin(dpsi)) * sn;
+    std::tie(L.stroke1, L.stroke2) = EjectorStrokes(k);
     // The report's equations write the stroke polynomials "(Eject <= 2)" and the
     // time polynomials "(Eject = 3)"; its EJECT table says 1 is a function of
     // time. We follow the table: forces against time for EJECT 1 and 3, against
@@ -234,7 +240,11 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
 
 void TrajectoryModel::Derivative(double t, const StateVector& P, const Coefficients& Cx,
                                  const ModuleFlags& flags, StateVector* Pdot, Loads* loads) const {
-  const Kinematics k = Convert(t, P);
+  Derivative(t, Convert(t, P), Cx, flags, Pdot, loads);
+}
+
+void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficients& Cx,
+                                 const ModuleFlags& flags, StateVector* Pdot, Loads* loads) const {
   const Loads L = ComputeLoads(t, k, Cx, flags);
   const double u = k.v_cg_B.x(), v = k.v_cg_B.y(), w = k.v_cg_B.z();
   const double p = k.w_IB_B.x(), q = k.w_IB_B.y(), r = k.w_IB_B.z();
@@ -256,17 +266,19 @@ void TrajectoryModel::Derivative(double t, const StateVector& P, const Coefficie
 }
 
 void TrajectoryModel::Commit(double t, const StateVector& P, ModuleFlags* flags) const {
-  const Kinematics k = Convert(t, P);
   const EjectorConfig& e = config_.ejector;
-  if (e.mode == EjectMode::kStroke || e.mode == EjectMode::kTimeForceStrokeCutoff) {
-    const Loads L = ComputeLoads(t, k, Coefficients{}, *flags);
-    if (L.stroke1 >= e.forward.cutoff) flags->ejector1_cut = true;
-    if (L.stroke2 >= e.aft.cutoff) flags->ejector2_cut = true;
+  const bool stroke_cutoff =
+      (e.mode == EjectMode::kStroke || e.mode == EjectMode::kTimeForceStrokeCutoff) &&
+      !(flags->ejector1_cut && flags->ejector2_cut);
+  const bool lanyard = config_.thrust.mode == ThrustMode::kLanyardThenTime && !flags->lanyard_pull_s;
+  if (!stroke_cutoff && !lanyard) return;  // nothing left to latch
+  const Kinematics k = Convert(t, P);
+  if (stroke_cutoff) {
+    const auto [stroke1, stroke2] = EjectorStrokes(k);
+    if (stroke1 >= e.forward.cutoff) flags->ejector1_cut = true;
+    if (stroke2 >= e.aft.cutoff) flags->ejector2_cut = true;
   }
-  if (config_.thrust.mode == ThrustMode::kLanyardThenTime && !flags->lanyard_pull_s &&
-      k.lanyard_ft >= config_.thrust.lanyard_length_ft) {
-    flags->lanyard_pull_s = t;
-  }
+  if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
 }
 
 void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficients& Cx,

@@ -75,12 +75,19 @@ Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
 void Simulation::Derivative(double t, const StateVector& P, const Coefficients& Cx,
                             StateVector* Pdot) {
   ++summary_.derivative_evaluations;
-  model_.Derivative(t, P, Cx, flags_, Pdot);
+  if (t == sampled_t_ && P == sampled_P_) {
+    model_.Derivative(t, sampled_k_, Cx, flags_, Pdot);
+  } else {
+    model_.Derivative(t, P, Cx, flags_, Pdot);
+  }
 }
 
 AeroSample Simulation::Sample(double t, const StateVector& P) {
   ++summary_.aero_samples;
-  return aero_.Evaluate(model_.Query(t, model_.Convert(t, P)));
+  sampled_t_ = t;
+  sampled_P_ = P;
+  sampled_k_ = model_.Convert(t, P);
+  return aero_.Evaluate(model_.Query(t, sampled_k_));
 }
 
 bool Simulation::Step() {
@@ -158,6 +165,7 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
     if (!sink) return;
     sink->Append(CurrentPoint());
     ++summary_.points;
+    if (progress_) progress_(t(), model_.config().termination.t_final_s);
   };
   if (record_first) record();
   Termination end;

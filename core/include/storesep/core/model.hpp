@@ -6,6 +6,7 @@
 // output processing (J). Pure functions of (t, P, coefficients, module flags):
 // flags change only in Commit, at accepted integration points.
 #include <optional>
+#include <utility>
 
 #include "storesep/core/aero_source.hpp"
 #include "storesep/core/atmosphere.hpp"
@@ -82,6 +83,10 @@ class TrajectoryModel {
   /// extrapolated or model) coefficients Cx. Does not allocate.
   void Derivative(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,
                   StateVector* Pdot, Loads* loads = nullptr) const;
+  /// The same from the conversion-module results of that state (saves a
+  /// Convert when the caller has them).
+  void Derivative(double t, const Kinematics& k, const Coefficients& Cx, const ModuleFlags& flags,
+                  StateVector* Pdot, Loads* loads = nullptr) const;
 
   /// Latches module flags at an accepted point: ejector cutoff by stroke, the
   /// lanyard pull (App. F, G).
@@ -94,6 +99,8 @@ class TrajectoryModel {
  private:
   Loads ComputeLoads(double t, const Kinematics& k, const Coefficients& Cx,
                      const ModuleFlags& flags) const;
+  /// Z_1E, Z_2E of App. G Section C, ft.
+  std::pair<double, double> EjectorStrokes(const Kinematics& k) const;
 
   RunConfig config_;
   FreeStream free_stream_;

@@ -4,6 +4,7 @@
 // processing, termination checks and STEP option of Section 3.6, feeding a
 // record sink point by point.
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
@@ -58,6 +59,9 @@ class Simulation final : public IntegratedSystem {
   const ModuleFlags& flags() const { return flags_; }
   const RunSummary& summary() const { return summary_; }
 
+  /// Called at every recorded point with (t, t_final), for progress displays.
+  void SetProgress(std::function<void(double, double)> progress) { progress_ = std::move(progress); }
+
   /// The current point's record columns.
   TrajectoryPoint CurrentPoint() const;
   /// Everything needed to resume exactly.
@@ -79,6 +83,13 @@ class Simulation final : public IntegratedSystem {
   bool step_done_ = false;
   RunSummary summary_;
   std::unique_ptr<AdamsMoultonIntegrator> integrator_;
+  std::function<void(double, double)> progress_;
+  // The conversion-module results of the last sampled state: the derivative at
+  // an accepted point is evaluated at the state just sampled, so Convert runs
+  // once for both.
+  double sampled_t_ = std::numeric_limits<double>::quiet_NaN();
+  StateVector sampled_P_ = StateVector::Zero();
+  Kinematics sampled_k_;
 };
 
 }  // namespace storesep::core

@@ -1,0 +1,220 @@
+#include "commands.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <stdexcept>
+
+#include <fmt/core.h>
+
+#include "sample_decks.hpp"
+#include "storesep/core/closed_form_aero.hpp"
+#include "storesep/core/deck.hpp"
+#include "storesep/core/record.hpp"
+#include "storesep/core/record_compare.hpp"
+#include "storesep/core/simulation.hpp"
+#include "storesep/core/version.hpp"
+
+namespace storesep::apps {
+
+namespace {
+
+using core::Column;
+
+constexpr int kExitOk = 0;
+constexpr int kExitAbnormal = 1;
+constexpr int kExitBadInput = 2;
+
+/// The aero source a deck names. Later aero sources (flow-field models, rigs)
+/// are wired here too.
+std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) {
+  if (config.aero.source == "closed_form") {
+    return std::make_unique<core::ClosedFormAero>(config.aero.closed_form);
+  }
+  throw core::DeckError({{"", 0, "aero.source",
+                          fmt::format("unknown aero source '{}'; this build knows: closed_form",
+                                      config.aero.source)}});
+}
+
+/// A progress line on a terminal for runs longer than a second.
+class Progress {
+ public:
+  Progress() : start_(std::chrono::steady_clock::now()), tty_(isatty(STDERR_FILENO) == 1) {}
+  void operator()(double t, double t_final) {
+    if (!tty_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100)) {
+      return;
+    }
+    last_ = now;
+    shown_ = true;
+    std::fprintf(stderr, "\r  t = %.3f of %.3f s", t, t_final);
+  }
+  ~Progress() {
+    if (shown_) std::fputc('\n', stderr);
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_, last_{};
+  bool tty_;
+  bool shown_ = false;
+};
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (c == '\n') {
+      out += "\\n";
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+struct RunResult {
+  core::RunSummary summary;
+  core::TrajectoryPoint last;
+};
+
+/// One trajectory from a loaded deck into the given files.
+RunResult RunDeck(const core::Deck& deck, const std::string& h5, const std::string& csv) {
+  const std::unique_ptr<core::AeroSource> aero = MakeAeroSource(deck.config);
+  core::Simulation sim(deck.config, *aero);
+  Progress progress;
+  sim.SetProgress([&](double t, double tf) { progress(t, tf); });
+  core::MultiSink sinks;
+  // Flush the HDF5 file at least every 0.1 s of wall time: a killed run keeps
+  // all but the last fraction of a second of points (docs/file-formats.md).
+  const auto h5_sink = core::MakeHdf5RecordWriter(h5, 0.1);
+  sinks.Add(h5_sink.get());
+  std::unique_ptr<core::RecordSink> csv_sink;
+  if (!csv.empty()) {
+    csv_sink = core::MakeCsvRecordWriter(csv);
+    sinks.Add(csv_sink.get());
+  }
+  core::RecordHeader header;
+  header.title = deck.config.title;
+  header.deck_text = deck.merged_toml;
+  header.build_version = core::BuildVersion();
+  RunResult r;
+  r.summary = sim.Run(&sinks, header);
+  r.last = sim.CurrentPoint();
+  return r;
+}
+
+std::string SummaryText(const RunResult& r, const std::string& h5) {
+  const core::TrajectoryPoint& p = r.last;
+  return fmt::format(
+      "{}\n  {} points, {} integration passes, {} aero samples -> {}\n"
+      "  at t = {:.4f} s: x {:+.3f} y {:+.3f} z {:+.3f} ft, psi {:+.2f} theta {:+.2f} phi {:+.2f} "
+      "deg\n",
+      r.summary.termination.reason, r.summary.points, r.summary.passes, r.summary.aero_samples, h5,
+      p[Column::kT], p[Column::kX], p[Column::kY], p[Column::kZ], p[Column::kPsi],
+      p[Column::kTheta], p[Column::kPhi]);
+}
+
+std::string SummaryJson(const RunResult& r, const std::string& h5) {
+  const core::TrajectoryPoint& p = r.last;
+  std::string last = "{";
+  for (std::size_t i = 0; i < core::kNumRequiredCsvColumns; ++i) {
+    last += fmt::format("{}\"{}\":{:.17g}", i ? "," : "", core::kColumns[i].name, p.values[i]);
+  }
+  last += "}";
+  return fmt::format(
+      "{{\"termination\":{{\"kind\":{},\"reason\":{},\"t_s\":{:.17g},\"normal\":{}}},"
+      "\"points\":{},\"passes\":{},\"aero_samples\":{},\"record\":{},\"last\":{}}}\n",
+      JsonString(core::TerminationKindName(r.summary.termination.kind)),
+      JsonString(r.summary.termination.reason), r.summary.termination.t_s,
+      core::IsNormalTermination(r.summary.termination.kind) ? "true" : "false", r.summary.points,
+      r.summary.passes, r.summary.aero_samples, JsonString(h5), last);
+}
+
+int BadInput(const std::exception& e) {
+  std::fprintf(stderr, "storesep: %s\n", e.what());
+  return kExitBadInput;
+}
+
+}  // namespace
+
+int RunCommand(const RunArgs& args) {
+  core::Deck deck;
+  try {
+    deck = core::LoadDecks(args.decks);
+    MakeAeroSource(deck.config);  // fail on an unknown source before any file is written
+  } catch (const core::DeckError& e) {
+    return BadInput(e);
+  }
+  RunResult r;
+  try {
+    r = RunDeck(deck, args.output_h5, args.output_csv);
+  } catch (const core::DeckError& e) {
+    return BadInput(e);
+  }
+  if (args.json) {
+    std::fputs(SummaryJson(r, args.output_h5).c_str(), stdout);
+  } else {
+    std::fputs(SummaryText(r, args.output_h5).c_str(), stdout);
+  }
+  return core::IsNormalTermination(r.summary.termination.kind) ? kExitOk : kExitAbnormal;
+}
+
+int DeckCommand(const std::vector<std::string>& decks) {
+  try {
+    const core::Deck deck = core::LoadDecks(decks);
+    std::fputs(core::FormatDeckReport(deck).c_str(), stdout);
+  } catch (const core::DeckError& e) {
+    return BadInput(e);
+  }
+  return kExitOk;
+}
+
+int CompareCommand(const CompareArgs& args) {
+  try {
+    const core::TrajectoryRecord a = core::ReadTrajectoryRecord(args.a);
+    const core::TrajectoryRecord b = core::ReadTrajectoryRecord(args.b);
+    const core::RecordComparison c = core::CompareRecords(a, b);
+    std::fputs((args.json ? core::ComparisonJson(c) + "\n" : core::FormatComparisonTable(c)).c_str(),
+               stdout);
+  } catch (const std::invalid_argument& e) {
+    return BadInput(e);
+  } catch (const std::runtime_error& e) {
+    return BadInput(e);
+  }
+  return kExitOk;
+}
+
+int ShowCommand(const std::string& record) {
+  try {
+    std::fputs(core::FormatTable1Summary(core::ReadTrajectoryRecord(record)).c_str(), stdout);
+  } catch (const std::runtime_error& e) {
+    return BadInput(e);
+  }
+  return kExitOk;
+}
+
+int DemoCommand(const DemoArgs& args) {
+  std::filesystem::create_directories(args.out_dir);
+  const core::Deck deck =
+      core::ParseDeckString(kSampleDeckFinnedStore, "built-in finned_store_2000lb.toml");
+  const std::string h5 = (std::filesystem::path(args.out_dir) / "sample.h5").string();
+  const std::string csv = (std::filesystem::path(args.out_dir) / "sample.csv").string();
+  const RunResult r = RunDeck(deck, h5, csv);
+  if (args.json) {
+    std::fputs(SummaryJson(r, h5).c_str(), stdout);
+  } else {
+    std::printf("storesep demo: %s\n", deck.config.title.c_str());
+    std::fputs(SummaryText(r, h5).c_str(), stdout);
+    std::printf("  CSV export: %s\n  tabulated summary: storesep show %s\n", csv.c_str(),
+                h5.c_str());
+  }
+  return core::IsNormalTermination(r.summary.termination.kind) ? kExitOk : kExitAbnormal;
+}
+
+}  // namespace storesep::apps

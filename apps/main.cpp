@@ -1,0 +1,59 @@
+// storesep command line (DESIGN.md section 4): argument handling only.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+
+#include "commands.hpp"
+#include "storesep/core/version.hpp"
+
+int main(int argc, char** argv) {
+  using namespace storesep::apps;
+  CLI::App app{"storesep: store-separation trajectories (AEDC captive-trajectory method)"};
+  app.set_version_flag("--version", storesep::core::BuildVersion());
+  app.require_subcommand(1);
+
+  RunArgs run;
+  auto* run_cmd = app.add_subcommand("run", "trajectory against the aero source named in the deck");
+  run_cmd->add_option("decks", run.decks, "deck files, merged in order")->required()->check(CLI::ExistingFile);
+  run_cmd->add_option("-o,--output", run.output_h5, "HDF5 trajectory record to write")->required();
+  run_cmd->add_option("--csv", run.output_csv, "also write a CSV export");
+  run_cmd->add_flag("--json", run.json, "machine-readable summary on stdout");
+
+  std::vector<std::string> deck_files;
+  auto* deck_cmd = app.add_subcommand("deck", "print the merged deck and the staging calculations");
+  deck_cmd->add_option("decks", deck_files, "deck files, merged in order")->required()->check(CLI::ExistingFile);
+
+  CompareArgs compare;
+  auto* compare_cmd = app.add_subcommand("compare", "deviation between two trajectories on common times");
+  compare_cmd->add_option("a", compare.a, "reference record")->required()->check(CLI::ExistingFile);
+  compare_cmd->add_option("b", compare.b, "compared record")->required()->check(CLI::ExistingFile);
+  compare_cmd->add_flag("--json", compare.json, "machine-readable output on stdout");
+
+  std::string show_record;
+  auto* show_cmd = app.add_subcommand("show", "standard tabulated summary of a record (Vol. II Table 1)");
+  show_cmd->add_option("record", show_record, "trajectory record")->required()->check(CLI::ExistingFile);
+
+  DemoArgs demo;
+  auto* demo_cmd = app.add_subcommand("demo", "the main job end to end on the built-in sample case");
+  demo_cmd->add_option("--out", demo.out_dir, "output folder")->capture_default_str();
+  demo_cmd->add_flag("--json", demo.json, "machine-readable summary on stdout");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;  // usage errors are exit code 2 (DESIGN.md section 4)
+  }
+  try {
+    if (*run_cmd) return RunCommand(run);
+    if (*deck_cmd) return DeckCommand(deck_files);
+    if (*compare_cmd) return CompareCommand(compare);
+    if (*show_cmd) return ShowCommand(show_record);
+    if (*demo_cmd) return DemoCommand(demo);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "storesep: %s\n", e.what());
+    return 1;
+  }
+  return 2;
+}
