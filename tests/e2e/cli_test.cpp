@@ -1,0 +1,144 @@
+// End-to-end tests of the storesep program: a run writes a readable record, and
+// every class of bad input ends with exit code 2 and a message naming the file
+// and the key, before anything is written.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "storesep/core/record.hpp"
+#include "storesep/core/record_compare.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+struct Result {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+Result Storesep(const std::string& args) {
+  const std::string cmd = std::string(STORESEP_EXE) + " " + args + " 2>&1";
+  Result r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), buf.size(), pipe)) r.output += buf.data();
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("storesep-cli-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string Write(const std::string& name, const std::string& text) const {
+    std::ofstream(Path(name)) << text;
+    return Path(name);
+  }
+  static std::string Deck(const std::string& name) {
+    return std::string(STORESEP_DATA_DIR) + "/decks/" + name;
+  }
+  fs::path dir_;
+};
+
+TEST_F(CliTest, RunWritesARecordThatCompareAndShowRead) {
+  const Result r = Storesep("run " + Deck("finned_store_2000lb.toml") + " -o " + Path("a.h5") +
+                            " --csv " + Path("a.csv") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"kind\":\"end_time\""));
+  const storesep::core::TrajectoryRecord rec = storesep::core::ReadTrajectoryRecord(Path("a.h5"));
+  EXPECT_TRUE(rec.finished);
+  EXPECT_NEAR(rec.column("t_s").back(), 1.0, 1e-12);
+  EXPECT_THAT(rec.header.deck_text, HasSubstr("weight_lb"));
+  EXPECT_FALSE(rec.snapshot.reals.empty());
+  std::ifstream csv(Path("a.csv"));
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("t_s,x_ft,y_ft,z_ft,psi_deg,theta_deg,phi_deg,u_fps,v_fps,w_fps,p_degps,"
+                         "q_degps,r_degps,alpha_deg,beta_deg,CN,CY,CA,Cl,Cm,Cn,source",
+                         0),
+            0u);
+
+  const Result same = Storesep("compare " + Path("a.h5") + " " + Path("a.h5") + " --json");
+  ASSERT_EQ(same.exit_code, 0) << same.output;
+  EXPECT_THAT(same.output, HasSubstr("\"max_abs\":0"));
+  const Result show = Storesep("show " + Path("a.h5"));
+  ASSERT_EQ(show.exit_code, 0) << show.output;
+  EXPECT_THAT(show.output, HasSubstr("Table 1"));
+}
+
+TEST_F(CliTest, DeckPrintsStagingCalculations) {
+  const Result r = Storesep("deck " + Deck("finned_store_2000lb.toml") + " " + Deck("dive_45.toml"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("dive_deg = 45"));
+  EXPECT_THAT(r.output, HasSubstr("62.16"));  // m = 2000 / 32.174 slug
+}
+
+// Each bad-input class: exit code 2, the file and the key named, no record written.
+TEST_F(CliTest, BadInputClassesExitWithCode2NamingFileAndKey) {
+  const std::string base = Deck("finned_store_2000lb.toml");
+  struct Case {
+    const char* name;
+    const char* text;
+    const char* key;
+  };
+  const Case cases[] = {
+      {"unknown_key", "[store]\nweight_lbs = 2000.0\n", "store.weight_lbs"},
+      {"wrong_type", "[store]\nweight_lb = \"heavy\"\n", "store.weight_lb"},
+      {"negative_mass", "[store]\nweight_lb = -5.0\n", "store.weight_lb"},
+      {"inertia_not_pd", "[store]\nixx_slugft2 = 1.0\niyy_slugft2 = 1.0\nizz_slugft2 = 1.0\n"
+                         "ixy_slugft2 = 2.0\n", "store.ixx_slugft2"},
+      {"nan_polynomial", "[ejector.forward]\npoly1_lb = [2400.0, nan, 0.0, 0.0, 0.0, 0.0]\n",
+       "ejector.forward.poly1_lb"},
+  };
+  for (const Case& c : cases) {
+    const std::string deck = Write(std::string(c.name) + ".toml", c.text);
+    const Result r = Storesep("run " + base + " " + deck + " -o " + Path(std::string(c.name) + ".h5"));
+    EXPECT_EQ(r.exit_code, 2) << c.name << ": " << r.output;
+    EXPECT_THAT(r.output, HasSubstr(deck)) << c.name;
+    EXPECT_THAT(r.output, HasSubstr(c.key)) << c.name;
+    EXPECT_FALSE(fs::exists(Path(std::string(c.name) + ".h5"))) << c.name;
+  }
+  // A missing required key, in a deck that is complete otherwise.
+  std::ifstream in(Deck("free_fall.toml"));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto at = text.find("weight_lb = 2000.0");
+  ASSERT_NE(at, std::string::npos);
+  text.erase(at, std::string("weight_lb = 2000.0").size());
+  const std::string deck = Write("missing.toml", text);
+  const Result r = Storesep("run " + deck + " -o " + Path("missing.h5"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("store.weight_lb"));
+  EXPECT_THAT(r.output, HasSubstr(deck));
+}
+
+TEST_F(CliTest, UsageErrorsExitWithCode2) {
+  EXPECT_EQ(Storesep("").exit_code, 2);
+  EXPECT_EQ(Storesep("run").exit_code, 2);
+  EXPECT_EQ(Storesep("frobnicate").exit_code, 2);
+  EXPECT_EQ(Storesep("show " + Write("not.h5", "not hdf5")).exit_code, 2);
+}
+
+TEST_F(CliTest, DemoRunsTheBuiltInCase) {
+  const Result r = Storesep("demo --out " + Path("demo"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(Path("demo/sample.h5")));
+}
+
+}  // namespace
