@@ -1,0 +1,241 @@
+#include "storesep/core/config.hpp"
+
+#include <fmt/core.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "storesep/core/atmosphere.hpp"
+
+namespace storesep::core {
+namespace {
+
+// Collects one message per problem, each starting with the deck key so that a
+// deck can map it back to the file and line that set the key (deck.cpp).
+class Checker {
+ public:
+  explicit Checker(std::vector<std::string>* out) : out_(out) {}
+
+  void Add(std::string_view key, std::string_view what) {
+    out_->push_back(fmt::format("{} {}", key, what));
+  }
+
+  // True if v is finite; otherwise records "KEY must be finite (got nan)".
+  bool Finite(std::string_view key, double v) {
+    if (std::isfinite(v)) return true;
+    Add(key, fmt::format("must be finite (got {})", v));
+    return false;
+  }
+
+  void FiniteArray(std::string_view key, const double* v, int n) {
+    for (int i = 0; i < n; ++i) Finite(fmt::format("{}[{}]", key, i), v[i]);
+  }
+
+  bool Positive(std::string_view key, double v) {
+    if (!Finite(key, v)) return false;
+    if (v > 0.0) return true;
+    Add(key, fmt::format("must be > 0 (got {})", v));
+    return false;
+  }
+
+  void NonNegative(std::string_view key, double v) {
+    if (Finite(key, v) && v < 0.0) Add(key, fmt::format("must be >= 0 (got {})", v));
+  }
+
+  void InRange(std::string_view key, double v, double lo, double hi, std::string_view why) {
+    if (Finite(key, v) && (v < lo || v > hi)) {
+      Add(key, fmt::format("must be within [{}, {}]{} (got {})", lo, hi, why, v));
+    }
+  }
+
+ private:
+  std::vector<std::string>* out_;
+};
+
+const char* PistonCutoffKey(EjectMode mode, bool forward) {
+  if (mode == EjectMode::kTime) {
+    return forward ? "ejector.forward.cutoff_s" : "ejector.aft.cutoff_s";
+  }
+  return forward ? "ejector.forward.cutoff_ft" : "ejector.aft.cutoff_ft";
+}
+
+const char* PistonBreakpointKey(EjectMode mode, bool forward) {
+  if (mode == EjectMode::kStroke) {
+    return forward ? "ejector.forward.breakpoint_ft" : "ejector.aft.breakpoint_ft";
+  }
+  return forward ? "ejector.forward.breakpoint_s" : "ejector.aft.breakpoint_s";
+}
+
+void CheckStore(const StoreConfig& s, Checker& c) {
+  c.Positive("store.weight_lb", s.weight_lb);
+  const bool diagonal_ok = c.Positive("store.ixx_slugft2", s.ixx_slugft2) &
+                           c.Positive("store.iyy_slugft2", s.iyy_slugft2) &
+                           c.Positive("store.izz_slugft2", s.izz_slugft2);
+  const bool products_ok = c.Finite("store.ixy_slugft2", s.ixy_slugft2) &
+                           c.Finite("store.ixz_slugft2", s.ixz_slugft2) &
+                           c.Finite("store.iyz_slugft2", s.iyz_slugft2);
+  if (diagonal_ok && products_ok) {
+    // App. A-3 inertia matrix, products of inertia negated off the diagonal.
+    Eigen::Matrix3d I;
+    I << s.ixx_slugft2, -s.ixy_slugft2, -s.ixz_slugft2,  //
+        -s.ixy_slugft2, s.iyy_slugft2, -s.iyz_slugft2,   //
+        -s.ixz_slugft2, -s.iyz_slugft2, s.izz_slugft2;
+    const Eigen::Vector3d principal =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(I).eigenvalues();
+    if (!(principal.minCoeff() > 0.0)) {
+      c.Add("store.ixx_slugft2",
+            fmt::format("store inertia matrix is not positive definite (principal moments {:.6g}, "
+                        "{:.6g}, {:.6g} slug-ft2; [I] holds -I_XY, -I_XZ, -I_YZ off the diagonal, "
+                        "App. A-3)",
+                        principal(0), principal(1), principal(2)));
+    }
+  }
+  c.Finite("store.x_cg_ft", s.x_cg_ft);
+  c.Positive("store.length_ft", s.length_ft);
+  c.Positive("store.ref_area_ft2", s.ref_area_ft2);
+  c.Positive("store.l1_ft", s.l1_ft);
+  c.Positive("store.l2_ft", s.l2_ft);
+  c.Positive("store.l3_ft", s.l3_ft);
+  c.Finite("store.clp_per_rad", s.clp_per_rad);
+  c.Finite("store.cmq_per_rad", s.cmq_per_rad);
+  c.Finite("store.cnr_per_rad", s.cnr_per_rad);
+  c.Finite("store.dx_m_cg_ft", s.dx_m_cg_ft);
+  c.Finite("store.dx_n_cg_ft", s.dx_n_cg_ft);
+}
+
+void CheckFlight(const FlightConfig& f, Checker& c) {
+  if (c.Positive("flight.mach", f.mach) && f.mach > 5.0) {
+    c.Add("flight.mach", fmt::format("must be <= 5 (got {})", f.mach));
+  }
+  c.InRange("flight.altitude_ft", f.altitude_ft, 0.0, kAtmosphereCeiling_ft,
+            " ft, the App. A standard-atmosphere fit");
+  c.InRange("flight.dive_deg", f.dive_deg, -90.0, 90.0, " deg");
+  c.InRange("flight.bank_deg", f.bank_deg, -180.0, 180.0, " deg");
+  c.Finite("flight.aircraft_alpha_deg", f.aircraft_alpha_deg);
+  c.Finite("flight.aircraft_beta_deg", f.aircraft_beta_deg);
+}
+
+void CheckThrust(const ThrustConfig& t, Checker& c) {
+  c.FiniteArray("thrust.poly1_lb", t.poly1_lb.data(), 6);
+  c.FiniteArray("thrust.poly2_lb", t.poly2_lb.data(), 6);
+  if (t.breakpoint_s) c.Finite("thrust.breakpoint_s", *t.breakpoint_s);
+  c.NonNegative("thrust.delay_s", t.delay_s);
+  c.Finite("thrust.lanyard_length_ft", t.lanyard_length_ft);
+  c.Finite("thrust.jet_damping_roll_fts", t.jet_damping_roll_fts);
+  c.Finite("thrust.jet_damping_pitch_fts", t.jet_damping_pitch_fts);
+  c.Finite("thrust.jet_damping_yaw_fts", t.jet_damping_yaw_fts);
+}
+
+void CheckEjector(const EjectorConfig& e, Checker& c) {
+  c.Finite("ejector.x_fe_ft", e.x_fe_ft);
+  c.Finite("ejector.dx_ae_ft", e.dx_ae_ft);
+  c.Finite("ejector.omega_m_deg", e.omega_m_deg);
+  for (const bool forward : {true, false}) {
+    const EjectorPiston& piston = forward ? e.forward : e.aft;
+    const std::string prefix = forward ? "ejector.forward" : "ejector.aft";
+    c.FiniteArray(prefix + ".poly1_lb", piston.poly1_lb.data(), 6);
+    c.FiniteArray(prefix + ".poly2_lb", piston.poly2_lb.data(), 6);
+    if (piston.breakpoint) c.Finite(PistonBreakpointKey(e.mode, forward), *piston.breakpoint);
+    if (e.mode == EjectMode::kNone) {
+      c.Finite(PistonCutoffKey(e.mode, forward), piston.cutoff);
+    } else {
+      c.Positive(PistonCutoffKey(e.mode, forward), piston.cutoff);
+    }
+  }
+}
+
+void CheckIntegration(const IntegrationConfig& i, Checker& c) {
+  if (c.Positive("integration.dt_s", i.dt_s) && i.dt_s > 0.1) {
+    c.Add("integration.dt_s", fmt::format("must be <= 0.1 s (got {})", i.dt_s));
+  }
+  if (i.kint < 1) {
+    c.Add("integration.kint", fmt::format("must be >= 1 (got {})", i.kint));
+  } else if (i.kint != 1 && i.kint % 2 != 0) {
+    c.Add("integration.kint",
+          fmt::format("must be 1 or even (Vol. II Fig. 13: integrations per data cycle, if not 1, "
+                      "must be an even number) (got {})",
+                      i.kint));
+  }
+  if (i.step == StepOption::kNone) {
+    c.Finite("integration.zstep_ft", i.zstep_ft);
+  } else if (c.Finite("integration.zstep_ft", i.zstep_ft) && !(i.zstep_ft > 0.0)) {
+    c.Add("integration.zstep_ft",
+          fmt::format("must be > 0 when integration.step is not 'none' (got {})", i.zstep_ft));
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
+  std::vector<std::string> problems;
+  Checker c(&problems);
+  CheckStore(config.store, c);
+  CheckFlight(config.flight, c);
+
+  const CarriageConfig& carriage = config.carriage;
+  c.Finite("carriage.incidence_pitch_deg", carriage.incidence_pitch_deg);
+  c.Finite("carriage.incidence_yaw_deg", carriage.incidence_yaw_deg);
+  c.Finite("carriage.incidence_roll_deg", carriage.incidence_roll_deg);
+
+  const InitialConfig& initial = config.initial;
+  const bool t0_ok = c.Finite("initial.t_s", initial.t_s);
+  c.Finite("initial.u_fps", initial.u_fps);
+  c.Finite("initial.v_fps", initial.v_fps);
+  c.Finite("initial.w_fps", initial.w_fps);
+  c.Finite("initial.p_degps", initial.p_degps);
+  c.Finite("initial.q_degps", initial.q_degps);
+  c.Finite("initial.r_degps", initial.r_degps);
+
+  const OffsetConfig& o = config.offsets;
+  c.Finite("offsets.normal", o.normal);
+  c.Finite("offsets.side", o.side);
+  c.Finite("offsets.axial", o.axial);
+  c.Finite("offsets.roll", o.roll);
+  c.Finite("offsets.pitch", o.pitch);
+  c.Finite("offsets.yaw", o.yaw);
+  c.Finite("offsets.axial_ramp_per_s", o.axial_ramp_per_s);
+  c.Finite("offsets.axial_ramp_delay_s", o.axial_ramp_delay_s);
+  if (o.axial_max) c.Finite("offsets.axial_max", *o.axial_max);
+
+  CheckThrust(config.thrust, c);
+  CheckEjector(config.ejector, c);
+  c.FiniteArray("lanyard.store_point_ft", config.lanyard.store_point_B_ft.data(), 3);
+  c.FiniteArray("lanyard.aircraft_point_ft", config.lanyard.aircraft_point_B_ft.data(), 3);
+  CheckIntegration(config.integration, c);
+
+  const TerminationConfig& term = config.termination;
+  if (c.Finite("termination.t_final_s", term.t_final_s) && t0_ok &&
+      !(term.t_final_s > initial.t_s)) {
+    c.Add("termination.t_final_s",
+          fmt::format("must be > initial.t_s = {} s (got {})", initial.t_s, term.t_final_s));
+  }
+  if (term.max_miss_distance_ft) {
+    c.Positive("termination.max_miss_distance_ft", *term.max_miss_distance_ft);
+  }
+  if (term.max_attitude_deg) c.Positive("termination.max_attitude_deg", *term.max_attitude_deg);
+
+  if (config.aero.source.empty()) c.Add("aero.source", "must name an aero source (got '')");
+  const ClosedFormAeroConfig& a = config.aero.closed_form;
+  c.Finite("aero.closed_form.normal0", a.normal0);
+  c.Finite("aero.closed_form.side0", a.side0);
+  c.Finite("aero.closed_form.axial0", a.axial0);
+  c.Finite("aero.closed_form.roll0", a.roll0);
+  c.Finite("aero.closed_form.pitch0", a.pitch0);
+  c.Finite("aero.closed_form.yaw0", a.yaw0);
+  c.Finite("aero.closed_form.normal_alpha_per_rad", a.normal_alpha_per_rad);
+  c.Finite("aero.closed_form.pitch_alpha_per_rad", a.pitch_alpha_per_rad);
+  c.Finite("aero.closed_form.side_beta_per_rad", a.side_beta_per_rad);
+  c.Finite("aero.closed_form.yaw_beta_per_rad", a.yaw_beta_per_rad);
+  c.Finite("aero.closed_form.roll_beta_per_rad", a.roll_beta_per_rad);
+  c.Finite("aero.closed_form.dalpha_carriage_deg", a.dalpha_carriage_deg);
+  c.Finite("aero.closed_form.dbeta_carriage_deg", a.dbeta_carriage_deg);
+  c.Finite("aero.closed_form.dpitch_carriage", a.dpitch_carriage);
+  c.Finite("aero.closed_form.dyaw_carriage", a.dyaw_carriage);
+  c.Positive("aero.closed_form.decay_length_ft", a.decay_length_ft);
+  return problems;
+}
+
+}  // namespace storesep::core
