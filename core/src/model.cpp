@@ -281,6 +281,46 @@ void TrajectoryModel::Commit(double t, const StateVector& P, ModuleFlags* flags)
   if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
 }
 
+void TrajectoryModel::Events(double t, const StateVector& P, const ModuleFlags& flags,
+                             double* g) const {
+  for (int i = 0; i < kEventCount; ++i) g[i] = 1.0;
+  const EjectorConfig& e = config_.ejector;
+  if (e.mode != EjectMode::kNone) {
+    const auto [stroke1, stroke2] = EjectorStrokes(Convert(t, P));
+    const bool by_time = e.mode != EjectMode::kStroke;  // force polynomial variable
+    const double x1 = by_time ? t : stroke1, x2 = by_time ? t : stroke2;
+    if (e.forward.breakpoint) g[0] = x1 - *e.forward.breakpoint;
+    if (e.aft.breakpoint) g[1] = x2 - *e.aft.breakpoint;
+    if (e.mode == EjectMode::kTime) {
+      g[2] = t - e.forward.cutoff;
+      g[3] = t - e.aft.cutoff;
+    } else {
+      if (!flags.ejector1_cut) g[2] = stroke1 - e.forward.cutoff;
+      if (!flags.ejector2_cut) g[3] = stroke2 - e.aft.cutoff;
+    }
+  }
+  const ThrustConfig& th = config_.thrust;
+  std::optional<double> onset;
+  switch (th.mode) {
+    case ThrustMode::kNone: break;
+    case ThrustMode::kNoDelay: onset = 0.0; break;
+    case ThrustMode::kTimeDelay: onset = th.delay_s; break;
+    case ThrustMode::kLanyardThenTime:
+      if (flags.lanyard_pull_s) {
+        onset = *flags.lanyard_pull_s + th.delay_s;
+      } else {
+        g[4] = Convert(t, P).lanyard_ft - th.lanyard_length_ft;
+      }
+      break;
+  }
+  if (onset) {
+    g[5] = t - *onset;
+    if (th.breakpoint_s) g[6] = t - *onset - *th.breakpoint_s;
+  }
+  const OffsetConfig& o = config_.offsets;
+  if (o.axial_ramp_per_s != 0.0) g[7] = t - o.axial_ramp_delay_s;
+}
+
 void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficients& Cx,
                                 const ModuleFlags& flags, TrajectoryPoint* point) const {
   const Kinematics k = Convert(t, P);

@@ -10,14 +10,6 @@ namespace storesep::core {
 
 namespace {
 
-AdamsMoultonOptions OptionsFor(const RunConfig& config) {
-  AdamsMoultonOptions o;
-  o.dt_s = config.integration.dt_s;
-  o.kint = config.integration.kint;
-  o.sampling = config.integration.sampling;
-  return o;
-}
-
 const char* SamplingName(Sampling s) {
   return s == Sampling::kContinuous ? "continuous" : "data_cycle";
 }
@@ -36,7 +28,7 @@ const char* StepName(StepOption s) {
 std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunConfig& c) {
   const IntegrationConfig& i = c.integration;
   return {
-      {"method", "adams-moulton (RK4 start, ABM4 predictor-corrector, Vol. II Section 3.5)"},
+      {"method", IntegratorMethodName(i.method)},
       {"dt_s", fmt::format("{:.17g}", i.dt_s)},
       {"kint", std::to_string(i.kint)},
       {"data_cycle_s", fmt::format("{:.17g}", i.dt_s * i.kint)},
@@ -49,15 +41,14 @@ std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunCon
 
 Simulation::Simulation(const RunConfig& config, const AeroSource& aero)
     : model_(config), aero_(aero), label_(aero.Label()) {
-  integrator_ = std::make_unique<AdamsMoultonIntegrator>(this, OptionsFor(config), model_.t0(),
-                                                         model_.InitialState());
+  integrator_ = MakeIntegrator(this, config.integration, model_.t0(), model_.InitialState());
   model_.Commit(t(), P(), &flags_);
 }
 
 Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
                        const StateSnapshot& snapshot)
     : model_(config), aero_(aero), label_(aero.Label()) {
-  integrator_ = std::make_unique<AdamsMoultonIntegrator>(this, snapshot);
+  integrator_ = RestoreIntegrator(this, snapshot);
   auto integer = [&](const char* key) {
     const auto it = snapshot.integers.find(key);
     if (it == snapshot.integers.end()) throw std::runtime_error(std::string("snapshot lacks ") + key);

@@ -1,7 +1,7 @@
 // The integration scheme's own properties: data-cycle (multiple-pass) mode
 // against continuous sampling, the data schedule, resuming from a snapshot,
 // STEP doubling, and no allocation in the integration loop.
-#include "storesep/core/integrator.hpp"
+#include "storesep/core/adams_moulton.hpp"
 
 #include <gtest/gtest.h>
 

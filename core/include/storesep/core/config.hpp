@@ -147,7 +147,13 @@ enum class Sampling {
 /// Fig. 14 data cycle/integration interval increase option (STEP).
 enum class StepOption { kNone = 0, kDoubleBoth = 1, kDoubleDataCycle = 2 };
 
+/// Which integrator a run uses (Adams-Moulton is the report's; CVODE cross-checks it).
+enum class IntegratorMethod { kAdamsMoulton, kCvodeAdams, kCvodeBdf };
+
 struct IntegrationConfig {
+  IntegratorMethod method = IntegratorMethod::kAdamsMoulton;
+  double rtol = 1e-10;   ///< CVODE relative tolerance
+  double atol = 1e-12;   ///< CVODE absolute tolerance (all states, their own units)
   double dt_s = 0.001;   ///< delta t, integration time increment
   int kint = 1;          ///< K_int, integrations per data cycle (even if not 1)
   Sampling sampling = Sampling::kDataCycle;

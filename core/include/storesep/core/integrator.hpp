@@ -1,26 +1,10 @@
 #pragma once
-// Integration and extrapolation of Vol. II Section 3.5 (Figs. 11-14), rebuilt
-// from the text because the flow diagrams did not survive OCR (docs/integration.md):
-//
-// * Runge-Kutta start: passes 1-4 advance half steps (delta t / 2), pass 5 a full
-//   step; the derivative history then holds f at t, t - dt, t - 2 dt, t - 3 dt and
-//   the fourth-order Adams-Bashforth predictor / Adams-Moulton corrector takes
-//   over: two evaluations of the trajectory equations per step.
-// * Evaluations after a time advance (predictor point, RK stages) use quadratic
-//   extrapolation (Fig. 12) of the last three accepted coefficient values, with
-//   their actual (at first uneven) time spacing.
-// * Multiple-pass integration (Fig. 13): the aero source is sampled at data
-//   points, every K_int integrations (half data cycles for the first four,
-//   mirroring the RK start); accepted points in between get pseudo data, a
-//   quadratic extrapolation of the tunnel data file (last three data points).
-// * STEP (Fig. 14): the data cycle (and the integration step) can be doubled
-//   once the derivative, extrapolator and tunnel-data stacks hold values at
-//   the doubled spacing.
-//
-// Time is kept as an integer count of ticks of delta t_o / 2 so that data
-// points fall exactly on integration points.
-#include <array>
+// The integrator interface of the trajectory core. Two implementations: the
+// Adams-Moulton scheme of Vol. II Section 3.5 (adams_moulton.hpp) and CVODE
+// (cvode_integrator.hpp), which cross-checks it. Both drive the identical
+// right-hand side through IntegratedSystem.
 #include <cstdint>
+#include <memory>
 
 #include "storesep/core/aero_source.hpp"
 #include "storesep/core/coefficients.hpp"
@@ -30,7 +14,7 @@
 
 namespace storesep::core {
 
-/// What the integrator integrates.
+/// What an integrator integrates.
 class IntegratedSystem {
  public:
   virtual ~IntegratedSystem() = default;
@@ -39,104 +23,55 @@ class IntegratedSystem {
                           StateVector* Pdot) = 0;
   /// Measured (rig) or model coefficients at (t, P).
   virtual AeroSample Sample(double t, const StateVector& P) = 0;
-};
-
-struct AdamsMoultonOptions {
-  double dt_s = 0.001;  ///< delta t, integration time increment at start
-  int kint = 1;         ///< K_int, integrations per data cycle: 1 or even
-  Sampling sampling = Sampling::kDataCycle;
-  /// Empty if valid, else what is wrong.
-  std::string Validate() const;
+  /// Number of event functions (constant for a run).
+  virtual int EventCount() const { return 0; }
+  /// Fills g[0..EventCount()) with functions of (t, P) that change sign where the
+  /// right-hand side jumps (ejector cutoff, thrust onset, lanyard pull, ...),
+  /// given the module flags latched so far. An integrator that locates roots
+  /// stops there so that no step straddles a discontinuity.
+  virtual void Events(double /*t*/, const StateVector& /*P*/, double* /*g*/) {}
 };
 
 enum class StepStatus { kOk, kNonFinite };
 
-class AdamsMoultonIntegrator {
+class TrajectoryIntegrator {
  public:
-  /// Starts at (t0, P0): samples the source there (the first data point) and
-  /// evaluates the first derivative. Throws std::invalid_argument for invalid options.
-  AdamsMoultonIntegrator(IntegratedSystem* system, const AdamsMoultonOptions& options, double t0,
-                         const StateVector& P0);
-
-  /// Restores an integrator from a snapshot written by Save: continues exactly
-  /// as the saved one would have.
-  AdamsMoultonIntegrator(IntegratedSystem* system, const StateSnapshot& snapshot);
-
-  /// One integration pass. On kNonFinite nothing changes: the integrator stays
-  /// at its last good point.
-  StepStatus Step();
-
-  double t() const { return t0_ + static_cast<double>(tick_) * tick_s_; }
-  const StateVector& P() const { return P_; }
-  const StateVector& Pdot() const { return history_[head(history_count_, 0)].f; }
-  const Coefficients& C() const { return C_; }
-  bool extrapolated() const { return extrapolated_; }
-  bool at_data_point() const { return tick_ == last_data_tick_; }
-  std::int64_t pass() const { return npass_; }
-  double dt() const { return static_cast<double>(step_ticks_) * tick_s_; }
-  int kint() const { return static_cast<int>(data_ticks_ / step_ticks_); }
-  double data_cycle() const { return static_cast<double>(data_ticks_) * tick_s_; }
-  /// Time resolution of the integrator's clock (half the initial step), s.
-  double tick_s() const { return tick_s_; }
-
-  /// Fig. 14: true if the data cycle (and with `both` the integration step)
-  /// may be doubled now: at a data point, after the start, with the stacks
-  /// holding values at the doubled spacing.
-  bool CanDouble(bool both) const;
-  /// Doubles the data cycle, and the integration step too if `both`.
-  /// Precondition: CanDouble(both).
-  void Double(bool both);
-
-  /// Everything needed to continue exactly, under keys "am.*".
-  void Save(StateSnapshot* snapshot) const;
-
- private:
-  static constexpr int kHistory = 16;  ///< derivative history depth (>= 7 at even spacing)
-  static constexpr int kStack = 5;     ///< extrapolator / tunnel-data stack depth
-
-  struct Derivative {
-    std::int64_t tick = 0;
-    StateVector f;
-  };
-  struct CoefficientValue {
-    std::int64_t tick = 0;
-    Coefficients c;
-  };
-
-  static int head(int count, int back) { return (count - 1 - back) % kHistory; }
-  const StateVector* FindDerivative(std::int64_t tick) const;
-  Coefficients StageCoefficients(double t, const StateVector& P);
-  Coefficients Extrapolate(const std::array<CoefficientValue, kStack>& stack, int count,
-                           double t) const;
-  StepStatus RungeKutta(std::int64_t h_ticks);
-  StepStatus AdamsMoulton();
-  StepStatus Accept(std::int64_t tick, const StateVector& P);
-  static void Push(std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t tick,
-                   const Coefficients& c);
-  static bool StackHas(const std::array<CoefficientValue, kStack>& stack, int count,
-                       std::int64_t tick);
-  double TickTime(std::int64_t tick) const { return t0_ + static_cast<double>(tick) * tick_s_; }
-
-  IntegratedSystem* system_;
-  Sampling sampling_ = Sampling::kDataCycle;
-  double t0_ = 0.0;
-  double tick_s_ = 0.0;
-  std::int64_t tick_ = 0;
-  std::int64_t step_ticks_ = 2;   ///< delta t in ticks
-  std::int64_t data_ticks_ = 2;   ///< Delta t (data cycle) in ticks
-  std::int64_t npass_ = 0;        ///< NPASS
-  std::int64_t data_count_ = 0;   ///< data points taken
-  std::int64_t last_data_tick_ = 0;
-  std::int64_t next_data_tick_ = 0;
-  StateVector P_;
-  Coefficients C_;
-  bool extrapolated_ = false;
-  std::array<Derivative, kHistory> history_{};
-  int history_count_ = 0;
-  std::array<CoefficientValue, kStack> extrapolator_{};  ///< Section 3.3 extrapolator file
-  int extrapolator_count_ = 0;
-  std::array<CoefficientValue, kStack> tunnel_{};  ///< Section 3.3 tunnel data file
-  int tunnel_count_ = 0;
+  virtual ~TrajectoryIntegrator() = default;
+  /// Advances to the next accepted point. On kNonFinite nothing changes.
+  virtual StepStatus Step() = 0;
+  virtual double t() const = 0;
+  virtual const StateVector& P() const = 0;
+  /// The "x" coefficients in force at the current point.
+  virtual const Coefficients& C() const = 0;
+  /// The source left its data at the current point.
+  virtual bool extrapolated() const = 0;
+  /// The current point is a data (output) point.
+  virtual bool at_data_point() const = 0;
+  /// Accepted points so far (NPASS).
+  virtual std::int64_t pass() const = 0;
+  /// Current integration step, s (for a variable-step method, the last step).
+  virtual double dt() const = 0;
+  /// Resolution of the integrator's clock, s: times within a quarter of it are equal.
+  virtual double tick_s() const = 0;
+  /// Fig. 14 interval doubling; methods without it never allow it.
+  virtual bool CanDouble(bool /*both*/) const { return false; }
+  virtual void Double(bool /*both*/) {}
+  /// Everything needed to continue exactly.
+  virtual void Save(StateSnapshot* snapshot) const = 0;
 };
+
+/// The integrator `integration.method` names, started at (t0, P0).
+/// Throws std::invalid_argument for invalid integration settings.
+std::unique_ptr<TrajectoryIntegrator> MakeIntegrator(IntegratedSystem* system,
+                                                     const IntegrationConfig& config, double t0,
+                                                     const StateVector& P0);
+
+/// The integrator a snapshot was saved from, continuing from it.
+/// Throws std::runtime_error for a snapshot no integrator recognises.
+std::unique_ptr<TrajectoryIntegrator> RestoreIntegrator(IntegratedSystem* system,
+                                                        const StateSnapshot& snapshot);
+
+/// "adams_moulton", "cvode_adams", "cvode_bdf".
+const char* IntegratorMethodName(IntegratorMethod method);
 
 }  // namespace storesep::core

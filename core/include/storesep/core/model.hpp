@@ -92,6 +92,15 @@ class TrajectoryModel {
   /// lanyard pull (App. F, G).
   void Commit(double t, const StateVector& P, ModuleFlags* flags) const;
 
+  /// Number of event functions (fixed per configuration).
+  static constexpr int kEventCount = 8;
+  /// Functions of (t, P) that change sign where the right-hand side jumps,
+  /// given the flags latched so far (IntegratedSystem::Events): ejector
+  /// breakpoints and cutoffs (App. G), thrust onset and breakpoint (App. F),
+  /// the lanyard pull, the ramp axial-force start (App. D). Events that cannot
+  /// happen any more are a constant 1.
+  void Events(double t, const StateVector& P, const ModuleFlags& flags, double* g) const;
+
   /// Output processing (App. J, Section 3.6): every record column at an accepted point.
   void FillPoint(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,
                  TrajectoryPoint* point) const;

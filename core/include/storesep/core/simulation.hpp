@@ -55,7 +55,7 @@ class Simulation final : public IntegratedSystem {
   double t() const { return integrator_->t(); }
   const StateVector& P() const { return integrator_->P(); }
   const TrajectoryModel& model() const { return model_; }
-  const AdamsMoultonIntegrator& integrator() const { return *integrator_; }
+  const TrajectoryIntegrator& integrator() const { return *integrator_; }
   const ModuleFlags& flags() const { return flags_; }
   const RunSummary& summary() const { return summary_; }
 
@@ -71,6 +71,10 @@ class Simulation final : public IntegratedSystem {
   void Derivative(double t, const StateVector& P, const Coefficients& Cx,
                   StateVector* Pdot) override;
   AeroSample Sample(double t, const StateVector& P) override;
+  int EventCount() const override { return TrajectoryModel::kEventCount; }
+  void Events(double t, const StateVector& P, double* g) override {
+    model_.Events(t, P, flags_, g);
+  }
 
  private:
   /// Termination check at the current point; returns true and fills `out` if the run ends.
@@ -82,7 +86,7 @@ class Simulation final : public IntegratedSystem {
   ModuleFlags flags_;
   bool step_done_ = false;
   RunSummary summary_;
-  std::unique_ptr<AdamsMoultonIntegrator> integrator_;
+  std::unique_ptr<TrajectoryIntegrator> integrator_;
   std::function<void(double, double)> progress_;
   // The conversion-module results of the last sampled state: the derivative at
   // an accepted point is evaluated at the state just sampled, so Convert runs

@@ -1,4 +1,4 @@
-#include "storesep/core/integrator.hpp"
+#include "storesep/core/adams_moulton.hpp"
 
 #include <cmath>
 #include <stdexcept>

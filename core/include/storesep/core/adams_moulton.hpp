@@ -1,0 +1,126 @@
+#pragma once
+// Integration and extrapolation of Vol. II Section 3.5 (Figs. 11-14), rebuilt
+// from the text because the flow diagrams did not survive OCR (docs/integration.md):
+//
+// * Runge-Kutta start: passes 1-4 advance half steps (delta t / 2), pass 5 a full
+//   step; the derivative history then holds f at t, t - dt, t - 2 dt, t - 3 dt and
+//   the fourth-order Adams-Bashforth predictor / Adams-Moulton corrector takes
+//   over: two evaluations of the trajectory equations per step.
+// * Evaluations after a time advance (predictor point, RK stages) use quadratic
+//   extrapolation (Fig. 12) of the last three accepted coefficient values, with
+//   their actual (at first uneven) time spacing.
+// * Multiple-pass integration (Fig. 13): the aero source is sampled at data
+//   points, every K_int integrations (half data cycles for the first four,
+//   mirroring the RK start); accepted points in between get pseudo data, a
+//   quadratic extrapolation of the tunnel data file (last three data points).
+// * STEP (Fig. 14): the data cycle (and the integration step) can be doubled
+//   once the derivative, extrapolator and tunnel-data stacks hold values at
+//   the doubled spacing.
+//
+// Time is kept as an integer count of ticks of delta t_o / 2 so that data
+// points fall exactly on integration points.
+#include <array>
+#include <cstdint>
+
+#include "storesep/core/config.hpp"
+#include "storesep/core/integrator.hpp"
+
+namespace storesep::core {
+
+struct AdamsMoultonOptions {
+  double dt_s = 0.001;  ///< delta t, integration time increment at start
+  int kint = 1;         ///< K_int, integrations per data cycle: 1 or even
+  Sampling sampling = Sampling::kDataCycle;
+  /// Empty if valid, else what is wrong.
+  std::string Validate() const;
+};
+
+class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
+ public:
+  /// Starts at (t0, P0): samples the source there (the first data point) and
+  /// evaluates the first derivative. Throws std::invalid_argument for invalid options.
+  AdamsMoultonIntegrator(IntegratedSystem* system, const AdamsMoultonOptions& options, double t0,
+                         const StateVector& P0);
+
+  /// Restores an integrator from a snapshot written by Save: continues exactly
+  /// as the saved one would have.
+  AdamsMoultonIntegrator(IntegratedSystem* system, const StateSnapshot& snapshot);
+
+  /// One integration pass. On kNonFinite nothing changes: the integrator stays
+  /// at its last good point.
+  StepStatus Step() override;
+
+  double t() const override { return t0_ + static_cast<double>(tick_) * tick_s_; }
+  const StateVector& P() const override { return P_; }
+  const StateVector& Pdot() const { return history_[head(history_count_, 0)].f; }
+  const Coefficients& C() const override { return C_; }
+  bool extrapolated() const override { return extrapolated_; }
+  bool at_data_point() const override { return tick_ == last_data_tick_; }
+  std::int64_t pass() const override { return npass_; }
+  double dt() const override { return static_cast<double>(step_ticks_) * tick_s_; }
+  int kint() const { return static_cast<int>(data_ticks_ / step_ticks_); }
+  double data_cycle() const { return static_cast<double>(data_ticks_) * tick_s_; }
+  /// Time resolution of the integrator's clock (half the initial step), s.
+  double tick_s() const override { return tick_s_; }
+
+  /// Fig. 14: true if the data cycle (and with `both` the integration step)
+  /// may be doubled now: at a data point, after the start, with the stacks
+  /// holding values at the doubled spacing.
+  bool CanDouble(bool both) const override;
+  /// Doubles the data cycle, and the integration step too if `both`.
+  /// Precondition: CanDouble(both).
+  void Double(bool both) override;
+
+  /// Everything needed to continue exactly, under keys "am.*".
+  void Save(StateSnapshot* snapshot) const override;
+
+ private:
+  static constexpr int kHistory = 16;  ///< derivative history depth (>= 7 at even spacing)
+  static constexpr int kStack = 5;     ///< extrapolator / tunnel-data stack depth
+
+  struct Derivative {
+    std::int64_t tick = 0;
+    StateVector f;
+  };
+  struct CoefficientValue {
+    std::int64_t tick = 0;
+    Coefficients c;
+  };
+
+  static int head(int count, int back) { return (count - 1 - back) % kHistory; }
+  const StateVector* FindDerivative(std::int64_t tick) const;
+  Coefficients StageCoefficients(double t, const StateVector& P);
+  Coefficients Extrapolate(const std::array<CoefficientValue, kStack>& stack, int count,
+                           double t) const;
+  StepStatus RungeKutta(std::int64_t h_ticks);
+  StepStatus AdamsMoulton();
+  StepStatus Accept(std::int64_t tick, const StateVector& P);
+  static void Push(std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t tick,
+                   const Coefficients& c);
+  static bool StackHas(const std::array<CoefficientValue, kStack>& stack, int count,
+                       std::int64_t tick);
+  double TickTime(std::int64_t tick) const { return t0_ + static_cast<double>(tick) * tick_s_; }
+
+  IntegratedSystem* system_;
+  Sampling sampling_ = Sampling::kDataCycle;
+  double t0_ = 0.0;
+  double tick_s_ = 0.0;
+  std::int64_t tick_ = 0;
+  std::int64_t step_ticks_ = 2;   ///< delta t in ticks
+  std::int64_t data_ticks_ = 2;   ///< Delta t (data cycle) in ticks
+  std::int64_t npass_ = 0;        ///< NPASS
+  std::int64_t data_count_ = 0;   ///< data points taken
+  std::int64_t last_data_tick_ = 0;
+  std::int64_t next_data_tick_ = 0;
+  StateVector P_;
+  Coefficients C_;
+  bool extrapolated_ = false;
+  std::array<Derivative, kHistory> history_{};
+  int history_count_ = 0;
+  std::array<CoefficientValue, kStack> extrapolator_{};  ///< Section 3.3 extrapolator file
+  int extrapolator_count_ = 0;
+  std::array<CoefficientValue, kStack> tunnel_{};  ///< Section 3.3 tunnel data file
+  int tunnel_count_ = 0;
+};
+
+}  // namespace storesep::core

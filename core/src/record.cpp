@@ -1,0 +1,1013 @@
+// Trajectory records: the HDF5 writer and reader, the CSV export and the
+// multi-sink. The file layout is specified in docs/file-formats.md
+// ("Trajectory records (HDF5)"); keep the two in agreement.
+#include "storesep/core/record.hpp"
+
+#include <fmt/format.h>
+#include <hdf5.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <stdexcept>
+#include <string_view>
+
+namespace storesep::core {
+
+namespace {
+
+constexpr std::string_view kFormatName = "storesep-trajectory";
+constexpr std::int64_t kFormatVersion = 1;
+/// Bytes of the fixed-length /points/source strings (NUL-padded, no terminator
+/// needed): "extension" and the other labels fit with room to spare.
+constexpr std::size_t kSourceLabelBytes = 16;
+/// Points per chunk of each /points dataset. 512 doubles = 4 KiB, one file
+/// system page: small enough that a short run does not waste space, large
+/// enough that the chunk index stays small for long runs.
+constexpr hsize_t kChunkPoints = 512;
+
+// --------------------------------------------------------------------------
+// HDF5 wrapper: RAII handles, checked calls, error messages that name the file.
+
+/// Turns HDF5's automatic error-stack printing off for the lifetime of the
+/// guard and restores whatever was set before, so that storesep's own messages
+/// (which carry the HDF5 detail) are the only output and other users of the
+/// library in the process keep their settings.
+class QuietHdf5Errors {
+ public:
+  QuietHdf5Errors() {
+    saved_ok_ = H5Eget_auto2(H5E_DEFAULT, &saved_func_, &saved_data_) >= 0;
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5Errors() {
+    if (saved_ok_) H5Eset_auto2(H5E_DEFAULT, saved_func_, saved_data_);
+  }
+  QuietHdf5Errors(const QuietHdf5Errors&) = delete;
+  QuietHdf5Errors& operator=(const QuietHdf5Errors&) = delete;
+
+ private:
+  H5E_auto2_t saved_func_ = nullptr;
+  void* saved_data_ = nullptr;
+  bool saved_ok_ = false;
+};
+
+/// The most specific message on HDF5's error stack (where the library detected
+/// the problem, e.g. "unable to open file: ... errno = 2"), then clears the stack.
+std::string TakeHdf5ErrorDetail() {
+  std::string detail;
+  auto walk = [](unsigned n, const H5E_error2_t* err, void* data) -> herr_t {
+    if (n == 0 && err != nullptr && err->desc != nullptr) {
+      *static_cast<std::string*>(data) = err->desc;
+    }
+    return 0;
+  };
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, walk, &detail);
+  H5Eclear2(H5E_DEFAULT);
+  return detail;
+}
+
+[[noreturn]] void ThrowHdf5(const std::string& path, std::string_view operation) {
+  const std::string detail = TakeHdf5ErrorDetail();
+  throw std::runtime_error(fmt::format("trajectory record '{}': {} failed{}{}", path, operation,
+                                       detail.empty() ? "" : ": HDF5 says ", detail));
+}
+
+/// HDF5 returns a negative hid_t, herr_t or htri_t on failure.
+template <typename T>
+T Check(T result, const std::string& path, std::string_view operation) {
+  if (result < 0) ThrowHdf5(path, operation);
+  return result;
+}
+
+/// Owns one HDF5 identifier (file, group, dataset, attribute, dataspace,
+/// datatype or property list) and closes it with the matching H5*close.
+/// Close() checks the result; the destructor cannot throw and only closes.
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle() = default;
+  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
+  ~Handle() {
+    if (id_ >= 0) closer_(id_);
+  }
+  Handle(Handle&& other) noexcept : id_(other.id_), closer_(other.closer_) { other.id_ = -1; }
+  Handle& operator=(Handle&& other) noexcept {
+    if (this != &other) {
+      if (id_ >= 0) closer_(id_);
+      id_ = other.id_;
+      closer_ = other.closer_;
+      other.id_ = -1;
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+
+  hid_t get() const { return id_; }
+  void Close(const std::string& path, std::string_view operation) {
+    if (id_ < 0) return;
+    const hid_t id = id_;
+    id_ = -1;
+    Check(closer_(id), path, operation);
+  }
+
+ private:
+  hid_t id_ = -1;
+  Closer closer_ = nullptr;
+};
+
+Handle MakeFile(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Fclose};
+}
+Handle MakeGroup(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Gclose};
+}
+Handle MakeDataset(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Dclose};
+}
+Handle MakeAttribute(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Aclose};
+}
+Handle MakeSpace(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Sclose};
+}
+Handle MakeType(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Tclose};
+}
+Handle MakePlist(hid_t id, const std::string& path, std::string_view op) {
+  return {Check(id, path, op), H5Pclose};
+}
+
+/// File access properties for writing: the latest file format, which SWMR
+/// requires (checksummed metadata, extensible-array chunk indexes).
+Handle LatestFormatAccess(const std::string& path) {
+  Handle fapl = MakePlist(H5Pcreate(H5P_FILE_ACCESS), path, "creating file access properties");
+  Check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_LATEST, H5F_LIBVER_LATEST), path,
+        "requesting the latest file format");
+  return fapl;
+}
+
+/// Variable-length UTF-8 string type: what string attributes and /deck use, so
+/// that h5py and h5dump show them as text of any length.
+Handle VariableStringType(const std::string& path) {
+  Handle type = MakeType(H5Tcopy(H5T_C_S1), path, "creating a string type");
+  Check(H5Tset_size(type.get(), H5T_VARIABLE), path, "creating a string type");
+  Check(H5Tset_cset(type.get(), H5T_CSET_UTF8), path, "creating a string type");
+  return type;
+}
+
+/// The /points/source element type: kSourceLabelBytes bytes, NUL-padded.
+Handle SourceLabelType(const std::string& path) {
+  Handle type = MakeType(H5Tcopy(H5T_C_S1), path, "creating the source label type");
+  Check(H5Tset_size(type.get(), kSourceLabelBytes), path, "creating the source label type");
+  Check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), path, "creating the source label type");
+  Check(H5Tset_cset(type.get(), H5T_CSET_UTF8), path, "creating the source label type");
+  return type;
+}
+
+/// HDF5 strings end at the first NUL, so a string holding one would come back
+/// shorter than it went in: refuse it rather than lose data silently.
+void RequireNoNul(const std::string& value, const std::string& path, std::string_view what) {
+  if (value.find('\0') != std::string::npos) {
+    throw std::invalid_argument(fmt::format(
+        "trajectory record '{}': {} contains a NUL character, which HDF5 strings cannot hold", path,
+        what));
+  }
+}
+
+void WriteStringAttribute(hid_t object, const std::string& name, const std::string& value,
+                          const std::string& path, std::string_view where) {
+  RequireNoNul(value, path, fmt::format("attribute '{}' of {}", name, where));
+  const std::string op = fmt::format("writing string attribute '{}' of {}", name, where);
+  Handle type = VariableStringType(path);
+  Handle space = MakeSpace(H5Screate(H5S_SCALAR), path, op);
+  Handle attr = MakeAttribute(
+      H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
+      op);
+  const char* text = value.c_str();
+  Check(H5Awrite(attr.get(), type.get(), &text), path, op);
+  attr.Close(path, op);
+}
+
+void WriteInt64Attribute(hid_t object, const std::string& name, std::int64_t value,
+                         const std::string& path, std::string_view where) {
+  const std::string op = fmt::format("writing integer attribute '{}' of {}", name, where);
+  Handle space = MakeSpace(H5Screate(H5S_SCALAR), path, op);
+  Handle attr = MakeAttribute(
+      H5Acreate2(object, name.c_str(), H5T_STD_I64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
+      op);
+  Check(H5Awrite(attr.get(), H5T_NATIVE_INT64, &value), path, op);
+  attr.Close(path, op);
+}
+
+void WriteDoubleAttribute(hid_t object, const std::string& name, double value,
+                          const std::string& path, std::string_view where) {
+  const std::string op = fmt::format("writing real attribute '{}' of {}", name, where);
+  Handle space = MakeSpace(H5Screate(H5S_SCALAR), path, op);
+  Handle attr = MakeAttribute(
+      H5Acreate2(object, name.c_str(), H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
+      op);
+  Check(H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value), path, op);
+  attr.Close(path, op);
+}
+
+/// Group creation properties that keep links and attributes in creation order,
+/// so that /points lists columns in kColumns order and /integrator keeps the
+/// order of RecordHeader::integrator.
+Handle CreationOrderGroupProperties(const std::string& path) {
+  Handle gcpl = MakePlist(H5Pcreate(H5P_GROUP_CREATE), path, "creating group properties");
+  Check(H5Pset_link_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED), path,
+        "tracking link creation order");
+  Check(H5Pset_attr_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED), path,
+        "tracking attribute creation order");
+  return gcpl;
+}
+
+/// Group names that HDF5 would take as a path or refuse.
+void RequirePlainName(const std::string& name, const std::string& path, std::string_view what) {
+  if (name.empty() || name == "." || name.find('/') != std::string::npos) {
+    throw std::invalid_argument(fmt::format(
+        "trajectory record '{}': {} name '{}' cannot be an HDF5 name (empty, '.' or contains '/')",
+        path, what, name));
+  }
+}
+
+// --------------------------------------------------------------------------
+// Reading helpers.
+
+/// Reads a scalar string (fixed or variable length) through `read`, which is
+/// H5Aread or H5Dread bound to the object.
+template <typename ReadFn>
+std::string ReadScalarString(hid_t file_type, hid_t space, ReadFn read, const std::string& path,
+                             std::string_view op) {
+  if (H5Tget_class(file_type) != H5T_STRING) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}: not a string", path, op));
+  }
+  if (Check(H5Sget_simple_extent_npoints(space), path, op) != 1) {
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': {}: not a single string", path, op));
+  }
+  if (Check(H5Tis_variable_str(file_type), path, op) > 0) {
+    Handle mem_type = VariableStringType(path);
+    char* text = nullptr;
+    Check(read(mem_type.get(), &text), path, op);
+    std::string value = text != nullptr ? std::string(text) : std::string();
+    Check(H5Dvlen_reclaim(mem_type.get(), space, H5P_DEFAULT, &text), path, op);
+    return value;
+  }
+  const std::size_t size = H5Tget_size(file_type);
+  if (size == 0) ThrowHdf5(path, op);
+  Handle mem_type = MakeType(H5Tcopy(file_type), path, op);
+  std::string buffer(size, '\0');
+  Check(read(mem_type.get(), buffer.data()), path, op);
+  const H5T_str_t pad = H5Tget_strpad(file_type);
+  if (pad == H5T_STR_ERROR) ThrowHdf5(path, op);
+  if (pad == H5T_STR_SPACEPAD) {
+    buffer.erase(buffer.find_last_not_of(' ') + 1);
+  } else {
+    // NULLTERM and NULLPAD: the text ends at the first NUL, if any.
+    buffer.resize(std::strlen(buffer.c_str()));
+  }
+  return buffer;
+}
+
+bool HasAttribute(hid_t object, const char* name, const std::string& path) {
+  return Check(H5Aexists(object, name), path, fmt::format("looking for attribute '{}'", name)) > 0;
+}
+
+std::string ReadStringAttribute(hid_t object, const std::string& name, const std::string& path,
+                                std::string_view where) {
+  const std::string op = fmt::format("reading string attribute '{}' of {}", name, where);
+  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
+  Handle type = MakeType(H5Aget_type(attr.get()), path, op);
+  Handle space = MakeSpace(H5Aget_space(attr.get()), path, op);
+  return ReadScalarString(
+      type.get(), space.get(),
+      [&](hid_t mem_type, void* buffer) { return H5Aread(attr.get(), mem_type, buffer); }, path,
+      op);
+}
+
+std::int64_t ReadInt64Attribute(hid_t object, const std::string& name, const std::string& path,
+                                std::string_view where) {
+  const std::string op = fmt::format("reading integer attribute '{}' of {}", name, where);
+  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
+  Handle type = MakeType(H5Aget_type(attr.get()), path, op);
+  if (H5Tget_class(type.get()) != H5T_INTEGER) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}: not an integer", path, op));
+  }
+  std::int64_t value = 0;
+  Check(H5Aread(attr.get(), H5T_NATIVE_INT64, &value), path, op);
+  return value;
+}
+
+double ReadDoubleAttribute(hid_t object, const std::string& name, const std::string& path,
+                           std::string_view where) {
+  const std::string op = fmt::format("reading real attribute '{}' of {}", name, where);
+  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
+  double value = 0.0;
+  Check(H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value), path, op);
+  return value;
+}
+
+/// Names of an object's attributes or a group's links, in creation order where
+/// the file tracks it (storesep's writer does) and in name order otherwise.
+std::vector<std::string> AttributeNames(hid_t object, const std::string& path,
+                                        std::string_view where) {
+  struct Collected {
+    std::vector<std::string> names;
+    bool failed = false;
+  };
+  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
+    auto* out = static_cast<Collected*>(data);
+    try {
+      out->names.emplace_back(name);
+      return 0;
+    } catch (...) {
+      out->failed = true;  // Never let a C++ exception cross HDF5's C frames.
+      return -1;
+    }
+  };
+  for (H5_index_t index : {H5_INDEX_CRT_ORDER, H5_INDEX_NAME}) {
+    Collected collected;
+    hsize_t position = 0;
+    if (H5Aiterate2(object, index, H5_ITER_INC, &position, collect, &collected) >= 0) {
+      return collected.names;
+    }
+    if (collected.failed) throw std::bad_alloc();
+    H5Eclear2(H5E_DEFAULT);  // creation order not tracked: fall back to names
+  }
+  ThrowHdf5(path, fmt::format("listing the attributes of {}", where));
+}
+
+std::vector<std::string> LinkNames(hid_t group, const std::string& path, std::string_view where) {
+  struct Collected {
+    std::vector<std::string> names;
+    bool failed = false;
+  };
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+    auto* out = static_cast<Collected*>(data);
+    try {
+      out->names.emplace_back(name);
+      return 0;
+    } catch (...) {
+      out->failed = true;
+      return -1;
+    }
+  };
+  for (H5_index_t index : {H5_INDEX_CRT_ORDER, H5_INDEX_NAME}) {
+    Collected collected;
+    hsize_t position = 0;
+    if (H5Literate(group, index, H5_ITER_INC, &position, collect, &collected) >= 0) {
+      return collected.names;
+    }
+    if (collected.failed) throw std::bad_alloc();
+    H5Eclear2(H5E_DEFAULT);
+  }
+  ThrowHdf5(path, fmt::format("listing the members of {}", where));
+}
+
+/// Reads a 1-D (or scalar) floating-point dataset whole.
+std::vector<double> ReadDoubles(hid_t dataset, const std::string& path, std::string_view what) {
+  const std::string op = fmt::format("reading {}", what);
+  Handle type = MakeType(H5Dget_type(dataset), path, op);
+  if (H5Tget_class(type.get()) != H5T_FLOAT) {
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': {} is not a floating-point dataset", path, what));
+  }
+  Handle space = MakeSpace(H5Dget_space(dataset), path, op);
+  if (Check(H5Sget_simple_extent_ndims(space.get()), path, op) > 1) {
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': {} is not one-dimensional", path, what));
+  }
+  const hssize_t n = Check(H5Sget_simple_extent_npoints(space.get()), path, op);
+  std::vector<double> values(static_cast<std::size_t>(n));
+  if (n > 0) {
+    Check(H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), path,
+          op);
+  }
+  return values;
+}
+
+std::vector<std::string> ReadSourceLabels(hid_t dataset, const std::string& path) {
+  const std::string op = "reading /points/source";
+  Handle type = MakeType(H5Dget_type(dataset), path, op);
+  if (H5Tget_class(type.get()) != H5T_STRING || H5Tis_variable_str(type.get()) != 0) {
+    throw std::runtime_error(fmt::format(
+        "trajectory record '{}': /points/source is not a fixed-length string dataset", path));
+  }
+  const std::size_t size = H5Tget_size(type.get());
+  Handle space = MakeSpace(H5Dget_space(dataset), path, op);
+  const hssize_t n = Check(H5Sget_simple_extent_npoints(space.get()), path, op);
+  std::vector<char> buffer(static_cast<std::size_t>(n) * size);
+  if (n > 0) {
+    Handle mem_type = MakeType(H5Tcopy(type.get()), path, op);
+    Check(H5Dread(dataset, mem_type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()), path, op);
+  }
+  std::vector<std::string> labels;
+  labels.reserve(static_cast<std::size_t>(n));
+  for (hssize_t i = 0; i < n; ++i) {
+    const char* begin = buffer.data() + static_cast<std::size_t>(i) * size;
+    labels.emplace_back(begin, strnlen(begin, size));
+  }
+  return labels;
+}
+
+bool HasLink(hid_t group, const char* name, const std::string& path) {
+  return Check(H5Lexists(group, name, H5P_DEFAULT), path, fmt::format("looking for '{}'", name)) >
+         0;
+}
+
+TerminationKind TerminationKindFromName(const std::string& name, const std::string& path) {
+  for (TerminationKind kind :
+       {TerminationKind::kEndTime, TerminationKind::kMissDistance, TerminationKind::kAttitudeBound,
+        TerminationKind::kNonFinite, TerminationKind::kAborted}) {
+    if (name == TerminationKindName(kind)) return kind;
+  }
+  throw std::runtime_error(
+      fmt::format("trajectory record '{}': unknown termination_kind '{}'", path, name));
+}
+
+// --------------------------------------------------------------------------
+// The HDF5 writer.
+
+class Hdf5RecordWriter final : public RecordSink {
+ public:
+  Hdf5RecordWriter(std::string path, double flush_interval_s)
+      : path_(std::move(path)), flush_interval_(flush_interval_s) {
+    if (!(flush_interval_s >= 0.0) || !std::isfinite(flush_interval_s)) {
+      throw std::invalid_argument(
+          fmt::format("trajectory record '{}': flush interval must be finite and >= 0 s, got {}",
+                      path_, flush_interval_s));
+    }
+    QuietHdf5Errors quiet;
+    // Create the file now so that a bad output path fails before the run starts.
+    Handle fapl = LatestFormatAccess(path_);
+    file_ = MakeFile(H5Fcreate(path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), path_,
+                     "creating the file");
+  }
+
+  ~Hdf5RecordWriter() override {
+    // A run that never reached Finish (exception, abort) still leaves a
+    // readable file: closing a SWMR-write file clears its "open for writing"
+    // flags. Datasets first: the file closes when its last object does.
+    QuietHdf5Errors quiet;
+    for (Handle& dataset : columns_) dataset = Handle();
+    source_ = Handle();
+    file_ = Handle();
+  }
+
+  void Begin(const RecordHeader& header) override {
+    if (state_ != State::kCreated) {
+      throw std::logic_error(
+          fmt::format("trajectory record '{}': Begin called twice or after Finish", path_));
+    }
+    QuietHdf5Errors quiet;
+    const hid_t root = file_.get();
+    WriteStringAttribute(root, "format", std::string(kFormatName), path_, "/");
+    WriteInt64Attribute(root, "format_version", kFormatVersion, path_, "/");
+    WriteStringAttribute(root, "title", header.title, path_, "/");
+    WriteStringAttribute(root, "build_version", header.build_version, path_, "/");
+    WriteStringAttribute(root, "aero_source", header.aero_source, path_, "/");
+    WriteDeck(header.deck_text);
+    WriteIntegrator(header.integrator);
+    CreatePointDatasets();
+    // From here on the file is only ever consistent on disk: SWMR write mode
+    // orders metadata writes so that a reader (or a reader after a SIGKILL)
+    // sees every point up to the last flush. No new object may be created
+    // until the file is closed, hence the reopen in Finish.
+    Check(H5Fstart_swmr_write(file_.get()), path_, "switching to SWMR write mode");
+    last_flush_ = std::chrono::steady_clock::now();
+    state_ = State::kWriting;
+  }
+
+  void Append(const TrajectoryPoint& point) override {
+    if (state_ != State::kWriting) {
+      throw std::logic_error(
+          fmt::format("trajectory record '{}': Append called before Begin or after Finish", path_));
+    }
+    const std::string_view label = point.source;
+    if (label.empty() || label.size() > kSourceLabelBytes ||
+        label.find('\0') != std::string_view::npos) {
+      // An empty label is what an unwritten element reads as (the fill value),
+      // so the reader relies on every written point having one.
+      throw std::invalid_argument(
+          fmt::format("trajectory record '{}': source label '{}' must be 1 to {} bytes without NUL",
+                      path_, label, kSourceLabelBytes));
+    }
+    QuietHdf5Errors quiet;
+    const hsize_t index = n_points_;
+    const hsize_t new_size = n_points_ + 1;
+    for (std::size_t c = 0; c < kNumColumns; ++c) {
+      WriteElement(columns_[c].get(), index, new_size, H5T_NATIVE_DOUBLE, &point.values[c],
+                   kColumns[c].name);
+    }
+    // The label goes last: a point whose label reached the file was complete
+    // when it was written.
+    std::array<char, kSourceLabelBytes> label_bytes{};
+    std::copy(label.begin(), label.end(), label_bytes.begin());
+    WriteElement(source_.get(), index, new_size, source_type_.get(), label_bytes.data(), "source");
+    n_points_ = new_size;
+
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_flush_).count() >= flush_interval_) {
+      if (H5Fflush(file_.get(), H5F_SCOPE_GLOBAL) < 0) {
+        ThrowHdf5(path_, fmt::format("flushing point {} to disk", index));
+      }
+      last_flush_ = now;
+    }
+  }
+
+  void Finish(const Termination& termination, const StateSnapshot& snapshot) override {
+    if (state_ != State::kWriting) {
+      throw std::logic_error(fmt::format(
+          "trajectory record '{}': Finish called before Begin or a second time", path_));
+    }
+    QuietHdf5Errors quiet;
+    state_ = State::kFinished;
+    // SWMR write mode cannot create objects, so close (which flushes and clears
+    // the SWMR flags) and reopen in ordinary read-write mode for the summary.
+    for (Handle& dataset : columns_) dataset.Close(path_, "closing a /points dataset");
+    source_.Close(path_, "closing /points/source");
+    source_type_.Close(path_, "closing the source label type");
+    element_space_.Close(path_, "closing a dataspace");
+    file_.Close(path_, "closing the file after the last point");
+
+    Handle fapl = LatestFormatAccess(path_);
+    file_ = MakeFile(H5Fopen(path_.c_str(), H5F_ACC_RDWR, fapl.get()), path_,
+                     "reopening the file to write the termination and snapshot");
+    const hid_t root = file_.get();
+    WriteStringAttribute(root, "termination_kind", TerminationKindName(termination.kind), path_,
+                         "/");
+    WriteStringAttribute(root, "termination_reason", termination.reason, path_, "/");
+    WriteDoubleAttribute(root, "t_end_s", termination.t_s, path_, "/");
+    WriteSnapshot(snapshot);
+    // Last, so that `finished` promises everything above is in the file.
+    WriteInt64Attribute(root, "finished", 1, path_, "/");
+    file_.Close(path_, "closing the finished file");
+  }
+
+ private:
+  enum class State { kCreated, kWriting, kFinished };
+
+  void WriteDeck(const std::string& deck_text) {
+    RequireNoNul(deck_text, path_, "the deck text");
+    const std::string op = "writing /deck";
+    Handle type = VariableStringType(path_);
+    Handle space = MakeSpace(H5Screate(H5S_SCALAR), path_, op);
+    Handle dataset = MakeDataset(H5Dcreate2(file_.get(), "deck", type.get(), space.get(),
+                                            H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                                 path_, op);
+    const char* text = deck_text.c_str();
+    Check(H5Dwrite(dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &text), path_, op);
+    dataset.Close(path_, op);
+  }
+
+  void WriteIntegrator(const std::vector<std::pair<std::string, std::string>>& settings) {
+    Handle gcpl = CreationOrderGroupProperties(path_);
+    Handle group =
+        MakeGroup(H5Gcreate2(file_.get(), "integrator", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT),
+                  path_, "creating /integrator");
+    for (const auto& [key, value] : settings) {
+      if (key.empty() || key == ".") {
+        throw std::invalid_argument(fmt::format(
+            "trajectory record '{}': integrator setting name '{}' cannot be an HDF5 attribute name",
+            path_, key));
+      }
+      if (HasAttribute(group.get(), key.c_str(), path_)) {
+        throw std::invalid_argument(fmt::format(
+            "trajectory record '{}': integrator setting '{}' appears twice in the header", path_,
+            key));
+      }
+      WriteStringAttribute(group.get(), key, value, path_, "/integrator");
+    }
+    group.Close(path_, "closing /integrator");
+  }
+
+  void CreatePointDatasets() {
+    Handle gcpl = CreationOrderGroupProperties(path_);
+    Handle group =
+        MakeGroup(H5Gcreate2(file_.get(), "points", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
+                  "creating /points");
+    const hsize_t initial_size = 0;
+    const hsize_t max_size = H5S_UNLIMITED;
+    Handle space =
+        MakeSpace(H5Screate_simple(1, &initial_size, &max_size), path_, "creating a dataspace");
+    Handle dcpl = MakePlist(H5Pcreate(H5P_DATASET_CREATE), path_, "creating dataset properties");
+    Check(H5Pset_chunk(dcpl.get(), 1, &kChunkPoints), path_, "setting the /points chunk size");
+
+    for (std::size_t c = 0; c < kNumColumns; ++c) {
+      const std::string name(kColumns[c].name);
+      const std::string op = fmt::format("creating /points/{}", name);
+      columns_[c] = MakeDataset(H5Dcreate2(group.get(), name.c_str(), H5T_IEEE_F64LE, space.get(),
+                                           H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                                path_, op);
+      const std::string where = fmt::format("/points/{}", name);
+      WriteStringAttribute(columns_[c].get(), "units", std::string(kColumns[c].unit), path_, where);
+      WriteStringAttribute(columns_[c].get(), "description", std::string(kColumns[c].description),
+                           path_, where);
+    }
+    source_type_ = SourceLabelType(path_);
+    source_ = MakeDataset(H5Dcreate2(group.get(), "source", source_type_.get(), space.get(),
+                                     H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                          path_, "creating /points/source");
+    WriteStringAttribute(source_.get(), "units", "", path_, "/points/source");
+    WriteStringAttribute(source_.get(), "description",
+                         "where the point's coefficients came from: model, rig, extension, ...",
+                         path_, "/points/source");
+    group.Close(path_, "closing /points");
+
+    const hsize_t one = 1;
+    element_space_ = MakeSpace(H5Screate_simple(1, &one, nullptr), path_, "creating a dataspace");
+  }
+
+  /// Extends `dataset` to `new_size` elements and writes element `index`.
+  /// (The messages are formatted only on failure: this runs for every column
+  /// of every point.)
+  void WriteElement(hid_t dataset, hsize_t index, hsize_t new_size, hid_t mem_type,
+                    const void* value, std::string_view column) {
+    if (H5Dset_extent(dataset, &new_size) < 0) {
+      ThrowHdf5(path_, fmt::format("extending /points/{} to {} points", column, new_size));
+    }
+    Handle file_space = MakeSpace(H5Dget_space(dataset), path_, "getting a dataspace");
+    const hsize_t count = 1;
+    Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &index, nullptr, &count, nullptr),
+          path_, "selecting a point");
+    if (H5Dwrite(dataset, mem_type, element_space_.get(), file_space.get(), H5P_DEFAULT, value) <
+        0) {
+      ThrowHdf5(path_, fmt::format("writing point {} of /points/{}", index, column));
+    }
+  }
+
+  void WriteSnapshot(const StateSnapshot& snapshot) {
+    Handle group =
+        MakeGroup(H5Gcreate2(file_.get(), "snapshot", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), path_,
+                  "creating /snapshot");
+    for (const auto& [name, values] : snapshot.reals) {
+      RequirePlainName(name, path_, "snapshot array");
+      const std::string op = fmt::format("writing /snapshot/{}", name);
+      const hsize_t size = values.size();
+      Handle space = MakeSpace(H5Screate_simple(1, &size, nullptr), path_, op);
+      Handle dataset = MakeDataset(H5Dcreate2(group.get(), name.c_str(), H5T_IEEE_F64LE,
+                                              space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                                   path_, op);
+      if (size > 0) {
+        Check(H5Dwrite(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
+                       values.data()),
+              path_, op);
+      }
+      dataset.Close(path_, op);
+    }
+    for (const auto& [name, value] : snapshot.integers) {
+      RequirePlainName(name, path_, "snapshot integer");
+      WriteInt64Attribute(group.get(), name, value, path_, "/snapshot");
+    }
+    for (const auto& [name, value] : snapshot.strings) {
+      RequirePlainName(name, path_, "snapshot string");
+      if (snapshot.integers.count(name) != 0) {
+        throw std::invalid_argument(
+            fmt::format("trajectory record '{}': snapshot key '{}' is both an integer and a string",
+                        path_, name));
+      }
+      WriteStringAttribute(group.get(), name, value, path_, "/snapshot");
+    }
+    group.Close(path_, "closing /snapshot");
+  }
+
+  std::string path_;
+  double flush_interval_;
+  State state_ = State::kCreated;
+  // Declared before the datasets so that they are destroyed first.
+  Handle file_;
+  std::array<Handle, kNumColumns> columns_;
+  Handle source_;
+  Handle source_type_;
+  Handle element_space_;  ///< memory dataspace of one element, reused by Append
+  hsize_t n_points_ = 0;
+  std::chrono::steady_clock::time_point last_flush_;
+};
+
+// --------------------------------------------------------------------------
+// The CSV export.
+
+/// RFC 4180 quoting, only where a label needs it.
+std::string CsvField(std::string_view text) {
+  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+  std::string quoted = "\"";
+  for (char ch : text) {
+    if (ch == '"') quoted += '"';
+    quoted += ch;
+  }
+  quoted += '"';
+  return quoted;
+}
+
+class CsvRecordWriter final : public RecordSink {
+ public:
+  explicit CsvRecordWriter(std::string path) : path_(std::move(path)) {
+    out_.open(path_, std::ios::out | std::ios::trunc);
+    if (!out_) {
+      throw std::runtime_error(
+          fmt::format("CSV export '{}': cannot open for writing: {}", path_, std::strerror(errno)));
+    }
+    // Column order of every line: the DESIGN.md section 5 columns, `source`,
+    // then the remaining columns in kColumns order.
+    for (std::size_t c = 0; c < kNumRequiredCsvColumns; ++c) order_.push_back(c);
+    order_.push_back(kSourceSlot);
+    for (std::size_t c = kNumRequiredCsvColumns; c < kNumColumns; ++c) order_.push_back(c);
+  }
+
+  void Begin(const RecordHeader&) override {
+    fmt::memory_buffer line;
+    for (std::size_t i = 0; i < order_.size(); ++i) {
+      if (i > 0) line.push_back(',');
+      const std::string_view name = order_[i] == kSourceSlot ? "source" : kColumns[order_[i]].name;
+      line.append(name.data(), name.data() + name.size());
+    }
+    WriteLine(line, "header");
+  }
+
+  void Append(const TrajectoryPoint& point) override {
+    line_.clear();
+    for (std::size_t i = 0; i < order_.size(); ++i) {
+      if (i > 0) line_.push_back(',');
+      if (order_[i] == kSourceSlot) {
+        const std::string field = CsvField(point.source);
+        line_.append(field.data(), field.data() + field.size());
+      } else {
+        // 17 significant digits: every double parses back to the same bits.
+        fmt::format_to(std::back_inserter(line_), "{:.17g}", point.values[order_[i]]);
+      }
+    }
+    WriteLine(line_, "a point");
+  }
+
+  void Finish(const Termination&, const StateSnapshot&) override {
+    out_.close();
+    if (out_.fail()) {
+      throw std::runtime_error(
+          fmt::format("CSV export '{}': closing failed: {}", path_, std::strerror(errno)));
+    }
+  }
+
+ private:
+  static constexpr std::size_t kSourceSlot = std::numeric_limits<std::size_t>::max();
+
+  void WriteLine(const fmt::memory_buffer& line, std::string_view what) {
+    out_.write(line.data(), static_cast<std::streamsize>(line.size()));
+    out_.put('\n');
+    out_.flush();  // each line reaches the file as the run goes
+    if (!out_) {
+      throw std::runtime_error(
+          fmt::format("CSV export '{}': writing {} failed: {}", path_, what, std::strerror(errno)));
+    }
+  }
+
+  std::string path_;
+  std::ofstream out_;
+  std::vector<std::size_t> order_;
+  fmt::memory_buffer line_;
+};
+
+}  // namespace
+
+// ----------------------------------------------------------------------------
+
+const char* TerminationKindName(TerminationKind kind) {
+  switch (kind) {
+    case TerminationKind::kEndTime:
+      return "end_time";
+    case TerminationKind::kMissDistance:
+      return "miss_distance";
+    case TerminationKind::kAttitudeBound:
+      return "attitude_bound";
+    case TerminationKind::kNonFinite:
+      return "non_finite";
+    case TerminationKind::kAborted:
+      return "aborted";
+  }
+  return "unknown";
+}
+
+bool IsNormalTermination(TerminationKind kind) {
+  switch (kind) {
+    case TerminationKind::kEndTime:
+    case TerminationKind::kMissDistance:
+    case TerminationKind::kAttitudeBound:
+      return true;
+    case TerminationKind::kNonFinite:
+    case TerminationKind::kAborted:
+      return false;
+  }
+  return false;
+}
+
+void MultiSink::Begin(const RecordHeader& header) {
+  for (RecordSink* sink : sinks_) sink->Begin(header);
+}
+
+void MultiSink::Append(const TrajectoryPoint& point) {
+  for (RecordSink* sink : sinks_) sink->Append(point);
+}
+
+void MultiSink::Finish(const Termination& termination, const StateSnapshot& snapshot) {
+  // Every sink gets its Finish even if an earlier one fails (a full disk for
+  // the CSV must not leave the HDF5 record unfinished); the first error wins.
+  std::exception_ptr first_error;
+  for (RecordSink* sink : sinks_) {
+    try {
+      sink->Finish(termination, snapshot);
+    } catch (...) {
+      if (!first_error) first_error = std::current_exception();
+    }
+  }
+  if (first_error) std::rethrow_exception(first_error);
+}
+
+std::unique_ptr<RecordSink> MakeHdf5RecordWriter(const std::string& path, double flush_interval_s) {
+  return std::make_unique<Hdf5RecordWriter>(path, flush_interval_s);
+}
+
+std::unique_ptr<RecordSink> MakeCsvRecordWriter(const std::string& path) {
+  return std::make_unique<CsvRecordWriter>(path);
+}
+
+const std::vector<double>& TrajectoryRecord::column(const std::string& name) const {
+  const auto it = columns.find(name);
+  if (it == columns.end()) {
+    throw std::out_of_range(fmt::format("trajectory record has no column '{}'", name));
+  }
+  return it->second;
+}
+
+TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);
+  if (!fs::exists(status)) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': no such file", path));
+  }
+  if (fs::is_directory(status)) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': is a directory", path));
+  }
+  QuietHdf5Errors quiet;
+  const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
+  if (is_hdf5 <= 0) {
+    const std::string detail = TakeHdf5ErrorDetail();
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': not an HDF5 file{}{}", path,
+                    detail.empty() ? "" : " (HDF5 says: ", detail.empty() ? "" : detail + ")"));
+  }
+
+  // A file whose writer was killed is still marked "open for SWMR writing";
+  // HDF5 refuses an ordinary open of it but allows a SWMR read.
+  hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (file_id < 0) {
+    const std::string first_detail = TakeHdf5ErrorDetail();
+    file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, H5P_DEFAULT);
+    if (file_id < 0) {
+      H5Eclear2(H5E_DEFAULT);
+      throw std::runtime_error(
+          fmt::format("trajectory record '{}': opening for reading failed: "
+                      "HDF5 says {}",
+                      path, first_detail));
+    }
+  }
+  Handle file(file_id, H5Fclose);
+  const hid_t root = file.get();
+
+  if (!HasAttribute(root, "format", path)) {
+    throw std::runtime_error(fmt::format(
+        "trajectory record '{}': an HDF5 file but not a storesep trajectory record (no root "
+        "attribute 'format')",
+        path));
+  }
+  const std::string format = ReadStringAttribute(root, "format", path, "/");
+  if (format != kFormatName) {
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': not a storesep trajectory record (format = '{}', "
+                    "expected '{}')",
+                    path, format, kFormatName));
+  }
+  const std::int64_t version = ReadInt64Attribute(root, "format_version", path, "/");
+  if (version != kFormatVersion) {
+    throw std::runtime_error(fmt::format(
+        "trajectory record '{}': format_version {}, but this build of storesep reads version {}",
+        path, version, kFormatVersion));
+  }
+
+  TrajectoryRecord record;
+  record.header.title = ReadStringAttribute(root, "title", path, "/");
+  record.header.build_version = ReadStringAttribute(root, "build_version", path, "/");
+  record.header.aero_source = ReadStringAttribute(root, "aero_source", path, "/");
+  {
+    const std::string op = "reading /deck";
+    Handle deck = MakeDataset(H5Dopen2(root, "deck", H5P_DEFAULT), path, op);
+    Handle type = MakeType(H5Dget_type(deck.get()), path, op);
+    Handle space = MakeSpace(H5Dget_space(deck.get()), path, op);
+    record.header.deck_text = ReadScalarString(
+        type.get(), space.get(),
+        [&](hid_t mem_type, void* buffer) {
+          return H5Dread(deck.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer);
+        },
+        path, op);
+  }
+  {
+    Handle group =
+        MakeGroup(H5Gopen2(root, "integrator", H5P_DEFAULT), path, "opening /integrator");
+    for (const std::string& key : AttributeNames(group.get(), path, "/integrator")) {
+      record.header.integrator.emplace_back(
+          key, ReadStringAttribute(group.get(), key, path, "/integrator"));
+    }
+  }
+
+  // Points. A killed run can leave the datasets with different lengths (each
+  // is extended in turn); only the points present in all of them count, and a
+  // trailing point whose label never reached the file is dropped.
+  {
+    Handle group = MakeGroup(H5Gopen2(root, "points", H5P_DEFAULT), path, "opening /points");
+    bool have_source = false;
+    for (const std::string& name : LinkNames(group.get(), path, "/points")) {
+      const std::string where = fmt::format("/points/{}", name);
+      Handle dataset =
+          MakeDataset(H5Dopen2(group.get(), name.c_str(), H5P_DEFAULT), path, "opening " + where);
+      if (name == "source") {
+        record.sources = ReadSourceLabels(dataset.get(), path);
+        have_source = true;
+        continue;
+      }
+      record.columns[name] = ReadDoubles(dataset.get(), path, where);
+      record.units[name] = HasAttribute(dataset.get(), "units", path)
+                               ? ReadStringAttribute(dataset.get(), "units", path, where)
+                               : std::string();
+      record.column_names.push_back(name);
+    }
+    if (!have_source) {
+      throw std::runtime_error(
+          fmt::format("trajectory record '{}': /points/source is missing", path));
+    }
+    std::size_t n = record.sources.size();
+    for (const auto& [name, values] : record.columns) n = std::min(n, values.size());
+    while (n > 0 && record.sources[n - 1].empty()) --n;
+    record.sources.resize(n);
+    for (auto& [name, values] : record.columns) values.resize(n);
+  }
+
+  record.finished =
+      HasAttribute(root, "finished", path) && ReadInt64Attribute(root, "finished", path, "/") == 1;
+  if (record.finished) {
+    record.termination.kind =
+        TerminationKindFromName(ReadStringAttribute(root, "termination_kind", path, "/"), path);
+    record.termination.reason = ReadStringAttribute(root, "termination_reason", path, "/");
+    record.termination.t_s = ReadDoubleAttribute(root, "t_end_s", path, "/");
+  } else {
+    // No Finish: the run was killed or crashed. Say so rather than leave the
+    // default (a normal end) in place.
+    const auto t = record.columns.find("t_s");
+    record.termination.kind = TerminationKind::kAborted;
+    record.termination.t_s =
+        t != record.columns.end() && !t->second.empty() ? t->second.back() : 0.0;
+    record.termination.reason = fmt::format(
+        "record not finished: the run stopped before writing its end (killed or crashed); "
+        "{} points survive, the last at t = {} s",
+        record.size(), record.termination.t_s);
+  }
+
+  // A snapshot is only complete, and safe to resume from, in a finished record
+  // (Finish writes `finished` after it).
+  if (record.finished && HasLink(root, "snapshot", path)) {
+    Handle group = MakeGroup(H5Gopen2(root, "snapshot", H5P_DEFAULT), path, "opening /snapshot");
+    for (const std::string& name : LinkNames(group.get(), path, "/snapshot")) {
+      const std::string where = fmt::format("/snapshot/{}", name);
+      Handle dataset =
+          MakeDataset(H5Dopen2(group.get(), name.c_str(), H5P_DEFAULT), path, "opening " + where);
+      record.snapshot.reals[name] = ReadDoubles(dataset.get(), path, where);
+    }
+    for (const std::string& name : AttributeNames(group.get(), path, "/snapshot")) {
+      Handle attr = MakeAttribute(H5Aopen(group.get(), name.c_str(), H5P_DEFAULT), path,
+                                  "opening /snapshot attribute " + name);
+      Handle type = MakeType(H5Aget_type(attr.get()), path, "reading /snapshot attribute " + name);
+      const H5T_class_t type_class = H5Tget_class(type.get());
+      if (type_class == H5T_INTEGER) {
+        record.snapshot.integers[name] = ReadInt64Attribute(group.get(), name, path, "/snapshot");
+      } else if (type_class == H5T_STRING) {
+        record.snapshot.strings[name] = ReadStringAttribute(group.get(), name, path, "/snapshot");
+      } else {
+        throw std::runtime_error(fmt::format(
+            "trajectory record '{}': /snapshot attribute '{}' is neither an integer nor a string",
+            path, name));
+      }
+    }
+  }
+  file.Close(path, "closing the file");
+  return record;
+}
+
+}  // namespace storesep::core
