@@ -6,6 +6,7 @@
 #include <string>
 #include <tuple>
 
+#include "storesep/core/staged_release.hpp"
 #include "storesep/core/units.hpp"
 
 namespace storesep::core {
@@ -14,10 +15,27 @@ namespace {
 
 Vec3 ToVec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
 
+/// sin(x)/x - 1 and (1 - cos x)/x, with their series near 0 (no 0/0).
+double SincMinusOne(double x) {
+  return std::abs(x) < 1e-4 ? -x * x / 6.0 * (1.0 - x * x / 20.0) : std::sin(x) / x - 1.0;
+}
+double OneMinusCosOverX(double x) {
+  return std::abs(x) < 1e-4 ? x / 2.0 * (1.0 - x * x / 12.0) : (1.0 - std::cos(x)) / x;
+}
+
+bool IsPivot(MotionOption m) {
+  return m == MotionOption::kPivotPitch || m == MotionOption::kPivotPitchYaw ||
+         m == MotionOption::kPivotPitchYawRoll;
+}
+bool IsRail(MotionOption m) {
+  return m == MotionOption::kRailTranslate || m == MotionOption::kRailPitch ||
+         m == MotionOption::kRailYaw || m == MotionOption::kRailPitchYaw;
+}
 
 }  // namespace
 
-TrajectoryModel::TrajectoryModel(const RunConfig& config) : config_(config) {
+TrajectoryModel::TrajectoryModel(const RunConfig& config, ModuleOverrides overrides)
+    : config_(config), overrides_(std::move(overrides)) {
   const std::vector<std::string> problems = ValidateRunConfig(config);
   if (!problems.empty()) {
     std::string all;
@@ -36,6 +54,12 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config) : config_(config) {
   W_I_ = s.weight_lb * Vec3(std::sin(gamma), std::cos(gamma) * std::sin(bank),
                             std::cos(gamma) * std::cos(bank));
 
+  // Accelerated flight (App. A, Fig. 10): a_Z,p = (1 - N_Z) 32.174 and
+  // q_p = -a_Z,p / U_A; the effective arm R_p = a_Z,p / q_p^2 = -U_A / q_p is
+  // used through the closed forms of AircraftDisplacement below.
+  a_zp_ = (1.0 - f.load_factor) * kGravity_fps2;
+  q_p_ = -a_zp_ / free_stream_.U_fps;
+
   // Inertia matrix with the products entered negatively (App. A).
   inertia_ << s.ixx_slugft2, -s.ixy_slugft2, -s.ixz_slugft2,  //
       -s.ixy_slugft2, s.iyy_slugft2, -s.iyz_slugft2,          //
@@ -46,16 +70,22 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config) : config_(config) {
   // and the sting prebend (App. A-3); without a rig the store's attitude to the
   // flight path at carriage is the aircraft's angle of attack and sideslip plus
   // the store's incidence angles: nu = alpha + I_P, eta = I_Y - beta, omega = I_R.
-  const double nu0 = DegToRad(f.aircraft_alpha_deg + config.carriage.incidence_pitch_deg);
-  const double eta0 = DegToRad(config.carriage.incidence_yaw_deg - f.aircraft_beta_deg);
+  nu0_ = DegToRad(f.aircraft_alpha_deg + config.carriage.incidence_pitch_deg);
+  eta0_ = DegToRad(config.carriage.incidence_yaw_deg - f.aircraft_beta_deg);
   const double omega0 = DegToRad(config.carriage.incidence_roll_deg);
-  R_BI0_ = Tme(nu0, eta0, omega0, Sequence::kPitchYawRoll);
+  R_BC_ = Tme(nu0_, eta0_, omega0, Sequence::kPitchYawRoll);
+  // Postlaunch (POST != 0): the attitude given to the inertial axes (App. A-3).
+  const InitialConfig& ic = config.initial;
+  R_BI0_ = ic.postlaunch ? Tme(DegToRad(ic.nu_deg), DegToRad(ic.eta_deg), DegToRad(ic.omega_deg),
+                               Sequence::kPitchYawRoll)
+                         : R_BC_;
 
   // Pylon axes: X_P along the store axis at release, Y_P parallel to the X_F-Y_F
-  // plane, i.e. the carriage attitude without its roll (App. G Section C: [AA] =
-  // TME(nu_o, eta_o, 0, 1)). Aircraft axes likewise from alpha and beta.
-  R_PI_ = Tme(nu0, eta0, 0.0, Sequence::kPitchYawRoll);
-  R_AI_ = Tme(DegToRad(f.aircraft_alpha_deg), DegToRad(-f.aircraft_beta_deg), 0.0,
+  // plane, fixed to the aircraft: TME(nu_o, eta_o, 0, 1) from the flight axes
+  // (App. G Section C writes TME(nu_o + theta_p, eta_o, 0, 1) from the
+  // inertial axes, which is this times the flight axes' pitch theta_p).
+  R_PF_ = Tme(nu0_, eta0_, 0.0, Sequence::kPitchYawRoll);
+  R_AF_ = Tme(DegToRad(f.aircraft_alpha_deg), DegToRad(-f.aircraft_beta_deg), 0.0,
               Sequence::kPitchYawRoll);
   // Earth axes: X level, Z down. The inertial axes are the earth axes pitched
   // down by the dive angle and rolled by the bank angle, which is what puts the
@@ -71,9 +101,12 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config) : config_(config) {
   cos_omega_m_ = std::cos(DegToRad(e.omega_m_deg));
 
   lanyard_store_B_ = ToVec3(config.lanyard.store_point_B_ft);
-  lanyard_aircraft_I_ = R_BI0_.transpose() * ToVec3(config.lanyard.aircraft_point_B_ft);
+  lanyard_aircraft_F_ = R_BC_.transpose() * ToVec3(config.lanyard.aircraft_point_B_ft);
   nose_B_ = Vec3(s.x_cg_ft, 0.0, 0.0);
   tail_B_ = Vec3(s.x_cg_ft - s.length_ft, 0.0, 0.0);
+  r_o_B_ = config.staging.motion == MotionOption::kEjectorPlane
+               ? Vec3::Zero()  // ejector plane: motion about the cg (Fig. I-3c)
+               : ToVec3(config.staging.center_to_cg_ft);
 }
 
 StateVector TrajectoryModel::InitialState() const {
@@ -82,14 +115,34 @@ StateVector TrajectoryModel::InitialState() const {
   P(state::kU) = ic.u_fps;
   P(state::kV) = ic.v_fps;
   P(state::kW) = ic.w_fps;
-  P(state::kP) = DegToRad(ic.p_degps);
-  P(state::kQ) = DegToRad(ic.q_degps);
-  P(state::kR) = DegToRad(ic.r_degps);
+  P.segment<3>(state::kP) = Vec3(DegToRad(ic.p_degps), DegToRad(ic.q_degps), DegToRad(ic.r_degps));
+  if (ic.postlaunch) {
+    P.segment<3>(state::kXI) = Vec3(ic.x_ft, ic.y_ft, ic.z_ft);
+  } else {
+    // A launch trajectory leaves with the aircraft's pitch rate (App. A-3,
+    // initial store angular rates for accelerated flight).
+    P.segment<3>(state::kP) += R_BI0_ * Vec3(0.0, q_p_, 0.0);
+  }
   Eigen::Map<Mat3>(P.data() + state::kTobody) = R_BI0_;
+  // Hook velocity (P19-P21): v_o = v - w x r_o (Vol. I App. C).
+  P.segment<3>(state::kUHook) =
+      P.segment<3>(state::kU) - P.segment<3>(state::kP).cross(r_o_B_);
   return P;
 }
 
-Kinematics TrajectoryModel::Convert(double /*t*/, const StateVector& P) const {
+ModuleFlags TrajectoryModel::InitialFlags() const {
+  ModuleFlags f;
+  const MotionOption m = config_.staging.motion;
+  // Rails with rotation start in the translate-only phase (MOTION table: their
+  // initial release criterion X_P,1 lets them rotate).
+  f.motion = (m == MotionOption::kRailPitch || m == MotionOption::kRailYaw ||
+              m == MotionOption::kRailPitchYaw)
+                 ? MotionOption::kRailTranslate
+                 : m;
+  return f;
+}
+
+Kinematics TrajectoryModel::Convert(double t, const StateVector& P) const {
   Kinematics k;
   // Pick up integration results (App. C).
   k.v_cg_B = P.segment<3>(state::kU);
@@ -107,14 +160,27 @@ Kinematics TrajectoryModel::Convert(double /*t*/, const StateVector& P) const {
   k.alpha = std::atan2(k.v_air_B.z(), k.v_air_B.x());
   k.beta = std::asin(k.v_air_B.y() / k.U_R);
 
-  // Unaccelerated flight: flight axes coincide with the inertial axes (App. J).
-  k.p_cg_F = k.p_cg_I;
-  k.p_cg_P = R_PI_ * k.p_cg_F;
-  k.R_BP = k.R_BI * R_PI_.transpose();
+  // Store relative to the aircraft (App. J): the flight-axis origin flies a
+  // circle of radius U_A / q_p at U_A while the inertial origin goes straight
+  // on at U_A, so relative to the inertial origin it has moved
+  // (U_A t (sin theta_p / theta_p - 1), 0, -U_A t (1 - cos theta_p) / theta_p);
+  // X_C = X_I + R_p sin theta_p + U_A t and Z_C = Z_I - R_p (1 - cos theta_p)
+  // with R_p = -U_A / q_p, written without the 0/0 of unaccelerated flight.
+  k.theta_p = q_p_ * t;
+  const double Ut = free_stream_.U_fps * t;
+  const Vec3 aircraft_I(Ut * SincMinusOne(k.theta_p), 0.0, -Ut * OneMinusCosOverX(k.theta_p));
+  k.p_cg_NF = k.p_cg_I - aircraft_I;
+  // Flight axes pitched by theta_p from the inertial axes: [AA]' = TME(0, theta_p, 0, 2).
+  k.R_FI = Tme(0.0, k.theta_p, 0.0, Sequence::kEuler);
+  k.R_BF = k.R_BI * k.R_FI.transpose();
+  k.p_cg_F = k.R_FI * k.p_cg_NF;
+  k.p_cg_P = R_PF_ * k.p_cg_F;
+  k.R_BP = k.R_BF * R_PF_.transpose();
 
-  // Lanyard length Z_L,C (App. C).
-  const Vec3 store_point_I = k.p_cg_I + k.R_BI.transpose() * lanyard_store_B_;
-  k.lanyard_ft = (store_point_I - lanyard_aircraft_I_).norm();
+  // Lanyard length Z_L,C (App. C): the aircraft point moves with the
+  // flight-axis origin (the report does not rotate it with theta_p either).
+  const Vec3 store_point_NF = k.p_cg_NF + k.R_BI.transpose() * lanyard_store_B_;
+  k.lanyard_ft = (store_point_NF - lanyard_aircraft_F_).norm();
   return k;
 }
 
@@ -136,13 +202,27 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
 std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) const {
   // App. G Section C: the piston displacement along the ejector line, with
   // Delta theta, Delta psi the store's Euler pitch and yaw relative to the
-  // pylon axes. Unaccelerated flight: R_p (1 - cos theta_p) = 0.
+  // pylon axes and Z_I - R_p (1 - cos theta_p) = Z_C.
   const double dtheta = std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0));
   const double dpsi = std::atan2(k.R_BP(0, 1), k.R_BP(0, 0));
   const double c = std::cos(ejector_roll_), sn = std::sin(ejector_roll_);
-  const double Z = k.p_cg_I.z(), Y = k.p_cg_I.y();
+  const double Z = k.p_cg_NF.z(), Y = k.p_cg_I.y();
   return {(Z - x_e1_ft_ * std::sin(dtheta)) * c - (Y + x_e1_ft_ * std::sin(dpsi)) * sn,
           (Z - x_e2_ft_ * std::sin(dtheta)) * c - (Y + x_e2_ft_ * std::sin(dpsi)) * sn};
+}
+
+bool TrajectoryModel::EjectorActive(int piston, double t, double stroke,
+                                    const ModuleFlags& flags) const {
+  const EjectorConfig& e = config_.ejector;
+  const EjectorPiston& p = piston == 1 ? e.forward : e.aft;
+  const bool cut = piston == 1 ? flags.ejector1_cut : flags.ejector2_cut;
+  switch (e.mode) {
+    case EjectMode::kNone: return false;
+    case EjectMode::kTime: return t < p.cutoff;
+    case EjectMode::kStroke:
+    case EjectMode::kTimeForceStrokeCutoff: return !cut && stroke < p.cutoff;
+  }
+  return false;
 }
 
 Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coefficients& Cx,
@@ -150,15 +230,23 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
   const StoreConfig& s = config_.store;
   Loads L;
   const double p = k.w_IB_B.x(), q = k.w_IB_B.y(), r = k.w_IB_B.z();
+  const ModuleContext context{t, &k, &Cx, &flags};
 
   // Offset coefficients (App. D): constants plus the ramp axial force, which
   // starts after t_COF and is held at (C_A,o)_max.
-  const OffsetConfig& o = config_.offsets;
-  double ca_o = o.axial;
-  if (o.axial_ramp_per_s != 0.0 && t >= o.axial_ramp_delay_s) {
-    ca_o = o.axial_ramp_per_s * (t - o.axial_ramp_delay_s) + o.axial;
-    if (o.axial_max) ca_o = o.axial_ramp_per_s > 0.0 ? std::min(ca_o, *o.axial_max)
-                                                     : std::max(ca_o, *o.axial_max);
+  Coefficients offsets;
+  if (overrides_.offsets) {
+    offsets = overrides_.offsets->Offsets(context);
+  } else {
+    const OffsetConfig& o = config_.offsets;
+    offsets = {o.normal, o.side, o.axial, o.roll, o.pitch, o.yaw};
+    if (o.axial_ramp_per_s != 0.0 && t >= o.axial_ramp_delay_s) {
+      offsets.CA = o.axial_ramp_per_s * (t - o.axial_ramp_delay_s) + o.axial;
+      if (o.axial_max) {
+        offsets.CA = o.axial_ramp_per_s > 0.0 ? std::min(offsets.CA, *o.axial_max)
+                                              : std::max(offsets.CA, *o.axial_max);
+      }
+    }
   }
 
   // Total coefficients (App. E). The moment-reference offsets Delta X_m,cg and
@@ -167,75 +255,105 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
   // X_n,t: C_m,ref = C_m,cg - (Delta X_m,cg / l_1) C_N, C_n,ref = C_n,cg -
   // (Delta X_n,cg / l_2) C_Y.
   const double damping = 1.0 / (2.0 * k.U_R);
-  L.total.CN = Cx.CN + o.normal;
-  L.total.CY = Cx.CY + o.side;
-  L.total.CA = Cx.CA + ca_o;
-  L.total.Cl = Cx.Cl + o.roll + s.clp_per_rad * p * s.l3_ft * damping;
-  L.total.Cm = Cx.Cm - (s.dx_m_cg_ft / s.l1_ft) * Cx.CN + o.pitch +
+  L.total.CN = Cx.CN + offsets.CN;
+  L.total.CY = Cx.CY + offsets.CY;
+  L.total.CA = Cx.CA + offsets.CA;
+  L.total.Cl = Cx.Cl + offsets.Cl + s.clp_per_rad * p * s.l3_ft * damping;
+  L.total.Cm = Cx.Cm - (s.dx_m_cg_ft / s.l1_ft) * Cx.CN + offsets.Cm +
                s.cmq_per_rad * q * s.l1_ft * damping;
-  L.total.Cn = Cx.Cn - (s.dx_n_cg_ft / s.l2_ft) * Cx.CY + o.yaw +
+  L.total.Cn = Cx.Cn - (s.dx_n_cg_ft / s.l2_ft) * Cx.CY + offsets.Cn +
                s.cnr_per_rad * r * s.l2_ft * damping;
 
   // Thrust (App. F): longitudinal force only, moments from jet damping.
-  const ThrustConfig& th = config_.thrust;
-  std::optional<double> t_t;  // time from thrust initiation
-  switch (th.mode) {
-    case ThrustMode::kNone: break;
-    case ThrustMode::kNoDelay: t_t = t; break;
-    case ThrustMode::kTimeDelay:
-      if (t >= th.delay_s) t_t = t - th.delay_s;
-      break;
-    case ThrustMode::kLanyardThenTime:
-      if (flags.lanyard_pull_s && t >= *flags.lanyard_pull_s + th.delay_s) {
-        t_t = t - *flags.lanyard_pull_s - th.delay_s;
-      }
-      break;
+  ThrustOutput thrust;
+  if (overrides_.thrust) {
+    thrust = overrides_.thrust->Thrust(context);
+    L.F_TX_lb = thrust.F_B.x();
+  } else {
+    const ThrustConfig& th = config_.thrust;
+    std::optional<double> t_t;  // time from thrust initiation
+    switch (th.mode) {
+      case ThrustMode::kNone: break;
+      case ThrustMode::kNoDelay: t_t = t; break;
+      case ThrustMode::kTimeDelay:
+        if (t >= th.delay_s) t_t = t - th.delay_s;
+        break;
+      case ThrustMode::kLanyardThenTime:
+        if (flags.lanyard_pull_s && t >= *flags.lanyard_pull_s + th.delay_s) {
+          t_t = t - *flags.lanyard_pull_s - th.delay_s;
+        }
+        break;
+    }
+    if (t_t) {
+      const bool second = th.breakpoint_s && *t_t >= *th.breakpoint_s;
+      L.F_TX_lb = EvaluatePoly5(second ? th.poly2_lb : th.poly1_lb, *t_t);
+    }
+    thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
+    thrust.M_B = Vec3(th.jet_damping_roll_fts * p, th.jet_damping_pitch_fts * q,
+                      th.jet_damping_yaw_fts * r) * L.F_TX_lb;
   }
-  if (t_t) {
-    const bool second = th.breakpoint_s && *t_t >= *th.breakpoint_s;
-    L.F_TX_lb = EvaluatePoly5(second ? th.poly2_lb : th.poly1_lb, *t_t);
-  }
-  const Vec3 M_th_B(th.jet_damping_roll_fts * p * L.F_TX_lb, th.jet_damping_pitch_fts * q * L.F_TX_lb,
-                 th.jet_damping_yaw_fts * r * L.F_TX_lb);
 
   // Ejectors (App. G).
+  EjectorOutput ejector;
   const EjectorConfig& e = config_.ejector;
-  if (e.mode != EjectMode::kNone) {
+  if (overrides_.ejector) {
+    ejector = overrides_.ejector->Eject(context);
+  } else if (e.mode != EjectMode::kNone) {
     std::tie(L.stroke1, L.stroke2) = EjectorStrokes(k);
     // The report's equations write the stroke polynomials "(Eject <= 2)" and the
     // time polynomials "(Eject = 3)"; its EJECT table says 1 is a function of
     // time. We follow the table: forces against time for EJECT 1 and 3, against
     // stroke for EJECT 2 (docs/equations.md).
-    auto piston_force = [&](const EjectorPiston& piston, double stroke, bool cut) {
-      bool active = false;
-      double x = 0.0;
-      switch (e.mode) {
-        case EjectMode::kTime: active = t < piston.cutoff; x = t; break;
-        case EjectMode::kStroke: active = !cut && stroke < piston.cutoff; x = stroke; break;
-        case EjectMode::kTimeForceStrokeCutoff:
-          active = !cut && stroke < piston.cutoff;
-          x = t;
-          break;
-        case EjectMode::kNone: break;
-      }
-      if (!active) return 0.0;
+    auto piston_force = [&](int i, const EjectorPiston& piston, double stroke) {
+      if (!EjectorActive(i, t, stroke, flags)) return 0.0;
+      const double x = e.mode == EjectMode::kStroke ? stroke : t;
       const bool second = piston.breakpoint && x >= *piston.breakpoint;
       return EvaluatePoly5(second ? piston.poly2_lb : piston.poly1_lb, x);
     };
-    L.F_E1_lb = piston_force(e.forward, L.stroke1, flags.ejector1_cut);
-    L.F_E2_lb = piston_force(e.aft, L.stroke2, flags.ejector2_cut);
+    ejector.F_E1_lb = piston_force(1, e.forward, L.stroke1);
+    ejector.F_E2_lb = piston_force(2, e.aft, L.stroke2);
+    // Component resolution (App. G Section D).
+    const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
+    const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
+    ejector.F_B = Vec3(0.0, -FE * sin_omega_m_, FE * cos_omega_m_);
+    ejector.M_B = Vec3(0.0, -ME * cos_omega_m_, -ME * sin_omega_m_);
   }
-  // Component resolution (App. G Section D).
-  const double FE = L.F_E1_lb + L.F_E2_lb;
-  const double ME = L.F_E1_lb * x_e1_ft_ + L.F_E2_lb * x_e2_ft_;
-  const Vec3 F_ej_B(0.0, -FE * sin_omega_m_, FE * cos_omega_m_);
-  const Vec3 M_ej_B(0.0, -ME * cos_omega_m_, -ME * sin_omega_m_);
+  L.F_E1_lb = ejector.F_E1_lb;
+  L.F_E2_lb = ejector.F_E2_lb;
 
   // Full-scale forces and moments about the cg (App. H).
   const double qA = k.q_A * s.ref_area_ft2;
-  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN) + Vec3(L.F_TX_lb, 0.0, 0.0) + F_ej_B;
-  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn) + M_th_B + M_ej_B;
+  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN) + thrust.F_B + ejector.F_B;
+  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn) +
+          thrust.M_B + ejector.M_B;
   return L;
+}
+
+void TrajectoryModel::Restrain(const Kinematics& k, MotionOption motion, Loads* L, Vec3* a_cg_B,
+                               Vec3* wdot_B, Vec3* a_hook_B) const {
+  RestraintInputs in;
+  in.motion = motion;
+  in.mass_slug = mass_;
+  in.inertia = inertia_;
+  in.r_o_B = r_o_B_;
+  in.w_B = k.w_IB_B;
+  in.F_B = L->F_B;
+  in.M_B = L->M_B;
+  // Hook motion from the accelerating aircraft (App. I Section B2).
+  in.a_aircraft_B = k.R_BF * Vec3(0.0, 0.0, a_zp_);
+  in.R_BP = k.R_BP;
+  if (motion == MotionOption::kEjectorPlane) {
+    // [EJ] = TME(nu_o + theta_p, eta_o, omega_m + I_R, 1), inertial to ejector,
+    // and [EBODY] = [TOBODY][EJ]' (App. I Section C5C).
+    const Mat3 EJ = Tme(nu0_ + k.theta_p, eta0_, ejector_roll_, Sequence::kPitchYawRoll);
+    in.R_BE = k.R_BI * EJ.transpose();
+  }
+  const RestraintSolution s = SolveRestrainedMotion(in);
+  L->R_B = s.R_B;
+  L->R_M_B = s.R_M_B;
+  *a_cg_B = s.a_cg_B;
+  *wdot_B = s.wdot_B;
+  *a_hook_B = s.a_O_B;
 }
 
 void TrajectoryModel::Derivative(double t, const StateVector& P, const Coefficients& Cx,
@@ -245,33 +363,53 @@ void TrajectoryModel::Derivative(double t, const StateVector& P, const Coefficie
 
 void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficients& Cx,
                                  const ModuleFlags& flags, StateVector* Pdot, Loads* loads) const {
-  const Loads L = ComputeLoads(t, k, Cx, flags);
-  const double u = k.v_cg_B.x(), v = k.v_cg_B.y(), w = k.v_cg_B.z();
-  const double p = k.w_IB_B.x(), q = k.w_IB_B.y(), r = k.w_IB_B.z();
-
-  // Unrestrained motion (App. I; Vol. I App. B-C with r_o = 0).
-  // Linear: udot = F_X/m + r v - q w, vdot = F_Y/m + p w - r u, wdot = F_Z/m + q u - p v.
-  Pdot->segment<3>(state::kU) = L.F_B / mass_ + Vec3(r * v - q * w, p * w - r * u, q * u - p * v);
+  Loads L = ComputeLoads(t, k, Cx, flags);
+  const Vec3& v = k.v_cg_B;
+  const Vec3& w = k.w_IB_B;
+  if (flags.motion == MotionOption::kFree) {
+    // Unrestrained motion (App. I; Vol. I App. B-C with r_o = 0).
+    // Linear: udot = F_X/m + r v - q w, vdot = F_Y/m + p w - r u, wdot = F_Z/m + q u - p v.
+    Pdot->segment<3>(state::kU) = L.F_B / mass_ - w.cross(v);
+    // Angular: Hdot = M - w x H with H = [I] w, then (pdot, qdot, rdot) = [I]^-1 Hdot.
+    Pdot->segment<3>(state::kP) = inertia_inv_ * (L.M_B - w.cross(inertia_ * w));
+    // Hook velocities P19-P21 are integrated only in staged release.
+    Pdot->segment<3>(state::kUHook).setZero();
+  } else {
+    // Staged release (App. I Sections B-C): the cg's and the hook's inertial
+    // accelerations, resolved as rates of the body-axis components
+    // (udot = a_X - q w + r v, Vol. I App. C; likewise the hook velocities).
+    Vec3 a_cg, wdot, a_hook;
+    Restrain(k, flags.motion, &L, &a_cg, &wdot, &a_hook);
+    Pdot->segment<3>(state::kU) = a_cg - w.cross(v);
+    Pdot->segment<3>(state::kP) = wdot;
+    const Vec3 v_hook = v - w.cross(r_o_B_);  // u_B = u - q Z_o + r Y_o, ... (Vol. I App. C)
+    Pdot->segment<3>(state::kUHook) = a_hook - w.cross(v_hook);
+  }
   // Inertial-axis velocities: [TOBODY]' (u, v, w).
   Pdot->segment<3>(state::kXI) = k.v_cg_I;
-  // Angular: Hdot = M - w x H with H = [I] w, then (pdot, qdot, rdot) = [I]^-1 Hdot.
-  const Vec3 H = inertia_ * k.w_IB_B;
-  Pdot->segment<3>(state::kP) = inertia_inv_ * (L.M_B - k.w_IB_B.cross(H));
   // Direction-cosine derivative (App. I Section D, P10-P18): Tdot = -[w x] T,
   // e.g. Pdot10 = T(2,1) r - T(3,1) q.
-  Eigen::Map<Mat3>(Pdot->data() + state::kTobody) = -Skew(k.w_IB_B) * k.R_BI;
-  // Hook velocities P19-P21 are integrated only in staged release.
-  Pdot->segment<3>(state::kUHook).setZero();
+  Eigen::Map<Mat3>(Pdot->data() + state::kTobody) = -Skew(w) * k.R_BI;
   if (loads) *loads = L;
 }
 
-void TrajectoryModel::Commit(double t, const StateVector& P, ModuleFlags* flags) const {
+Vec3 TrajectoryModel::HookDisplacement_P(const Kinematics& k) const {
+  // Hook at p_cg - R_FB r_o in flight axes; at carriage -R_FB,carriage r_o.
+  const Vec3 hook_F = k.p_cg_F - k.R_BF.transpose() * r_o_B_;
+  const Vec3 carriage_F = -R_BC_.transpose() * r_o_B_;
+  return R_PF_ * (hook_F - carriage_F);
+}
+
+void TrajectoryModel::Commit(double t, const StateVector& P, const Coefficients& Cx,
+                             ModuleFlags* flags) const {
   const EjectorConfig& e = config_.ejector;
   const bool stroke_cutoff =
+      !overrides_.ejector &&
       (e.mode == EjectMode::kStroke || e.mode == EjectMode::kTimeForceStrokeCutoff) &&
       !(flags->ejector1_cut && flags->ejector2_cut);
   const bool lanyard = config_.thrust.mode == ThrustMode::kLanyardThenTime && !flags->lanyard_pull_s;
-  if (!stroke_cutoff && !lanyard) return;  // nothing left to latch
+  const MotionOption motion = flags->motion;
+  if (!stroke_cutoff && !lanyard && motion == MotionOption::kFree) return;  // nothing to latch
   const Kinematics k = Convert(t, P);
   if (stroke_cutoff) {
     const auto [stroke1, stroke2] = EjectorStrokes(k);
@@ -279,14 +417,47 @@ void TrajectoryModel::Commit(double t, const StateVector& P, ModuleFlags* flags)
     if (stroke2 >= e.aft.cutoff) flags->ejector2_cut = true;
   }
   if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
+  if (motion == MotionOption::kFree) return;
+
+  // Release criteria of the MOTION table (App. I, Fig. I-3), then the
+  // termination equations C6 (reactions zero, MOTION = 0).
+  const StagingConfig& st = config_.staging;
+  auto release = [&] {
+    flags->motion = MotionOption::kFree;
+    flags->release_s = t;
+  };
+  if (IsPivot(motion)) {
+    // Delta theta_CK = asin(-BPYLON(1,3)): the pivot lets go after the pitch
+    // travel Delta theta_R, or as soon as it would have to push the store away
+    // from the pylon (R_P,Z >= 0; a hook only pulls), docs/equations.md.
+    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0))));
+    Loads L = ComputeLoads(t, k, Cx, *flags);
+    Vec3 a, wdot, a_hook;
+    Restrain(k, motion, &L, &a, &wdot, &a_hook);
+    const double R_PZ = (k.R_BP.transpose() * L.R_B).z();
+    if ((st.pitch_release_deg && travel >= *st.pitch_release_deg) || R_PZ >= 0.0) release();
+  } else if (IsRail(motion)) {
+    const double travel = std::abs(HookDisplacement_P(k).x());  // X_P,CK
+    if (travel >= st.rail_x2_ft) {
+      release();
+    } else if (motion == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate &&
+               travel >= st.rail_x1_ft) {
+      flags->motion = st.motion;  // forward hook off the rail: rotation allowed
+      flags->initial_release_s = t;
+    }
+  } else if (motion == MotionOption::kEjectorPlane) {
+    const auto [stroke1, stroke2] = EjectorStrokes(k);
+    if (!EjectorActive(1, t, stroke1, *flags) && !EjectorActive(2, t, stroke2, *flags)) release();
+  }
 }
 
-void TrajectoryModel::Events(double t, const StateVector& P, const ModuleFlags& flags,
-                             double* g) const {
+void TrajectoryModel::Events(double t, const StateVector& P, const Coefficients& Cx,
+                             const ModuleFlags& flags, double* g) const {
   for (int i = 0; i < kEventCount; ++i) g[i] = 1.0;
+  const Kinematics k = Convert(t, P);
   const EjectorConfig& e = config_.ejector;
-  if (e.mode != EjectMode::kNone) {
-    const auto [stroke1, stroke2] = EjectorStrokes(Convert(t, P));
+  if (e.mode != EjectMode::kNone && !overrides_.ejector) {
+    const auto [stroke1, stroke2] = EjectorStrokes(k);
     const bool by_time = e.mode != EjectMode::kStroke;  // force polynomial variable
     const double x1 = by_time ? t : stroke1, x2 = by_time ? t : stroke2;
     if (e.forward.breakpoint) g[0] = x1 - *e.forward.breakpoint;
@@ -309,22 +480,45 @@ void TrajectoryModel::Events(double t, const StateVector& P, const ModuleFlags& 
       if (flags.lanyard_pull_s) {
         onset = *flags.lanyard_pull_s + th.delay_s;
       } else {
-        g[4] = Convert(t, P).lanyard_ft - th.lanyard_length_ft;
+        g[4] = k.lanyard_ft - th.lanyard_length_ft;
       }
       break;
   }
-  if (onset) {
+  if (onset && !overrides_.thrust) {
     g[5] = t - *onset;
     if (th.breakpoint_s) g[6] = t - *onset - *th.breakpoint_s;
   }
   const OffsetConfig& o = config_.offsets;
-  if (o.axial_ramp_per_s != 0.0) g[7] = t - o.axial_ramp_delay_s;
+  if (o.axial_ramp_per_s != 0.0 && !overrides_.offsets) g[7] = t - o.axial_ramp_delay_s;
+
+  // Restraint release (App. I): the criteria Commit applies.
+  const StagingConfig& st = config_.staging;
+  if (IsPivot(flags.motion)) {
+    if (st.pitch_release_deg) {
+      g[8] = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)))) -
+             *st.pitch_release_deg;
+    }
+    Loads L = ComputeLoads(t, k, Cx, flags);
+    Vec3 a, wdot, a_hook;
+    Restrain(k, flags.motion, &L, &a, &wdot, &a_hook);
+    g[9] = (k.R_BP.transpose() * L.R_B).z();
+  } else if (IsRail(flags.motion)) {
+    const double travel = std::abs(HookDisplacement_P(k).x());
+    if (flags.motion == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate) {
+      g[8] = travel - st.rail_x1_ft;
+    }
+    g[10] = travel - st.rail_x2_ft;
+  }
 }
 
 void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficients& Cx,
                                 const ModuleFlags& flags, TrajectoryPoint* point) const {
   const Kinematics k = Convert(t, P);
-  const Loads L = ComputeLoads(t, k, Cx, flags);
+  Loads L = ComputeLoads(t, k, Cx, flags);
+  if (flags.motion != MotionOption::kFree) {
+    Vec3 a, wdot, a_hook;
+    Restrain(k, flags.motion, &L, &a, &wdot, &a_hook);
+  }
   TrajectoryPoint& pt = *point;
   using C = Column;
   auto put3 = [&](C first, const Vec3& v) {
@@ -340,7 +534,7 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
 
   pt[C::kT] = t;
   put3(C::kX, k.p_cg_F);
-  put_euler(C::kPsi, k.R_BI);  // flight axes = inertial axes in unaccelerated flight
+  put_euler(C::kPsi, k.R_BF);
   put3(C::kU, k.v_cg_B);
   put3(C::kP, k.w_IB_B * kDegPerRad);
   pt[C::kAlpha] = RadToDeg(k.alpha);
@@ -354,21 +548,22 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kQA] = k.q_A;
   pt[C::kUR] = k.U_R;
   put3(C::kXI, k.p_cg_I);
-  put3(C::kXNF, k.p_cg_I);  // nonrotating flight axes: no pull-up rotation here
+  put3(C::kXNF, k.p_cg_NF);
   put3(C::kXP, k.p_cg_P);
   put_euler(C::kPsiP, k.R_BP);
-  put3(C::kXA, R_AI_ * k.p_cg_F);
-  put_euler(C::kPsiA, k.R_BI * R_AI_.transpose());
+  put3(C::kXA, R_AF_ * k.p_cg_F);
+  put_euler(C::kPsiA, k.R_BF * R_AF_.transpose());
   // Earth axes: release point fixed to the earth; the inertial origin has moved
   // U_A t along the initial flight path since release.
-  put3(C::kXE, R_EI_ * (k.p_cg_I + Vec3(free_stream_.U_fps * (t - t0_), 0.0, 0.0)));
+  put3(C::kXE, R_EI_ * (k.p_cg_I + Vec3(free_stream_.U_fps * t, 0.0, 0.0)));
   put_euler(C::kPsiE, k.R_BI * R_EI_.transpose());
 
+  // Pitch-yaw-roll to the inertial axes, and to the wind with the induced-angle
+  // corrections the rig uses (App. J).
   const PitchYawRoll pyr = PitchYawRollFromMatrix(k.R_BI);
   pt[C::kNu] = RadToDeg(pyr.nu);
   pt[C::kEta] = RadToDeg(pyr.eta);
   pt[C::kOmega] = RadToDeg(pyr.omega);
-  // Attitude to the free-stream wind with induced-angle corrections (App. J).
   const double Xd = k.v_cg_I.x() + free_stream_.U_fps, Yd = k.v_cg_I.y(), Zd = k.v_cg_I.z();
   pt[C::kNuT] = RadToDeg(pyr.nu + std::atan(Zd / Xd));
   pt[C::kEtaT] =
@@ -376,13 +571,13 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kOmegaT] = RadToDeg(pyr.omega);
 
   // Nose and tail displacements from their carriage positions.
-  const Mat3 R_IB = k.R_BI.transpose(), R_IB0 = R_BI0_.transpose();
-  const Vec3 nose_F = k.p_cg_F + R_IB * nose_B_ - R_IB0 * nose_B_;
-  const Vec3 tail_F = k.p_cg_F + R_IB * tail_B_ - R_IB0 * tail_B_;
+  const Mat3 R_FB = k.R_BF.transpose(), R_FB0 = R_BC_.transpose();
+  const Vec3 nose_F = k.p_cg_F + R_FB * nose_B_ - R_FB0 * nose_B_;
+  const Vec3 tail_F = k.p_cg_F + R_FB * tail_B_ - R_FB0 * tail_B_;
   put3(C::kNoseXF, nose_F);
   put3(C::kTailXF, tail_F);
-  put3(C::kNoseXP, R_PI_ * nose_F);
-  put3(C::kTailXP, R_PI_ * tail_F);
+  put3(C::kNoseXP, R_PF_ * nose_F);
+  put3(C::kTailXP, R_PF_ * tail_F);
 
   // Coefficients in stability, wind and aeroballistic axes (Section 3.6).
   const StoreConfig& s = config_.store;
@@ -413,6 +608,17 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kStroke2] = L.stroke2;
   pt[C::kFT] = L.F_TX_lb;
   pt[C::kLanyard] = k.lanyard_ft;
+
+  // Staged release: restraint state and reactions (App. I B7, C4-C5).
+  pt[C::kMotion] = static_cast<double>(flags.motion);
+  put3(C::kRX, L.R_B);
+  put3(C::kRl, L.R_M_B);
+  put3(C::kRPX, k.R_BP.transpose() * L.R_B);
+  put3(C::kRPl, k.R_BP.transpose() * L.R_M_B);
+  put3(C::kHookXP, HookDisplacement_P(k));
+  put3(C::kUHook, P.segment<3>(state::kUHook));
+  pt[C::kPitchTravel] = RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)));
+  pt[C::kThetaAircraft] = RadToDeg(k.theta_p);
 }
 
 }  // namespace storesep::core

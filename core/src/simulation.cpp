@@ -39,15 +39,16 @@ std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunCon
   };
 }
 
-Simulation::Simulation(const RunConfig& config, const AeroSource& aero)
-    : model_(config), aero_(aero), label_(aero.Label()) {
+Simulation::Simulation(const RunConfig& config, const AeroSource& aero, ModuleOverrides overrides)
+    : model_(config, std::move(overrides)), aero_(aero), label_(aero.Label()) {
+  flags_ = model_.InitialFlags();
   integrator_ = MakeIntegrator(this, config.integration, model_.t0(), model_.InitialState());
-  model_.Commit(t(), P(), &flags_);
+  model_.Commit(t(), P(), integrator_->C(), &flags_);
 }
 
 Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
-                       const StateSnapshot& snapshot)
-    : model_(config), aero_(aero), label_(aero.Label()) {
+                       const StateSnapshot& snapshot, ModuleOverrides overrides)
+    : model_(config, std::move(overrides)), aero_(aero), label_(aero.Label()) {
   integrator_ = RestoreIntegrator(this, snapshot);
   auto integer = [&](const char* key) {
     const auto it = snapshot.integers.find(key);
@@ -56,10 +57,17 @@ Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
   };
   flags_.ejector1_cut = integer("flags.ejector1_cut") != 0;
   flags_.ejector2_cut = integer("flags.ejector2_cut") != 0;
-  if (const auto it = snapshot.reals.find("flags.lanyard_pull_s");
-      it != snapshot.reals.end() && !it->second.empty() && !std::isnan(it->second.front())) {
-    flags_.lanyard_pull_s = it->second.front();
-  }
+  auto optional_time = [&](const char* key) -> std::optional<double> {
+    const auto it = snapshot.reals.find(key);
+    if (it == snapshot.reals.end() || it->second.empty() || std::isnan(it->second.front())) {
+      return std::nullopt;
+    }
+    return it->second.front();
+  };
+  flags_.lanyard_pull_s = optional_time("flags.lanyard_pull_s");
+  flags_.initial_release_s = optional_time("flags.initial_release_s");
+  flags_.release_s = optional_time("flags.release_s");
+  flags_.motion = static_cast<MotionOption>(integer("flags.motion"));
   step_done_ = integer("flags.step_done") != 0;
 }
 
@@ -81,9 +89,19 @@ AeroSample Simulation::Sample(double t, const StateVector& P) {
   return aero_.Evaluate(model_.Query(t, sampled_k_));
 }
 
+void Simulation::Events(double t, const StateVector& P, double* g) {
+  // The pivot's reaction criterion depends on the loads, hence on the coefficients.
+  const Coefficients C = model_.config().staging.motion == MotionOption::kFree
+                             ? Coefficients{}
+                             : Sample(t, P).coefficients;
+  model_.Events(t, P, C, flags_, g);
+}
+
 bool Simulation::Step() {
   if (integrator_->Step() != StepStatus::kOk) return false;
-  model_.Commit(t(), P(), &flags_);
+  model_.Commit(t(), P(), integrator_->C(), &flags_);
+  if (flags_.initial_release_s) summary_.initial_release_s = *flags_.initial_release_s;
+  if (flags_.release_s) summary_.release_s = *flags_.release_s;
   if (integrator_->extrapolated() && std::isnan(summary_.first_extrapolated_t_s)) {
     summary_.first_extrapolated_t_s = t();
   }
@@ -188,9 +206,12 @@ void Simulation::Save(StateSnapshot* s) const {
   integrator_->Save(s);
   s->integers["flags.ejector1_cut"] = flags_.ejector1_cut ? 1 : 0;
   s->integers["flags.ejector2_cut"] = flags_.ejector2_cut ? 1 : 0;
-  // NaN: the lanyard has not been pulled.
-  s->reals["flags.lanyard_pull_s"] = {
-      flags_.lanyard_pull_s.value_or(std::numeric_limits<double>::quiet_NaN())};
+  // Times as one-element arrays, NaN for "not yet".
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  s->reals["flags.lanyard_pull_s"] = {flags_.lanyard_pull_s.value_or(nan)};
+  s->reals["flags.initial_release_s"] = {flags_.initial_release_s.value_or(nan)};
+  s->reals["flags.release_s"] = {flags_.release_s.value_or(nan)};
+  s->integers["flags.motion"] = static_cast<std::int64_t>(flags_.motion);
   s->integers["flags.step_done"] = step_done_ ? 1 : 0;
   s->strings["source_label"] = label_;
 }

@@ -264,23 +264,9 @@ TEST(VerificationTest, MirroredInputsGiveTheMirroredTrajectory) {
   a.dyaw_carriage = -0.1;
   a.decay_length_ft = 2.0;
 
-  RunConfig m = c;
-  m.flight.bank_deg *= -1.0;
-  m.flight.aircraft_beta_deg *= -1.0;
-  m.carriage.incidence_yaw_deg *= -1.0;
-  m.carriage.incidence_roll_deg *= -1.0;
-  m.store.ixy_slugft2 *= -1.0;
-  m.store.iyz_slugft2 *= -1.0;
-  m.initial.v_fps *= -1.0;
-  m.initial.p_degps *= -1.0;
-  m.initial.r_degps *= -1.0;
-  m.ejector.omega_m_deg *= -1.0;
-  ClosedFormAeroConfig am = a;
-  am.side0 *= -1.0;
-  am.yaw0 *= -1.0;
-  am.roll0 *= -1.0;
-  am.dbeta_carriage_deg *= -1.0;
-  am.dyaw_carriage *= -1.0;
+  c.aero.closed_form = a;
+  const RunConfig m = storesep::testing::Mirrored(c);
+  const ClosedFormAeroConfig am = m.aero.closed_form;
 
   const auto p = RunAll(c, ClosedFormAero(a));
   const auto q = RunAll(m, ClosedFormAero(am));

@@ -24,4 +24,32 @@ inline core::RunConfig TwoThousandPoundStore() {
   return c;
 }
 
+/// The mirror image about the aircraft's plane of symmetry (X-Z): lateral
+/// quantities change sign (Vol. II Section 3.8, mirror-image trajectories).
+inline core::RunConfig Mirrored(core::RunConfig m) {
+  m.flight.bank_deg *= -1.0;
+  m.flight.aircraft_beta_deg *= -1.0;
+  m.carriage.incidence_yaw_deg *= -1.0;
+  m.carriage.incidence_roll_deg *= -1.0;
+  m.store.ixy_slugft2 *= -1.0;
+  m.store.iyz_slugft2 *= -1.0;
+  m.initial.v_fps *= -1.0;
+  m.initial.p_degps *= -1.0;
+  m.initial.r_degps *= -1.0;
+  m.initial.y_ft *= -1.0;
+  m.initial.eta_deg *= -1.0;
+  m.initial.omega_deg *= -1.0;
+  m.ejector.omega_m_deg *= -1.0;
+  m.staging.center_to_cg_ft[1] *= -1.0;
+  m.lanyard.store_point_B_ft[1] *= -1.0;
+  m.lanyard.aircraft_point_B_ft[1] *= -1.0;
+  core::ClosedFormAeroConfig& a = m.aero.closed_form;
+  a.side0 *= -1.0;
+  a.yaw0 *= -1.0;
+  a.roll0 *= -1.0;
+  a.dbeta_carriage_deg *= -1.0;
+  a.dyaw_carriage *= -1.0;
+  return m;
+}
+
 }  // namespace storesep::testing

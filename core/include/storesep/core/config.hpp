@@ -51,6 +51,9 @@ struct FlightConfig {
   double bank_deg = 0.0;      ///< phi_A/C, positive clockwise looking upstream
   double aircraft_alpha_deg = 0.0;  ///< alpha of the aircraft to the flight path
   double aircraft_beta_deg = 0.0;   ///< beta of the aircraft
+  /// N_Z, aircraft g-loading: 1 is unaccelerated flight, > 1 a pull-up, < 1 a
+  /// push-over, flown as a circular flight path at constant speed (App. A, Fig. 10).
+  double load_factor = 1.0;
 };
 
 /// Store attitude at carriage relative to the aircraft axes (I_P, I_Y, I_R of
@@ -61,9 +64,16 @@ struct CarriageConfig {
   double incidence_roll_deg = 0.0;
 };
 
-/// Initial velocities and rates at release (u_o, v_o, w_o, p_o, q_o, r_o).
+/// Initial conditions (App. A, POST). A launch trajectory starts from carriage;
+/// a postlaunch one from a given time, position, attitude and velocities.
 struct InitialConfig {
+  bool postlaunch = false;  ///< POST != 0
   double t_s = 0.0;  ///< t_o
+  /// X_I,o, Y_I,o, Z_I,o: cg position relative to carriage, inertial axes (postlaunch), ft.
+  double x_ft = 0.0, y_ft = 0.0, z_ft = 0.0;
+  /// nu_I,o, eta_I,o, omega_I,o: pitch-yaw-roll attitude to the inertial axes (postlaunch), deg.
+  double nu_deg = 0.0, eta_deg = 0.0, omega_deg = 0.0;
+  // u_o, v_o, w_o and p_o, q_o, r_o: body-axis velocities and rates.
   double u_fps = 0.0;
   double v_fps = 0.0;
   double w_fps = 0.0;
@@ -122,6 +132,29 @@ struct EjectorConfig {
   double omega_m_deg = 0.0;  ///< omega_m, ejector force angle from the X_B-Z_B plane
   EjectorPiston forward;
   EjectorPiston aft;
+};
+
+/// Staged separation options (App. I, Fig. I-3, the MOTION table).
+enum class MotionOption {
+  kFree = 0,               ///< unrestricted
+  kPivotPitch = 1,         ///< pivot: pitch only
+  kPivotPitchYaw = 2,      ///< pivot: pitch and yaw
+  kPivotPitchYawRoll = 3,  ///< pivot: pitch, yaw and roll
+  kRailTranslate = 4,      ///< rail: translate only
+  kRailPitch = 5,          ///< rail: translate and pitch (side rail)
+  kRailYaw = 6,            ///< rail: translate and yaw (bottom rail)
+  kRailPitchYaw = 7,       ///< rail: translate, pitch and yaw
+  kEjectorPlane = 8,       ///< translate and rotate in the plane of the ejectors while they act
+};
+
+struct StagingConfig {
+  MotionOption motion = MotionOption::kFree;
+  /// X_o, Y_o, Z_o: rotation center (pivot, hook) to the store cg, body axes, ft.
+  std::array<double, 3> center_to_cg_ft{};
+  /// Delta theta_R: pivot pitch travel at which the pivot releases, deg (none: reaction criterion only).
+  std::optional<double> pitch_release_deg;
+  double rail_x1_ft = 0.0;  ///< X_P,1: hook travel along the rail in translate-only mode
+  double rail_x2_ft = 0.0;  ///< X_P,2: hook travel at which the aft hook leaves the rail
 };
 
 /// Lanyard attachment points (App. C), used for Z_L,C (THRUST = 3, STEP).
@@ -204,6 +237,7 @@ struct RunConfig {
   ThrustConfig thrust;
   EjectorConfig ejector;
   LanyardConfig lanyard;
+  StagingConfig staging;
   IntegrationConfig integration;
   TerminationConfig termination;
   AeroConfig aero;

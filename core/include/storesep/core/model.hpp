@@ -2,9 +2,9 @@
 // The trajectory generation equations of Vol. II for one run: the staging and
 // once-only calculations (App. A), then, at every evaluation, the conversion
 // (App. C), offset-coefficient (D), total-coefficient (E), thrust (F), ejector
-// (G), full-scale force and moment (H) and dynamics (I) modules, and the
-// output processing (J). Pure functions of (t, P, coefficients, module flags):
-// flags change only in Commit, at accepted integration points.
+// (G), full-scale force and moment (H) and dynamics (I, free and staged) modules,
+// and the output processing (J). Pure functions of (t, P, coefficients, module
+// flags): flags change only in Commit, at accepted integration points.
 #include <optional>
 #include <utility>
 
@@ -13,19 +13,26 @@
 #include "storesep/core/coefficients.hpp"
 #include "storesep/core/config.hpp"
 #include "storesep/core/frames.hpp"
+#include "storesep/core/modules.hpp"
 #include "storesep/core/state.hpp"
 #include "storesep/core/trajectory_point.hpp"
 
 namespace storesep::core {
 
-/// Module flags and timers (E1FLAG, E2FLAG, the lanyard pull time), latched at
-/// accepted points only, so that predictor and Runge-Kutta stage evaluations
-/// never change them.
+/// Module flags and timers, latched at accepted points only, so that predictor
+/// and Runge-Kutta stage evaluations never change them.
 struct ModuleFlags {
   bool ejector1_cut = false;  ///< E1FLAG: forward ejector has reached its cutoff
   bool ejector2_cut = false;  ///< E2FLAG
   /// Trajectory time at which Z_L,C first reached Z_L (THRUST = 3), s.
   std::optional<double> lanyard_pull_s;
+  /// The restraint in force now (MOTION): the deck's option, a rail's
+  /// translate-only phase before X_P,1, and kFree after release (App. I C6).
+  MotionOption motion = MotionOption::kFree;
+  /// Time the rail's forward hook left the rail (X_P,1), s.
+  std::optional<double> initial_release_s;
+  /// Time the restraint ended, s.
+  std::optional<double> release_s;
 };
 
 /// Conversion-module results (App. C) at one state.
@@ -41,13 +48,17 @@ struct Kinematics {
   double q_A = 0.0; ///< 0.5 rho_A U_R^2, psf
   double alpha = 0.0;  ///< alpha_s = atan(V_Z / V_X), rad
   double beta = 0.0;   ///< beta_s = asin(V_Y / U_R), rad
+  double theta_p = 0.0;  ///< theta_p = q_p t, aircraft pitch since release, rad
+  Mat3 R_FI;        ///< inertial to flight axes ([AA]' of App. A/J)
+  Mat3 R_BF;        ///< flight to body ([EE] of App. I)
   Mat3 R_BP;        ///< BPYLON: pylon to body
-  Vec3 p_cg_F;      ///< cg displacement from the flight-axis origin, flight axes, ft
+  Vec3 p_cg_NF;     ///< (X_C, Y_C, Z_C): cg from the flight-axis origin, nonrotating flight axes, ft
+  Vec3 p_cg_F;      ///< (X, Y, Z): the same in flight axes, ft
   Vec3 p_cg_P;      ///< the same in pylon axes, ft
   double lanyard_ft = 0.0;  ///< Z_L,C
 };
 
-/// Modules D-H results at one evaluation.
+/// Modules D-I results at one evaluation.
 struct Loads {
   Coefficients total;   ///< C_*,T (App. E)
   double F_E1_lb = 0.0, F_E2_lb = 0.0;  ///< ejector forces (App. G)
@@ -55,13 +66,16 @@ struct Loads {
   double F_TX_lb = 0.0;                 ///< thrust (App. F)
   Vec3 F_B = Vec3::Zero();              ///< (F_X, F_Y, F_Z), lb (App. H)
   Vec3 M_B = Vec3::Zero();              ///< (M_X, M_Y, M_Z), ft-lb about the cg
+  Vec3 R_B = Vec3::Zero();              ///< (R_X, R_Y, R_Z), restraint force, lb (App. I C4)
+  Vec3 R_M_B = Vec3::Zero();            ///< (R_l, R_m, R_n), restraint moment, ft-lb
 };
 
 class TrajectoryModel {
  public:
   /// Staging and once-only calculations (App. A). Throws std::invalid_argument
-  /// for a configuration ValidateRunConfig rejects.
-  explicit TrajectoryModel(const RunConfig& config);
+  /// for a configuration ValidateRunConfig rejects. `overrides` substitute
+  /// test-peculiar modules for the standard ones (modules.hpp).
+  explicit TrajectoryModel(const RunConfig& config, ModuleOverrides overrides = {});
 
   double t0() const { return t0_; }
   const RunConfig& config() const { return config_; }
@@ -69,9 +83,13 @@ class TrajectoryModel {
   double mass_slug() const { return mass_; }
   const Mat3& inertia() const { return inertia_; }
   const Mat3& R_BI0() const { return R_BI0_; }
+  /// Pitch rate of the flight axes in a pull-up or push-over, q_p, rad/s.
+  double q_p() const { return q_p_; }
 
   /// Initial integrator outputs P1..P21 (App. A-3).
   StateVector InitialState() const;
+  /// Module flags at release: the deck's restraint in force.
+  ModuleFlags InitialFlags() const;
 
   /// Conversion module (App. C).
   Kinematics Convert(double t, const StateVector& P) const;
@@ -89,17 +107,19 @@ class TrajectoryModel {
                   StateVector* Pdot, Loads* loads = nullptr) const;
 
   /// Latches module flags at an accepted point: ejector cutoff by stroke, the
-  /// lanyard pull (App. F, G).
-  void Commit(double t, const StateVector& P, ModuleFlags* flags) const;
+  /// lanyard pull (App. F, G), and the release criteria of the MOTION table
+  /// (App. I) followed by the termination equations (C6).
+  void Commit(double t, const StateVector& P, const Coefficients& Cx, ModuleFlags* flags) const;
 
-  /// Number of event functions (fixed per configuration).
-  static constexpr int kEventCount = 8;
+  /// Number of event functions (fixed).
+  static constexpr int kEventCount = 11;
   /// Functions of (t, P) that change sign where the right-hand side jumps,
   /// given the flags latched so far (IntegratedSystem::Events): ejector
   /// breakpoints and cutoffs (App. G), thrust onset and breakpoint (App. F),
-  /// the lanyard pull, the ramp axial-force start (App. D). Events that cannot
-  /// happen any more are a constant 1.
-  void Events(double t, const StateVector& P, const ModuleFlags& flags, double* g) const;
+  /// the lanyard pull, the ramp axial-force start (App. D), and the restraint
+  /// release criteria (App. I). Events that cannot happen any more are 1.
+  void Events(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,
+              double* g) const;
 
   /// Output processing (App. J, Section 3.6): every record column at an accepted point.
   void FillPoint(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,
@@ -110,25 +130,38 @@ class TrajectoryModel {
                      const ModuleFlags& flags) const;
   /// Z_1E, Z_2E of App. G Section C, ft.
   std::pair<double, double> EjectorStrokes(const Kinematics& k) const;
+  /// Whether an ejector still pushes at (t, strokes) given the flags (App. G cutoffs).
+  bool EjectorActive(int piston, double t, double stroke, const ModuleFlags& flags) const;
+  /// Hook (rotation center) displacement from carriage, pylon axes, ft.
+  Vec3 HookDisplacement_P(const Kinematics& k) const;
+  /// Restrained dynamics (App. I B-C) into loads and the accelerations.
+  void Restrain(const Kinematics& k, MotionOption motion, Loads* L, Vec3* a_cg_B, Vec3* wdot_B,
+                Vec3* a_hook_B) const;
 
   RunConfig config_;
+  ModuleOverrides overrides_;
   FreeStream free_stream_;
   double t0_ = 0.0;
   double mass_ = 0.0;   ///< m = Wt / 32.174, slug
   Mat3 inertia_;        ///< [I] about the cg (App. A), slug-ft^2
   Mat3 inertia_inv_;    ///< [I]^-1
   Vec3 W_I_;            ///< (W'_X, W'_Y, W'_Z), weight in inertial axes, lb
-  Mat3 R_BI0_;          ///< TOBODY_o, the carriage attitude
-  Mat3 R_PI_;           ///< inertial (= flight, unaccelerated) to pylon axes
-  Mat3 R_AI_;           ///< inertial to aircraft axes
+  double a_zp_ = 0.0;   ///< a_Z,p = (1 - N_Z) 32.174, aircraft acceleration along Z_F, ft/s^2
+  double q_p_ = 0.0;    ///< q_p = -a_Z,p / U_A, rad/s
+  Mat3 R_BC_;           ///< store attitude at carriage relative to the flight axes
+  Mat3 R_BI0_;          ///< TOBODY_o: the initial attitude (carriage, or postlaunch input)
+  Mat3 R_PF_;           ///< flight to pylon axes (fixed to the aircraft)
+  Mat3 R_AF_;           ///< flight to aircraft axes
   Mat3 R_EI_;           ///< inertial to earth axes
+  double nu0_ = 0.0, eta0_ = 0.0;  ///< carriage pitch and yaw to the flight path, rad
   double x_e1_ft_ = 0.0;  ///< X_E1 = X_cg - X_FE
   double x_e2_ft_ = 0.0;  ///< X_E2 = X_E1 - Delta X_AE
   double ejector_roll_ = 0.0;  ///< I_R + omega_m, rad
   double sin_omega_m_ = 0.0, cos_omega_m_ = 0.0;
   Vec3 lanyard_store_B_;     ///< store attachment relative to the cg, body axes, ft
-  Vec3 lanyard_aircraft_I_;  ///< aircraft attachment relative to the carriage cg, inertial, ft
+  Vec3 lanyard_aircraft_F_;  ///< aircraft attachment relative to the carriage cg, flight axes, ft
   Vec3 nose_B_, tail_B_;     ///< nose and tail relative to the cg, body axes, ft
+  Vec3 r_o_B_;               ///< (X_o, Y_o, Z_o): rotation center to cg, ft
 };
 
 }  // namespace storesep::core

@@ -27,6 +27,10 @@ struct RunSummary {
   /// Time of the first point at which the aero source left its data, if any.
   double first_extrapolated_t_s = std::numeric_limits<double>::quiet_NaN();
   double step_doubled_at_s = std::numeric_limits<double>::quiet_NaN();
+  /// Staged release: when a rail's forward hook left (X_P,1) and when the
+  /// restraint ended (NaN: never, or no restraint).
+  double initial_release_s = std::numeric_limits<double>::quiet_NaN();
+  double release_s = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The integrator settings written into records (method, dt_s, kint, ...).
@@ -35,11 +39,14 @@ std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunCon
 class Simulation final : public IntegratedSystem {
  public:
   /// A run from release. `aero` must outlive the simulation.
-  Simulation(const RunConfig& config, const AeroSource& aero);
-  Simulation(const RunConfig& config, const AeroSource&& aero) = delete;  // would dangle
-  /// A run resumed from a snapshot written by Save (the same config and source
-  /// continue it exactly as the uninterrupted run).
-  Simulation(const RunConfig& config, const AeroSource& aero, const StateSnapshot& snapshot);
+  /// `overrides` substitute test-peculiar modules for standard ones (modules.hpp).
+  Simulation(const RunConfig& config, const AeroSource& aero, ModuleOverrides overrides = {});
+  Simulation(const RunConfig& config, const AeroSource&& aero,
+             ModuleOverrides overrides = {}) = delete;  // would dangle
+  /// A run resumed from a snapshot written by Save (the same config, source
+  /// and overrides continue it exactly as the uninterrupted run).
+  Simulation(const RunConfig& config, const AeroSource& aero, const StateSnapshot& snapshot,
+             ModuleOverrides overrides = {});
 
   /// Integrates to t_final or a termination criterion. Calls sink->Begin with
   /// `header` (integrator settings filled in if empty), records the current
@@ -72,9 +79,7 @@ class Simulation final : public IntegratedSystem {
                   StateVector* Pdot) override;
   AeroSample Sample(double t, const StateVector& P) override;
   int EventCount() const override { return TrajectoryModel::kEventCount; }
-  void Events(double t, const StateVector& P, double* g) override {
-    model_.Events(t, P, flags_, g);
-  }
+  void Events(double t, const StateVector& P, double* g) override;
 
  private:
   /// Termination check at the current point; returns true and fills `out` if the run ends.

@@ -106,7 +106,28 @@ namespace storesep::core {
   X(kStroke1, "stroke1_ft", "ft", "forward ejector stroke Z_1E")                             \
   X(kStroke2, "stroke2_ft", "ft", "aft ejector stroke Z_2E")                                 \
   X(kFT, "thrust_lb", "lb", "thrust force F_T,X")                                            \
-  X(kLanyard, "lanyard_ft", "ft", "lanyard attachment distance Z_L,C")
+  X(kLanyard, "lanyard_ft", "ft", "lanyard attachment distance Z_L,C")                       \
+  X(kMotion, "motion", "1", "restraint in force (MOTION of App. I; 0 free)")                 \
+  X(kRX, "R_x_lb", "lb", "restraint force R_X, body axes")                                  \
+  X(kRY, "R_y_lb", "lb", "restraint force R_Y, body axes")                                  \
+  X(kRZ, "R_z_lb", "lb", "restraint force R_Z, body axes")                                  \
+  X(kRl, "R_l_ftlb", "ft-lb", "restraint moment R_l, body axes")                            \
+  X(kRm, "R_m_ftlb", "ft-lb", "restraint moment R_m, body axes")                            \
+  X(kRn, "R_n_ftlb", "ft-lb", "restraint moment R_n, body axes")                            \
+  X(kRPX, "R_px_lb", "lb", "restraint force R_P,X, pylon axes")                             \
+  X(kRPY, "R_py_lb", "lb", "restraint force R_P,Y, pylon axes")                             \
+  X(kRPZ, "R_pz_lb", "lb", "restraint force R_P,Z, pylon axes")                             \
+  X(kRPl, "R_pl_ftlb", "ft-lb", "restraint moment R_P,l, pylon axes")                       \
+  X(kRPm, "R_pm_ftlb", "ft-lb", "restraint moment R_P,m, pylon axes")                       \
+  X(kRPn, "R_pn_ftlb", "ft-lb", "restraint moment R_P,n, pylon axes")                       \
+  X(kHookXP, "hook_x_p_ft", "ft", "hook (rotation center) displacement, pylon X (X_P,CK)")  \
+  X(kHookYP, "hook_y_p_ft", "ft", "hook displacement, pylon Y")                             \
+  X(kHookZP, "hook_z_p_ft", "ft", "hook displacement, pylon Z")                             \
+  X(kUHook, "u_hook_fps", "ft/s", "hook velocity u_B (P19)")                                \
+  X(kVHook, "v_hook_fps", "ft/s", "hook velocity v_B (P20)")                                \
+  X(kWHook, "w_hook_fps", "ft/s", "hook velocity w_B (P21)")                                \
+  X(kPitchTravel, "pitch_travel_deg", "deg", "pitch relative to the pylon, Delta theta_CK")  \
+  X(kThetaAircraft, "theta_aircraft_deg", "deg", "flight-axis rotation theta_p (pull-up)")
 
 enum class Column : int {
 #define STORESEP_COLUMN_ENUM(id, name, unit, desc) id,
