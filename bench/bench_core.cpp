@@ -4,44 +4,23 @@
 // stated as a ratio: trajectory time / (evaluations x cost of one evaluation).
 #include <benchmark/benchmark.h>
 
+#include <string>
+
 #include "storesep/core/closed_form_aero.hpp"
+#include "storesep/core/deck.hpp"
 #include "storesep/core/simulation.hpp"
 
 namespace {
 
 using namespace storesep::core;
 
+// The sample case, from the deck users run (data/decks/finned_store_2000lb.toml).
 RunConfig SampleStore(Sampling sampling, int kint) {
-  RunConfig c;
-  c.store.weight_lb = 2000.0;
-  c.store.ixx_slugft2 = 20.0;
-  c.store.iyy_slugft2 = c.store.izz_slugft2 = 360.0;
-  c.store.x_cg_ft = 4.65;
-  c.store.length_ft = 10.0;
-  c.store.ref_area_ft2 = 2.182;
-  c.store.l1_ft = c.store.l2_ft = c.store.l3_ft = 1.667;
-  c.store.clp_per_rad = -4.0;
-  c.store.cmq_per_rad = c.store.cnr_per_rad = -40.0;
-  c.flight.mach = 0.95;
-  c.flight.altitude_ft = 26000.0;
-  c.ejector.mode = EjectMode::kStroke;
-  c.ejector.x_fe_ft = 3.41;
-  c.ejector.dx_ae_ft = 1.65;
-  c.ejector.forward.poly1_lb = {2400.0, 0, 0, 0, 0, 0};
-  c.ejector.aft.poly1_lb = {9600.0, 0, 0, 0, 0, 0};
-  c.ejector.forward.cutoff = c.ejector.aft.cutoff = 0.33;
+  RunConfig c = LoadDecks({std::string(STORESEP_DATA_DIR) + "/decks/finned_store_2000lb.toml"}).config;
   c.integration.dt_s = 0.001;
   c.integration.kint = kint;
   c.integration.sampling = sampling;
   c.termination.t_final_s = 1.0;
-  c.aero.closed_form.axial0 = 0.3;
-  c.aero.closed_form.normal_alpha_per_rad = 6.0;
-  c.aero.closed_form.pitch_alpha_per_rad = -2.5;
-  c.aero.closed_form.side_beta_per_rad = -6.0;
-  c.aero.closed_form.yaw_beta_per_rad = 2.5;
-  c.aero.closed_form.dalpha_carriage_deg = 4.0;
-  c.aero.closed_form.dpitch_carriage = 0.3;
-  c.aero.closed_form.decay_length_ft = 2.0;
   return c;
 }
 

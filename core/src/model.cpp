@@ -23,14 +23,6 @@ double OneMinusCosOverX(double x) {
   return std::abs(x) < 1e-4 ? x / 2.0 * (1.0 - x * x / 12.0) : (1.0 - std::cos(x)) / x;
 }
 
-bool IsPivot(MotionOption m) {
-  return m == MotionOption::kPivotPitch || m == MotionOption::kPivotPitchYaw ||
-         m == MotionOption::kPivotPitchYawRoll;
-}
-bool IsRail(MotionOption m) {
-  return m == MotionOption::kRailTranslate || m == MotionOption::kRailPitch ||
-         m == MotionOption::kRailYaw || m == MotionOption::kRailPitchYaw;
-}
 
 }  // namespace
 

@@ -12,15 +12,7 @@ constexpr int kA = 0, kWdot = 3, kR = 6, kRM = 9;
 using Matrix12 = Eigen::Matrix<double, 12, 12>;
 using Vector12 = Eigen::Matrix<double, 12, 1>;
 
-bool IsPivot(MotionOption m) {
-  return m == MotionOption::kPivotPitch || m == MotionOption::kPivotPitchYaw ||
-         m == MotionOption::kPivotPitchYawRoll;
-}
 
-bool IsRail(MotionOption m) {
-  return m == MotionOption::kRailTranslate || m == MotionOption::kRailPitch ||
-         m == MotionOption::kRailYaw || m == MotionOption::kRailPitchYaw;
-}
 
 /// Which body-axis angular accelerations the option holds at zero (the
 /// reaction moment about that axis is then the unknown), per Fig. I-3 and

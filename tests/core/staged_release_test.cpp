@@ -14,6 +14,7 @@
 #include "support/compare.hpp"
 #include "support/configs.hpp"
 #include "support/test_sources.hpp"
+#include "support/run.hpp"
 #include "support/vector_sink.hpp"
 
 namespace storesep::core {
@@ -22,17 +23,10 @@ namespace {
 using storesep::testing::CompareMatrices;
 using storesep::testing::Mirrored;
 using storesep::testing::TwoThousandPoundStore;
+using storesep::testing::RunAll;
 using storesep::testing::VectorSink;
 using storesep::testing::ZeroAero;
 
-std::vector<TrajectoryPoint> RunAll(const RunConfig& c, const AeroSource& aero,
-                                    RunSummary* summary = nullptr) {
-  Simulation sim(c, aero);
-  VectorSink sink;
-  const RunSummary s = sim.Run(&sink, RecordHeader{});
-  if (summary) *summary = s;
-  return sink.points;
-}
 
 // The Fig. 17 case: MOTION = 3, Wt = 2,000 lb, gamma = 60 deg, X_o = 5 ft,
 // Z_o = 1 ft, Y_o = 0; released after 10 deg of pitch travel.

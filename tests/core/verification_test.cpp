@@ -11,6 +11,7 @@
 #include "storesep/core/units.hpp"
 #include "support/configs.hpp"
 #include "support/test_sources.hpp"
+#include "support/run.hpp"
 #include "support/vector_sink.hpp"
 
 namespace storesep::core {
@@ -18,15 +19,10 @@ namespace {
 
 using storesep::testing::PrescribedPitchAero;
 using storesep::testing::TwoThousandPoundStore;
+using storesep::testing::RunAll;
 using storesep::testing::VectorSink;
 using storesep::testing::ZeroAero;
 
-std::vector<TrajectoryPoint> RunAll(const RunConfig& c, const AeroSource& aero) {
-  Simulation sim(c, aero);
-  VectorSink sink;
-  sim.Run(&sink, RecordHeader{});
-  return sink.points;
-}
 
 // Free fall (Fig. 16): constant acceleration W'/m in inertial axes, which the
 // fourth-order schemes integrate exactly; the tolerance is round-off growth over

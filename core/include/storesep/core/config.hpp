@@ -147,6 +147,15 @@ enum class MotionOption {
   kEjectorPlane = 8,       ///< translate and rotate in the plane of the ejectors while they act
 };
 
+inline bool IsPivot(MotionOption m) {
+  return m == MotionOption::kPivotPitch || m == MotionOption::kPivotPitchYaw ||
+         m == MotionOption::kPivotPitchYawRoll;
+}
+inline bool IsRail(MotionOption m) {
+  return m == MotionOption::kRailTranslate || m == MotionOption::kRailPitch ||
+         m == MotionOption::kRailYaw || m == MotionOption::kRailPitchYaw;
+}
+
 struct StagingConfig {
   MotionOption motion = MotionOption::kFree;
   /// X_o, Y_o, Z_o: rotation center (pivot, hook) to the store cg, body axes, ft.
