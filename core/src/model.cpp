@@ -188,6 +188,10 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
   q.p_cg_P_ft = k.p_cg_P;
   q.p_cg_F_ft = k.p_cg_F;
   q.R_BP = k.R_BP;
+  q.R_BF = k.R_BF;
+  q.R_BI = k.R_BI;
+  q.v_cg_I_fps = k.v_cg_I;
+  q.U_A_fps = free_stream_.U_fps;
   return q;
 }
 

@@ -27,6 +27,13 @@ struct AeroQuery {
   Vec3 p_cg_F_ft = Vec3::Zero();
   /// Store attitude relative to the pylon axes: v_B = R_BP v_P (BPYLON of App. I).
   Mat3 R_BP = Mat3::Identity();
+  /// Store attitude relative to the flight axes ([EE] of App. I) and to the
+  /// inertial axes (TOBODY), and the cg velocity in inertial axes: what a rig
+  /// needs for the attitude to the wind with induced angles (App. J).
+  Mat3 R_BF = Mat3::Identity();
+  Mat3 R_BI = Mat3::Identity();
+  Vec3 v_cg_I_fps = Vec3::Zero();
+  double U_A_fps = 0.0;  ///< aircraft speed U_A
 };
 
 /// What an aero source returns.
