@@ -180,7 +180,18 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
   Termination end;
   bool recorded_last = record_first;
   while (!CheckTermination(&end)) {
-    if (!Step()) {
+    bool ok = false;
+    try {
+      ok = Step();
+    } catch (const SourceFault& fault) {
+      // The integrator commits nothing before its samples succeed: the state
+      // is still the last accepted point.
+      end = {TerminationKind::kAborted,
+             fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), t()),
+             t()};
+      break;
+    }
+    if (!ok) {
       end = {TerminationKind::kNonFinite,
              fmt::format("the state became non-finite after t = {:.4f} s; the last finite point "
                          "is kept",

@@ -57,6 +57,36 @@ TEST(SimulationTest, NonFiniteStateStopsCleanlyKeepingThePoints) {
   EXPECT_TRUE(sim.P().allFinite());
 }
 
+// A source that cannot go on (a rig limit, say) throws SourceFault: the run
+// ends cleanly, aborted, at the last accepted point, and keeps its record.
+class FaultAfter final : public AeroSource {
+ public:
+  explicit FaultAfter(double t) : t_(t) {}
+  AeroSample Evaluate(const AeroQuery& q) const override {
+    if (q.t_s > t_) throw SourceFault("pitch travel limit (+43.0 deg)");
+    return {};
+  }
+  std::string Describe() const override { return "fault after a time (test)"; }
+
+ private:
+  double t_;
+};
+
+TEST(SimulationTest, SourceFaultAbortsCleanlyAtTheLastGoodPoint) {
+  RunConfig c = TwoThousandPoundStore();
+  c.integration.kint = 10;
+  const FaultAfter aero(0.25);
+  Simulation sim(c, aero);
+  VectorSink sink;
+  const RunSummary s = sim.Run(&sink, RecordHeader{});
+  EXPECT_EQ(s.termination.kind, TerminationKind::kAborted);
+  EXPECT_THAT(s.termination.reason, HasSubstr("pitch travel limit (+43.0 deg)"));
+  EXPECT_TRUE(sink.finished);
+  // Data points every 10 ms: 0.26 s is the first sample past 0.25 s.
+  EXPECT_NEAR(sink.points.back()[Column::kT], 0.259, 1e-12);
+  EXPECT_NEAR(s.termination.t_s, 0.259, 1e-12);
+}
+
 TEST(SimulationTest, MissDistanceBoundEndsTheRunNormally) {
   RunConfig c = TwoThousandPoundStore();
   c.termination.max_miss_distance_ft = 4.0;

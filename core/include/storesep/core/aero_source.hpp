@@ -4,6 +4,7 @@
 // the flight conditions, return the six body-axis coefficients. A CTS rig, a
 // tabulated or fitted flow-field model and the closed-form test fields all
 // implement it, so the same core runs against any of them.
+#include <stdexcept>
 #include <string>
 
 #include "storesep/core/coefficients.hpp"
@@ -46,11 +47,22 @@ struct AeroSample {
   bool extrapolated = false;
 };
 
+/// Thrown by AeroSource::Evaluate when the source cannot give coefficients at
+/// a state and the run must stop there: a rig limit reached before a move, a
+/// store ground, an e-stop, a lost connection. Simulation::Run ends the run
+/// cleanly at the last accepted point with TerminationKind::kAborted and this
+/// message as the reason.
+class SourceFault : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class AeroSource {
  public:
   virtual ~AeroSource() = default;
-  /// Coefficients at the queried state. Must not allocate: it is called in the
-  /// integration loop. Throws only for a fault the run cannot continue from.
+  /// Coefficients at the queried state. A model must not allocate: it is
+  /// called in the integration loop. Throws SourceFault for a fault the run
+  /// cannot continue from.
   virtual AeroSample Evaluate(const AeroQuery& query) const = 0;
   /// Per-point `source` label in records: "model", "rig", "extension", ...
   virtual std::string Label() const { return "model"; }
