@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+
+#include <fmt/core.h>
 #include <cstdlib>
 #include <new>
 
@@ -89,7 +91,7 @@ TEST(IntegratorTest, DataCycleModeConvergesToContinuousSampling) {
     EXPECT_LT(dtheta, 1e-2) << "kint " << kint;
     EXPECT_LT(dtheta, previous) << "kint " << kint;
     previous = dtheta;
-    RecordProperty("dtheta_kint" + std::to_string(kint), std::to_string(dtheta));
+    RecordProperty("kint" + std::to_string(kint), fmt::format("dz {:.3e} ft, dtheta {:.3e} deg", dz, dtheta));
   }
 }
 

@@ -6,6 +6,8 @@
 #include <Eigen/Dense>
 #include <cmath>
 
+#include <fmt/core.h>
+
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/units.hpp"
@@ -48,6 +50,8 @@ TEST(VerificationTest, FreeFallMatchesExactSolutionAtAnyDiveAndBank) {
                           std::abs(p[Column::kPhi])});
     }
     EXPECT_LT(max_pos, 1e-9) << "dive " << dive << " bank " << bank;
+    RecordProperty(fmt::format("free_fall_dive{}_bank{}", dive, bank),
+                   fmt::format("{:.2e} ft, {:.2e} deg", max_pos, max_att));
     EXPECT_LT(max_att, 1e-9) << "dive " << dive << " bank " << bank;
     EXPECT_NEAR(points.back()[Column::kT], 1.0, 1e-12);
   }
@@ -103,8 +107,10 @@ TEST(VerificationTest, EjectorReleaseWithinHalfStepErrorAndFirstOrderInDt) {
     EXPECT_LT(a.dz / b.dz, 2.9);
     EXPECT_GT(b.dz / c.dz, 1.4);
     EXPECT_LT(b.dz / c.dz, 2.9);
-    RecordProperty(s == Sampling::kContinuous ? "ejector_dz_continuous" : "ejector_dz_datacycle",
-                   std::to_string(a.dz) + "," + std::to_string(b.dz) + "," + std::to_string(c.dz));
+    RecordProperty(s == Sampling::kContinuous ? "ejector_continuous" : "ejector_datacycle",
+                   fmt::format("dz {:.3e} {:.3e} {:.3e} ft, dv {:.3e} {:.3e} {:.3e} ft/s (dt 2, 1, "
+                               "0.5 ms; half-step bound on dv {:.3e})",
+                               a.dz, b.dz, c.dz, a.dv, b.dv, c.dv, 0.5 * a.dt * aE));
   }
 }
 
@@ -159,7 +165,8 @@ TEST(VerificationTest, RapidlyDivergentAndShortPeriodMotionsWithinATenthOfScatte
     EXPECT_LT(div.max_error_deg, 0.01) << "divergent, sampling " << static_cast<int>(s);
     EXPECT_LT(sin.max_error_deg, 0.01) << "sinusoid, sampling " << static_cast<int>(s);
     RecordProperty(s == Sampling::kContinuous ? "pitch_err_continuous" : "pitch_err_datacycle",
-                   std::to_string(div.max_error_deg) + "," + std::to_string(sin.max_error_deg));
+                   fmt::format("divergent {:.3e} deg, sinusoid {:.3e} deg", div.max_error_deg,
+                               sin.max_error_deg));
   }
 }
 
@@ -173,7 +180,8 @@ TEST(VerificationTest, ContinuousSamplingIsFourthOrder) {
   const double order_a = std::log2(e4 / e2), order_b = std::log2(e2 / e1);
   EXPECT_NEAR(order_a, 4.0, 0.4) << e4 << " " << e2;
   EXPECT_NEAR(order_b, 4.0, 0.4) << e2 << " " << e1;
-  RecordProperty("order", std::to_string(order_a) + "," + std::to_string(order_b));
+  RecordProperty("order", fmt::format("{:.3f} {:.3f} (errors {:.3e} {:.3e} {:.3e} deg)", order_a,
+                                      order_b, e4, e2, e1));
 }
 
 // Torque-free asymmetric body: with no aerodynamic moments the angular momentum
@@ -214,8 +222,8 @@ TEST(VerificationTest, TorqueFreeAsymmetricBodyConservesMomentumAndEnergy) {
   EXPECT_LT(max_dH, 1e-8);
   EXPECT_LT(max_dT, 1e-8);
   EXPECT_LT(max_orth, 1e-10);
-  RecordProperty("torque_free", std::to_string(max_dH) + "," + std::to_string(max_dT) + "," +
-                                    std::to_string(max_orth));
+  RecordProperty("torque_free", fmt::format("dH/H {:.2e}, dT/T {:.2e}, orthonormality {:.2e}",
+                                            max_dH, max_dT, max_orth));
 }
 
 // Mirror image (Section 3.8): mirroring the inputs about the aircraft's plane
@@ -281,6 +289,7 @@ TEST(VerificationTest, MirroredInputsGiveTheMirroredTrajectory) {
   }
   // Round-off relative to the largest mirrored quantity over 1,000 steps.
   EXPECT_LT(worst, 1e-10 * scale) << "scale " << scale;
+  RecordProperty("mirror", fmt::format("worst {:.2e} of scale {:.3g}", worst, scale));
   // The case is genuinely asymmetric: lateral motion is not zero.
   EXPECT_GT(std::abs(p.back()[Column::kY]), 0.1);
 }
