@@ -116,6 +116,31 @@ void CheckFlight(const FlightConfig& f, Checker& c) {
   c.InRange("flight.bank_deg", f.bank_deg, -180.0, 180.0, " deg");
   c.Finite("flight.aircraft_alpha_deg", f.aircraft_alpha_deg);
   c.Finite("flight.aircraft_beta_deg", f.aircraft_beta_deg);
+  // A circular flight path at constant speed; beyond about 9 g no aircraft flies one.
+  c.InRange("flight.load_factor", f.load_factor, -3.0, 9.0, " g");
+}
+
+void CheckStaging(const StagingConfig& s, const EjectorConfig& e, Checker& c) {
+  c.FiniteArray("staging.center_to_cg_ft", s.center_to_cg_ft.data(), 3);
+  if (s.pitch_release_deg) c.Positive("staging.pitch_release_deg", *s.pitch_release_deg);
+  const int m = static_cast<int>(s.motion);
+  if (m >= 4 && m <= 7) {  // rails (App. I, MOTION table)
+    const bool x2_ok = c.Positive("staging.rail_x2_ft", s.rail_x2_ft);
+    if (m != 4 && c.Positive("staging.rail_x1_ft", s.rail_x1_ft) && x2_ok &&
+        !(s.rail_x1_ft < s.rail_x2_ft)) {
+      c.Add("staging.rail_x1_ft",
+            fmt::format("must be < staging.rail_x2_ft = {} ft (the translate-only phase ends "
+                        "before the aft hook leaves) (got {})",
+                        s.rail_x2_ft, s.rail_x1_ft));
+    }
+  } else {
+    c.Finite("staging.rail_x1_ft", s.rail_x1_ft);
+    c.Finite("staging.rail_x2_ft", s.rail_x2_ft);
+  }
+  if (s.motion == MotionOption::kEjectorPlane && e.mode == EjectMode::kNone) {
+    c.Add("staging.motion",
+          "ejector_plane restrains the store while the ejectors act, but ejector.mode is 'none'");
+  }
 }
 
 void CheckThrust(const ThrustConfig& t, Checker& c) {
@@ -148,6 +173,12 @@ void CheckEjector(const EjectorConfig& e, Checker& c) {
 }
 
 void CheckIntegration(const IntegrationConfig& i, Checker& c) {
+  // CVODE tolerances (checked whatever the method, so that a deck switched to
+  // CVODE later, or by `storesep crosscheck`, is already valid).
+  if (c.Positive("integration.rtol", i.rtol) && !(i.rtol < 1.0)) {
+    c.Add("integration.rtol", fmt::format("must be < 1 (got {})", i.rtol));
+  }
+  c.Positive("integration.atol", i.atol);
   if (c.Positive("integration.dt_s", i.dt_s) && i.dt_s > 0.1) {
     c.Add("integration.dt_s", fmt::format("must be <= 0.1 s (got {})", i.dt_s));
   }
@@ -188,6 +219,12 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   c.Finite("initial.p_degps", initial.p_degps);
   c.Finite("initial.q_degps", initial.q_degps);
   c.Finite("initial.r_degps", initial.r_degps);
+  c.Finite("initial.x_ft", initial.x_ft);
+  c.Finite("initial.y_ft", initial.y_ft);
+  c.Finite("initial.z_ft", initial.z_ft);
+  c.Finite("initial.nu_deg", initial.nu_deg);
+  c.Finite("initial.eta_deg", initial.eta_deg);
+  c.Finite("initial.omega_deg", initial.omega_deg);
 
   const OffsetConfig& o = config.offsets;
   c.Finite("offsets.normal", o.normal);
@@ -204,6 +241,7 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   CheckEjector(config.ejector, c);
   c.FiniteArray("lanyard.store_point_ft", config.lanyard.store_point_B_ft.data(), 3);
   c.FiniteArray("lanyard.aircraft_point_ft", config.lanyard.aircraft_point_B_ft.data(), 3);
+  CheckStaging(config.staging, config.ejector, c);
   CheckIntegration(config.integration, c);
 
   const TerminationConfig& term = config.termination;

@@ -57,7 +57,8 @@ using Vec3Array = std::array<double, 3>;
 
 /// The RunConfig field a key fills; the alternative says how the key is read.
 using FieldRef = std::variant<double*, std::optional<double>*, int*, bool*, std::string*, Poly5*,
-                              Vec3Array*, ThrustMode*, EjectMode*, Sampling*, StepOption*>;
+                              Vec3Array*, ThrustMode*, EjectMode*, Sampling*, StepOption*,
+                              MotionOption*, IntegratorMethod*>;
 
 enum class Presence {
   kDefault,      ///< absent: the RunConfig default (or the value of default_from)
@@ -126,12 +127,20 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("flight.bank_deg", flight.bank_deg, kDefault, "phi_A/C, bank angle, deg"),
       STORESEP_KEY("flight.aircraft_alpha_deg", flight.aircraft_alpha_deg, kDefault, "alpha, aircraft angle of attack, deg"),
       STORESEP_KEY("flight.aircraft_beta_deg", flight.aircraft_beta_deg, kDefault, "beta, aircraft sideslip, deg"),
+      STORESEP_KEY("flight.load_factor", flight.load_factor, kDefault, "N_Z, aircraft g-loading (pull-up > 1)"),
 
       STORESEP_KEY("carriage.incidence_pitch_deg", carriage.incidence_pitch_deg, kDefault, "I_P, pitch incidence, deg"),
       STORESEP_KEY("carriage.incidence_yaw_deg", carriage.incidence_yaw_deg, kDefault, "I_Y, yaw incidence, deg"),
       STORESEP_KEY("carriage.incidence_roll_deg", carriage.incidence_roll_deg, kDefault, "I_R, roll incidence, deg"),
 
+      STORESEP_KEY("initial.postlaunch", initial.postlaunch, kDefault, "POST, start from the given state"),
       STORESEP_KEY("initial.t_s", initial.t_s, kDefault, "t_o, initial time, s"),
+      STORESEP_KEY("initial.x_ft", initial.x_ft, kDefault, "X_I,o, postlaunch position, ft"),
+      STORESEP_KEY("initial.y_ft", initial.y_ft, kDefault, "Y_I,o, postlaunch position, ft"),
+      STORESEP_KEY("initial.z_ft", initial.z_ft, kDefault, "Z_I,o, postlaunch position, ft"),
+      STORESEP_KEY("initial.nu_deg", initial.nu_deg, kDefault, "nu_I,o, postlaunch pitch, deg"),
+      STORESEP_KEY("initial.eta_deg", initial.eta_deg, kDefault, "eta_I,o, postlaunch yaw, deg"),
+      STORESEP_KEY("initial.omega_deg", initial.omega_deg, kDefault, "omega_I,o, postlaunch roll, deg"),
       STORESEP_KEY("initial.u_fps", initial.u_fps, kDefault, "u_o, ft/s"),
       STORESEP_KEY("initial.v_fps", initial.v_fps, kDefault, "v_o, ft/s"),
       STORESEP_KEY("initial.w_fps", initial.w_fps, kDefault, "w_o, ft/s"),
@@ -179,6 +188,15 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("lanyard.store_point_ft", lanyard.store_point_B_ft, kDefault, "(-X_o, -Y_o, -Z_o), ft"),
       STORESEP_KEY("lanyard.aircraft_point_ft", lanyard.aircraft_point_B_ft, kDefault, "(-X_1, -Y_1, -Z_1), ft"),
 
+      STORESEP_KEY("staging.motion", staging.motion, kDefault, "MOTION, staged separation option"),
+      STORESEP_KEY("staging.center_to_cg_ft", staging.center_to_cg_ft, kDefault, "(X_o, Y_o, Z_o), rotation center to cg, ft"),
+      STORESEP_KEY("staging.pitch_release_deg", staging.pitch_release_deg, kOptional, "Delta theta_R, pivot release pitch travel, deg"),
+      STORESEP_KEY("staging.rail_x1_ft", staging.rail_x1_ft, kDefault, "X_P,1, translate-only hook travel, ft"),
+      STORESEP_KEY("staging.rail_x2_ft", staging.rail_x2_ft, kDefault, "X_P,2, hook travel to leave the rail, ft"),
+
+      STORESEP_KEY("integration.method", integration.method, kDefault, "integrator (Adams-Moulton, or CVODE to cross-check)"),
+      STORESEP_KEY("integration.rtol", integration.rtol, kDefault, "CVODE relative tolerance"),
+      STORESEP_KEY("integration.atol", integration.atol, kDefault, "CVODE absolute tolerance"),
       STORESEP_KEY("integration.dt_s", integration.dt_s, kDefault, "integration time increment, s"),
       STORESEP_KEY("integration.kint", integration.kint, kDefault, "K_int, integrations per data cycle"),
       STORESEP_KEY("integration.sampling", integration.sampling, kDefault, "aero sampling"),
@@ -243,8 +261,29 @@ const EnumTable& EnumTableFor(const Sampling*) {
                            nullptr};
   return t;
 }
+const EnumTable& EnumTableFor(const IntegratorMethod*) {
+  static const EnumTable t{{{"adams_moulton", static_cast<int>(IntegratorMethod::kAdamsMoulton)},
+                            {"cvode_adams", static_cast<int>(IntegratorMethod::kCvodeAdams)},
+                            {"cvode_bdf", static_cast<int>(IntegratorMethod::kCvodeBdf)}},
+                           nullptr};
+  return t;
+}
 const EnumTable& EnumTableFor(const StepOption*) {
   static const EnumTable t{{{"none", 0}, {"double_both", 1}, {"double_data_cycle", 2}}, "STEP"};
+  return t;
+}
+
+const EnumTable& EnumTableFor(const MotionOption*) {
+  static const EnumTable t{{{"free", 0},
+                            {"pivot_pitch", 1},
+                            {"pivot_pitch_yaw", 2},
+                            {"pivot_pitch_yaw_roll", 3},
+                            {"rail_translate", 4},
+                            {"rail_pitch", 5},
+                            {"rail_yaw", 6},
+                            {"rail_pitch_yaw", 7},
+                            {"ejector_plane", 8}},
+                           "MOTION"};
   return t;
 }
 
@@ -459,6 +498,8 @@ ReadResult ReadValue(const toml::node& node, FieldRef field) {
     ReadResult operator()(EjectMode* out) const { return ReadEnum(node, *out); }
     ReadResult operator()(Sampling* out) const { return ReadEnum(node, *out); }
     ReadResult operator()(StepOption* out) const { return ReadEnum(node, *out); }
+    ReadResult operator()(IntegratorMethod* out) const { return ReadEnum(node, *out); }
+    ReadResult operator()(MotionOption* out) const { return ReadEnum(node, *out); }
   };
   return std::visit(Reader{node}, field);
 }
@@ -1010,6 +1051,12 @@ std::string FormatDeckReport(const Deck& deck) {
   Row(out, "t_final", c.termination.t_final_s, "s", "final trajectory time");
   out += fmt::format("  sampling: {}; STEP = {} ({})\n", EnumName(in.sampling),
                      static_cast<int>(in.step), EnumName(in.step));
+  if (in.method == IntegratorMethod::kAdamsMoulton) {
+    out += fmt::format("  integrator: {}\n", EnumName(in.method));
+  } else {
+    out += fmt::format("  integrator: {} (rtol {:g}, atol {:g}; output on the data grid above)\n",
+                       EnumName(in.method), in.rtol, in.atol);
+  }
   return out;
 }
 
