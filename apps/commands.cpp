@@ -2,16 +2,19 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/core.h>
 
 #include "sample_decks.hpp"
 #include "storesep/core/closed_form_aero.hpp"
+#include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_compare.hpp"
@@ -197,6 +200,55 @@ int ShowCommand(const std::string& record) {
     return BadInput(e);
   }
   return kExitOk;
+}
+
+int CrosscheckCommand(const CrosscheckArgs& args) {
+  const auto is_record = [](const std::string& f) {
+    return f.size() > 3 && f.compare(f.size() - 3, 3, ".h5") == 0;
+  };
+  const bool record = std::any_of(args.inputs.begin(), args.inputs.end(), is_record);
+  if (record && args.inputs.size() != 1) {
+    std::fprintf(stderr, "storesep: crosscheck takes decks or one record (.h5), not both\n");
+    return kExitBadInput;
+  }
+  if (record && args.study) {
+    std::fprintf(stderr, "storesep: --study applies to decks, not to a record\n");
+    return kExitBadInput;
+  }
+  core::CrosscheckOptions options;
+  options.scatter = args.scatter;
+  options.rtol = args.rtol;
+  options.study_levels = args.study ? 4 : 0;
+  // Reading the inputs: any failure is bad input (exit 2).
+  std::optional<core::TrajectoryRecord> rec;
+  std::optional<core::Deck> deck;
+  std::unique_ptr<core::AeroSource> aero;
+  try {
+    if (record) {
+      rec = core::ReadTrajectoryRecord(args.inputs.front());
+    } else {
+      deck = core::LoadDecks(args.inputs);
+      aero = MakeAeroSource(deck->config);
+    }
+  } catch (const std::runtime_error& e) {  // DeckError, unreadable record
+    return BadInput(e);
+  }
+  core::CrosscheckReport report;
+  try {
+    report = record ? core::CrosscheckRecord(*rec, args.inputs.front(), options)
+                    : core::CrosscheckRun(deck->config, *aero, options);
+  } catch (const std::invalid_argument& e) {  // an unusable deck or record, bad options
+    return BadInput(e);
+  } catch (const std::runtime_error& e) {  // an integration failed
+    std::fprintf(stderr, "storesep: crosscheck: %s\n", e.what());
+    return kExitAbnormal;
+  }
+  if (args.json) {
+    std::fputs((core::CrosscheckJson(report) + "\n").c_str(), stdout);
+  } else {
+    std::fputs(core::FormatCrosscheckText(report).c_str(), stdout);
+  }
+  return report.within_budget ? kExitOk : kExitAbnormal;
 }
 
 int DemoCommand(const DemoArgs& args) {

@@ -20,6 +20,15 @@ struct CompareArgs {
   bool json = false;
 };
 
+struct CrosscheckArgs {
+  /// Deck files merged in order, or exactly one trajectory record (a name ending in .h5).
+  std::vector<std::string> inputs;
+  bool json = false;
+  bool study = false;     ///< convergence study (decks only)
+  double scatter = 0.005; ///< data scatter on each coefficient
+  double rtol = 1e-10;    ///< CVODE reference relative tolerance
+};
+
 struct DemoArgs {
   std::string out_dir = "demo-out";
   bool json = false;
@@ -29,6 +38,8 @@ int RunCommand(const RunArgs& args);
 int DeckCommand(const std::vector<std::string>& decks);
 int CompareCommand(const CompareArgs& args);
 int ShowCommand(const std::string& record);
+/// Exit 0 within budget, 1 budget exceeded (or an integration failed), 2 bad input.
+int CrosscheckCommand(const CrosscheckArgs& args);
 int DemoCommand(const DemoArgs& args);
 
 }  // namespace storesep::apps

@@ -34,6 +34,18 @@ int main(int argc, char** argv) {
   auto* show_cmd = app.add_subcommand("show", "standard tabulated summary of a record (Vol. II Table 1)");
   show_cmd->add_option("record", show_record, "trajectory record")->required()->check(CLI::ExistingFile);
 
+  CrosscheckArgs crosscheck;
+  auto* crosscheck_cmd = app.add_subcommand(
+      "crosscheck", "the trajectory by Adams-Moulton and by CVODE; deviations per state against a budget");
+  crosscheck_cmd->add_option("inputs", crosscheck.inputs, "deck files merged in order, or one record (.h5)")
+      ->required()->check(CLI::ExistingFile);
+  crosscheck_cmd->add_flag("--json", crosscheck.json, "machine-readable output on stdout");
+  crosscheck_cmd->add_flag("--study", crosscheck.study, "convergence study: Adams-Moulton at dt, dt/2, dt/4, dt/8");
+  crosscheck_cmd->add_option("--scatter", crosscheck.scatter, "data scatter on each force and moment coefficient")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  crosscheck_cmd->add_option("--rtol", crosscheck.rtol, "CVODE reference relative tolerance")
+      ->capture_default_str()->check(CLI::Range(1e-14, 1e-3));
+
   DemoArgs demo;
   auto* demo_cmd = app.add_subcommand("demo", "the main job end to end on the built-in sample case");
   demo_cmd->add_option("--out", demo.out_dir, "output folder")->capture_default_str();
@@ -50,6 +62,7 @@ int main(int argc, char** argv) {
     if (*deck_cmd) return DeckCommand(deck_files);
     if (*compare_cmd) return CompareCommand(compare);
     if (*show_cmd) return ShowCommand(show_record);
+    if (*crosscheck_cmd) return CrosscheckCommand(crosscheck);
     if (*demo_cmd) return DemoCommand(demo);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "storesep: %s\n", e.what());

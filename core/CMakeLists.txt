@@ -6,6 +6,7 @@ add_library(storesep::core ALIAS storesep_core)
 target_include_directories(storesep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(storesep_core
   PUBLIC Eigen3::Eigen
-  PRIVATE tomlplusplus::tomlplusplus fmt::fmt HDF5::HDF5)
+  PRIVATE tomlplusplus::tomlplusplus fmt::fmt HDF5::HDF5
+          SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense)
 target_compile_definitions(storesep_core PRIVATE STORESEP_BUILD_VERSION="${STORESEP_BUILD_VERSION}")
 target_precompile_headers(storesep_core PRIVATE <Eigen/Core> <Eigen/Dense> <string> <vector> <map>)
