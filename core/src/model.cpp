@@ -362,7 +362,8 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
   Loads L = ComputeLoads(t, k, Cx, flags);
   const Vec3& v = k.v_cg_B;
   const Vec3& w = k.w_IB_B;
-  if (flags.motion == MotionOption::kFree) {
+  Vec3 a_cg, wdot, a_hook;
+  if (MotionInForce(t, k, flags, &L, &a_cg, &wdot, &a_hook) == MotionOption::kFree) {
     // Unrestrained motion (App. I; Vol. I App. B-C with r_o = 0).
     // Linear: udot = F_X/m + r v - q w, vdot = F_Y/m + p w - r u, wdot = F_Z/m + q u - p v.
     Pdot->segment<3>(state::kU) = L.F_B / mass_ - w.cross(v);
@@ -374,8 +375,6 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
     // Staged release (App. I Sections B-C): the cg's and the hook's inertial
     // accelerations, resolved as rates of the body-axis components
     // (udot = a_X - q w + r v, Vol. I App. C; likewise the hook velocities).
-    Vec3 a_cg, wdot, a_hook;
-    Restrain(k, flags.motion, &L, &a_cg, &wdot, &a_hook);
     Pdot->segment<3>(state::kU) = a_cg - w.cross(v);
     Pdot->segment<3>(state::kP) = wdot;
     const Vec3 v_hook = v - w.cross(r_o_B_);  // u_B = u - q Z_o + r Y_o, ... (Vol. I App. C)
@@ -387,6 +386,43 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
   // e.g. Pdot10 = T(2,1) r - T(3,1) q.
   Eigen::Map<Mat3>(Pdot->data() + state::kTobody) = -Skew(w) * k.R_BI;
   if (loads) *loads = L;
+}
+
+MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
+                                            const ModuleFlags& flags, Loads* L, Vec3* a_cg_B,
+                                            Vec3* wdot_B, Vec3* a_hook_B) const {
+  // Release criteria of the MOTION table (App. I, Fig. I-3).
+  const StagingConfig& st = config_.staging;
+  MotionOption m = flags.motion;
+  if (IsRail(m)) {
+    const double travel = std::abs(HookDisplacement_P(k).x());  // X_P,CK
+    if (travel >= st.rail_x2_ft) {
+      m = MotionOption::kFree;  // the aft hook leaves the rail
+    } else if (m == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate &&
+               travel >= st.rail_x1_ft) {
+      m = st.motion;  // forward hook off the rail: rotation allowed
+    }
+  } else if (m == MotionOption::kEjectorPlane) {
+    const auto [stroke1, stroke2] = EjectorStrokes(k);
+    if (!EjectorActive(1, t, stroke1, flags) && !EjectorActive(2, t, stroke2, flags)) {
+      m = MotionOption::kFree;
+    }
+  }
+  if (m == MotionOption::kFree) return m;
+  Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
+  if (IsPivot(m)) {
+    // Delta theta_CK = asin(-BPYLON(1,3)): the pivot lets go after the pitch
+    // travel Delta theta_R, or as soon as it would have to push the store away
+    // from the pylon (R_P,Z >= 0; a hook only pulls), docs/equations.md.
+    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0))));
+    const double R_PZ = (k.R_BP.transpose() * L->R_B).z();
+    if ((st.pitch_release_deg && travel >= *st.pitch_release_deg) || R_PZ >= 0.0) {
+      L->R_B.setZero();  // termination equations C6
+      L->R_M_B.setZero();
+      return MotionOption::kFree;
+    }
+  }
+  return m;
 }
 
 Vec3 TrajectoryModel::HookDisplacement_P(const Kinematics& k) const {
@@ -415,36 +451,17 @@ void TrajectoryModel::Commit(double t, const StateVector& P, const Coefficients&
   if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
   if (motion == MotionOption::kFree) return;
 
-  // Release criteria of the MOTION table (App. I, Fig. I-3), then the
-  // termination equations C6 (reactions zero, MOTION = 0).
-  const StagingConfig& st = config_.staging;
-  auto release = [&] {
-    flags->motion = MotionOption::kFree;
-    flags->release_s = t;
-  };
-  if (IsPivot(motion)) {
-    // Delta theta_CK = asin(-BPYLON(1,3)): the pivot lets go after the pitch
-    // travel Delta theta_R, or as soon as it would have to push the store away
-    // from the pylon (R_P,Z >= 0; a hook only pulls), docs/equations.md.
-    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0))));
-    Loads L = ComputeLoads(t, k, Cx, *flags);
-    Vec3 a, wdot, a_hook;
-    Restrain(k, motion, &L, &a, &wdot, &a_hook);
-    const double R_PZ = (k.R_BP.transpose() * L.R_B).z();
-    if ((st.pitch_release_deg && travel >= *st.pitch_release_deg) || R_PZ >= 0.0) release();
-  } else if (IsRail(motion)) {
-    const double travel = std::abs(HookDisplacement_P(k).x());  // X_P,CK
-    if (travel >= st.rail_x2_ft) {
-      release();
-    } else if (motion == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate &&
-               travel >= st.rail_x1_ft) {
-      flags->motion = st.motion;  // forward hook off the rail: rotation allowed
-      flags->initial_release_s = t;
-    }
-  } else if (motion == MotionOption::kEjectorPlane) {
-    const auto [stroke1, stroke2] = EjectorStrokes(k);
-    if (!EjectorActive(1, t, stroke1, *flags) && !EjectorActive(2, t, stroke2, *flags)) release();
+  // Latch the restraint the state is in (the MOTION table's release criteria,
+  // then the termination equations C6: reactions zero, MOTION = 0).
+  Loads L = ComputeLoads(t, k, Cx, *flags);
+  Vec3 a, wdot, a_hook;
+  const MotionOption now = MotionInForce(t, k, *flags, &L, &a, &wdot, &a_hook);
+  if (now == motion) return;
+  if (IsRail(motion) && motion == MotionOption::kRailTranslate && !flags->initial_release_s) {
+    flags->initial_release_s = t;  // the forward hook left the rail (X_P,1)
   }
+  flags->motion = now;
+  if (now == MotionOption::kFree) flags->release_s = t;
 }
 
 void TrajectoryModel::Events(double t, const StateVector& P, const Coefficients& Cx,
@@ -511,10 +528,8 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
                                 const ModuleFlags& flags, TrajectoryPoint* point) const {
   const Kinematics k = Convert(t, P);
   Loads L = ComputeLoads(t, k, Cx, flags);
-  if (flags.motion != MotionOption::kFree) {
-    Vec3 a, wdot, a_hook;
-    Restrain(k, flags.motion, &L, &a, &wdot, &a_hook);
-  }
+  Vec3 a, wdot, a_hook;
+  const MotionOption motion = MotionInForce(t, k, flags, &L, &a, &wdot, &a_hook);
   TrajectoryPoint& pt = *point;
   using C = Column;
   auto put3 = [&](C first, const Vec3& v) {
@@ -606,7 +621,7 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kLanyard] = k.lanyard_ft;
 
   // Staged release: restraint state and reactions (App. I B7, C4-C5).
-  pt[C::kMotion] = static_cast<double>(flags.motion);
+  pt[C::kMotion] = static_cast<double>(motion);
   put3(C::kRX, L.R_B);
   put3(C::kRl, L.R_M_B);
   put3(C::kRPX, k.R_BP.transpose() * L.R_B);

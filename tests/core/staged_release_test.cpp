@@ -215,6 +215,9 @@ TEST(StagedReleaseTest, EjectorPlaneRestraintHoldsToRoundOff) {
   double max_vn = 0.0, max_w_in_plane = 0.0, max_w = 0.0;
   while (sim.flags().motion == MotionOption::kEjectorPlane) {
     ASSERT_TRUE(sim.Step());
+    // The step in which the pistons stop integrates free motion past their
+    // cutoff: check the points that are still restrained.
+    if (sim.flags().motion != MotionOption::kEjectorPlane) break;
     const Mat3 R_BI = Eigen::Map<const Mat3>(sim.P().data() + state::kTobody);
     const Vec3 v_I = R_BI.transpose() * sim.P().segment<3>(state::kU);
     const Vec3 w_I = R_BI.transpose() * sim.P().segment<3>(state::kP);

@@ -137,6 +137,12 @@ class TrajectoryModel {
   /// Restrained dynamics (App. I B-C) into loads and the accelerations.
   void Restrain(const Kinematics& k, MotionOption motion, Loads* L, Vec3* a_cg_B, Vec3* wdot_B,
                 Vec3* a_hook_B) const;
+  /// The restraint in force at this state: the latched one, unless this state
+  /// already meets its release criterion (the MOTION table), exactly as the
+  /// ejector cutoff is a rule of the state. If restrained, fills the reactions
+  /// into L and the accelerations. Commit latches what this returns.
+  MotionOption MotionInForce(double t, const Kinematics& k, const ModuleFlags& flags, Loads* L,
+                             Vec3* a_cg_B, Vec3* wdot_B, Vec3* a_hook_B) const;
 
   RunConfig config_;
   ModuleOverrides overrides_;
