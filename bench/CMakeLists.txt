@@ -2,6 +2,10 @@ add_executable(storesep_bench_core bench_core.cpp)
 target_link_libraries(storesep_bench_core PRIVATE storesep::core benchmark::benchmark)
 target_compile_definitions(storesep_bench_core PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 
+add_executable(storesep_bench_flowfield bench_flowfield.cpp)
+target_link_libraries(storesep_bench_flowfield PRIVATE storesep::flowfield storesep::core benchmark::benchmark)
+target_compile_definitions(storesep_bench_flowfield PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+
 # Adams-Moulton against CVODE-Adams and CVODE-BDF at equal final accuracy (issue 4).
 add_executable(storesep_bench_cvode bench_cvode.cpp)
 target_link_libraries(storesep_bench_cvode PRIVATE storesep::core benchmark::benchmark)

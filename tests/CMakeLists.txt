@@ -10,6 +10,16 @@ target_compile_definitions(storesep_core_tests PRIVATE
 target_precompile_headers(storesep_core_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
 gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60)
 
+# storesep::flowfield: grid sets, free-stream tables, interference models, analytic fields.
+file(GLOB STORESEP_FLOWFIELD_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/flowfield/*.cpp)
+add_executable(storesep_flowfield_tests ${STORESEP_FLOWFIELD_TESTS})
+target_link_libraries(storesep_flowfield_tests PRIVATE storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_flowfield_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_flowfield_tests PRIVATE
+  STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_precompile_headers(storesep_flowfield_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
+gtest_discover_tests(storesep_flowfield_tests DISCOVERY_TIMEOUT 60)
+
 # End-to-end tests run the storesep program itself.
 file(GLOB STORESEP_E2E_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*.cpp)
 if(STORESEP_E2E_TESTS AND TARGET storesep)
