@@ -7,4 +7,4 @@ configure_file(sample_decks.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sample_
 
 add_executable(storesep main.cpp commands.cpp)
 target_include_directories(storesep PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(storesep PRIVATE storesep::core CLI11::CLI11 fmt::fmt)
+target_link_libraries(storesep PRIVATE storesep::core storesep::flowfield CLI11::CLI11 fmt::fmt)

@@ -20,6 +20,7 @@
 #include "storesep/core/record_compare.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/version.hpp"
+#include "storesep/flowfield/flow_field_source.hpp"
 
 namespace storesep::apps {
 
@@ -33,13 +34,35 @@ constexpr int kExitBadInput = 2;
 
 /// The aero source a deck names. Later aero sources (flow-field models, rigs)
 /// are wired here too.
+/// Throws DeckError for an unknown source, flowfield::GridError or
+/// flowfield::FieldConfigError for a bad model file: all bad input.
 std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) {
   if (config.aero.source == "closed_form") {
     return std::make_unique<core::ClosedFormAero>(config.aero.closed_form);
   }
-  throw core::DeckError({{"", 0, "aero.source",
-                          fmt::format("unknown aero source '{}'; this build knows: closed_form",
-                                      config.aero.source)}});
+  if (config.aero.source == "flowfield") {
+    const core::FlowFieldAeroConfig& ff = config.aero.flowfield;
+    flowfield::FlowFieldSourceSpec spec;
+    spec.kind = ff.model == "tabulated" ? flowfield::FlowFieldSourceSpec::Kind::kTabulated
+                                        : flowfield::FlowFieldSourceSpec::Kind::kAnalytic;
+    spec.field_config = ff.field_config;
+    spec.field = ff.field;
+    spec.free_stream = ff.free_stream;
+    spec.interference_grid = ff.interference_grid;
+    spec.free_stream_options.axes = ff.free_stream_axes == "cruciform"
+                                        ? flowfield::FreeStreamAxes::kCruciform
+                                        : flowfield::FreeStreamAxes::kAlphaBeta;
+    for (int i = 0; i < 3; ++i) spec.interference_options.fade_distance[i] = ff.fade_length_ft;
+    try {
+      return flowfield::MakeFlowFieldAeroSource(spec);
+    } catch (const std::invalid_argument& e) {
+      throw core::DeckError({{"", 0, "aero.flowfield", e.what()}});
+    }
+  }
+  throw core::DeckError(
+      {{"", 0, "aero.source",
+        fmt::format("unknown aero source '{}'; this build knows: closed_form, flowfield",
+                    config.aero.source)}});
 }
 
 /// A progress line on a terminal for runs longer than a second.
@@ -87,9 +110,9 @@ struct RunResult {
 };
 
 /// One trajectory from a loaded deck into the given files.
-RunResult RunDeck(const core::Deck& deck, const std::string& h5, const std::string& csv) {
-  const std::unique_ptr<core::AeroSource> aero = MakeAeroSource(deck.config);
-  core::Simulation sim(deck.config, *aero);
+RunResult RunDeck(const core::Deck& deck, const core::AeroSource& aero, const std::string& h5,
+                 const std::string& csv) {
+  core::Simulation sim(deck.config, aero);
   Progress progress;
   sim.SetProgress([&](double t, double tf) { progress(t, tf); });
   core::MultiSink sinks;
@@ -148,15 +171,16 @@ int BadInput(const std::exception& e) {
 
 int RunCommand(const RunArgs& args) {
   core::Deck deck;
+  std::unique_ptr<core::AeroSource> aero;
   try {
     deck = core::LoadDecks(args.decks);
-    MakeAeroSource(deck.config);  // fail on an unknown source before any file is written
-  } catch (const core::DeckError& e) {
+    aero = MakeAeroSource(deck.config);  // fails before any file is written
+  } catch (const std::runtime_error& e) {  // DeckError, GridError, FieldConfigError
     return BadInput(e);
   }
   RunResult r;
   try {
-    r = RunDeck(deck, args.output_h5, args.output_csv);
+    r = RunDeck(deck, *aero, args.output_h5, args.output_csv);
   } catch (const core::DeckError& e) {
     return BadInput(e);
   }
@@ -257,7 +281,8 @@ int DemoCommand(const DemoArgs& args) {
       core::ParseDeckString(kSampleDeckFinnedStore, "built-in finned_store_2000lb.toml");
   const std::string h5 = (std::filesystem::path(args.out_dir) / "sample.h5").string();
   const std::string csv = (std::filesystem::path(args.out_dir) / "sample.csv").string();
-  const RunResult r = RunDeck(deck, h5, csv);
+  const std::unique_ptr<core::AeroSource> aero = MakeAeroSource(deck.config);
+  const RunResult r = RunDeck(deck, *aero, h5, csv);
   if (args.json) {
     std::fputs(SummaryJson(r, h5).c_str(), stdout);
   } else {

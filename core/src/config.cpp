@@ -273,6 +273,23 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   c.Finite("aero.closed_form.dpitch_carriage", a.dpitch_carriage);
   c.Finite("aero.closed_form.dyaw_carriage", a.dyaw_carriage);
   c.Positive("aero.closed_form.decay_length_ft", a.decay_length_ft);
+  const FlowFieldAeroConfig& ff = config.aero.flowfield;
+  if (ff.model != "analytic" && ff.model != "tabulated") {
+    c.Add("aero.flowfield.model", fmt::format("must be 'analytic' or 'tabulated' (got '{}')", ff.model));
+  }
+  if (ff.free_stream_axes != "alpha_beta" && ff.free_stream_axes != "cruciform") {
+    c.Add("aero.flowfield.free_stream_axes",
+          fmt::format("must be 'alpha_beta' or 'cruciform' (got '{}')", ff.free_stream_axes));
+  }
+  c.Positive("aero.flowfield.fade_length_ft", ff.fade_length_ft);
+  if (config.aero.source == "flowfield") {
+    if (ff.model == "analytic" && ff.field_config.empty()) {
+      c.Add("aero.flowfield.field_config", "must name the analytic-field config file (TOML)");
+    }
+    if (ff.model == "tabulated" && ff.free_stream.empty()) {
+      c.Add("aero.flowfield.free_stream", "must name the free-air grid set file");
+    }
+  }
   return problems;
 }
 

@@ -209,6 +209,13 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("termination.max_attitude_deg", termination.max_attitude_deg, kOptional, "attitude bound, deg"),
 
       STORESEP_KEY("aero.source", aero.source, kDefault, "aero source"),
+      STORESEP_KEY("aero.flowfield.model", aero.flowfield.model, kDefault, "flow-field model: analytic or tabulated"),
+      STORESEP_KEY("aero.flowfield.field_config", aero.flowfield.field_config, kDefault, "analytic-field config file (TOML)"),
+      STORESEP_KEY("aero.flowfield.field", aero.flowfield.field, kDefault, "analytic field name, or none"),
+      STORESEP_KEY("aero.flowfield.free_stream", aero.flowfield.free_stream, kDefault, "free-air grid set file"),
+      STORESEP_KEY("aero.flowfield.interference_grid", aero.flowfield.interference_grid, kDefault, "interference grid set file"),
+      STORESEP_KEY("aero.flowfield.free_stream_axes", aero.flowfield.free_stream_axes, kDefault, "free-stream table axes"),
+      STORESEP_KEY("aero.flowfield.fade_length_ft", aero.flowfield.fade_length_ft, kDefault, "out-of-grid fade length, ft"),
       STORESEP_KEY("aero.closed_form.normal0", aero.closed_form.normal0, kDefault, "C_N constant part"),
       STORESEP_KEY("aero.closed_form.side0", aero.closed_form.side0, kDefault, "C_Y constant part"),
       STORESEP_KEY("aero.closed_form.axial0", aero.closed_form.axial0, kDefault, "C_A constant part"),
@@ -777,6 +784,13 @@ class DeckBuilder {
     }
   }
 
+  void ResolvePath(const std::string& key, std::string* path) const {
+    if (path->empty() || std::filesystem::path(*path).is_absolute()) return;
+    const Origin o = OriginOf(key);
+    if (o.file.empty() || !std::filesystem::exists(o.file)) return;  // a deck held in memory
+    *path = (std::filesystem::path(o.file).parent_path() / *path).lexically_normal().string();
+  }
+
   RunConfig Fill() {
     RunConfig config;
     for (const KeySpec& spec : Schema()) {
@@ -786,6 +800,10 @@ class DeckBuilder {
       if (ReadResult problem = ReadValue(*node, spec.field(config)))
         KeyProblem(spec.path, *problem);
     }
+    // File paths are relative to the deck file that names them.
+    ResolvePath("aero.flowfield.field_config", &config.aero.flowfield.field_config);
+    ResolvePath("aero.flowfield.free_stream", &config.aero.flowfield.free_stream);
+    ResolvePath("aero.flowfield.interference_grid", &config.aero.flowfield.interference_grid);
     const EjectMode mode = config.ejector.mode;
     for (const KeySpec& spec : Schema()) {
       const bool set = set_keys_.count(spec.path) != 0;

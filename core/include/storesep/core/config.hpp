@@ -231,9 +231,23 @@ struct ClosedFormAeroConfig {
   double decay_length_ft = 1.0;  ///< L
 };
 
+/// A flow-field model (storesep::flowfield): file paths and names only, so
+/// that the core stays free of grid files. Relative paths in a deck are
+/// resolved against the folder of the deck file that sets them.
+struct FlowFieldAeroConfig {
+  std::string model = "analytic";  ///< "analytic" or "tabulated"
+  std::string field_config;        ///< analytic: the virtual-tunnel field config (TOML)
+  std::string field = "wing_pylon";  ///< analytic: [fields.NAME] of it, or "none"
+  std::string free_stream;         ///< tabulated: the free-air grid set
+  std::string interference_grid;   ///< tabulated: the interference grid set ("" free stream only)
+  std::string free_stream_axes = "alpha_beta";  ///< tabulated: or "cruciform"
+  double fade_length_ft = 5.0;     ///< tabulated: out-of-grid fade of the position axes
+};
+
 struct AeroConfig {
   std::string source = "closed_form";  ///< which aero source the deck names
   ClosedFormAeroConfig closed_form;
+  FlowFieldAeroConfig flowfield;
 };
 
 struct RunConfig {
