@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -135,15 +136,31 @@ RunResult RunDeck(const core::Deck& deck, const core::AeroSource& aero, const st
   return r;
 }
 
+/// JSON number or null for a time that did not happen (NaN).
+std::string JsonTime(double t) { return std::isnan(t) ? "null" : fmt::format("{:.17g}", t); }
+
 std::string SummaryText(const RunResult& r, const std::string& h5) {
   const core::TrajectoryPoint& p = r.last;
-  return fmt::format(
+  std::string text = fmt::format(
       "{}\n  {} points, {} integration passes, {} aero samples -> {}\n"
       "  at t = {:.4f} s: x {:+.3f} y {:+.3f} z {:+.3f} ft, psi {:+.2f} theta {:+.2f} phi {:+.2f} "
       "deg\n",
       r.summary.termination.reason, r.summary.points, r.summary.passes, r.summary.aero_samples, h5,
       p[Column::kT], p[Column::kX], p[Column::kY], p[Column::kZ], p[Column::kPsi],
       p[Column::kTheta], p[Column::kPhi]);
+  if (!std::isnan(r.summary.initial_release_s)) {
+    text += fmt::format("  forward hook off the rail (X_P,1) at t = {:.4f} s\n",
+                        r.summary.initial_release_s);
+  }
+  if (!std::isnan(r.summary.release_s)) {
+    text += fmt::format("  restraint released at t = {:.4f} s\n", r.summary.release_s);
+  }
+  if (!std::isnan(r.summary.first_extrapolated_t_s)) {
+    text += fmt::format(
+        "  the aero source left its data from t = {:.4f} s (points flagged `extrapolated`)\n",
+        r.summary.first_extrapolated_t_s);
+  }
+  return text;
 }
 
 std::string SummaryJson(const RunResult& r, const std::string& h5) {
@@ -155,11 +172,14 @@ std::string SummaryJson(const RunResult& r, const std::string& h5) {
   last += "}";
   return fmt::format(
       "{{\"termination\":{{\"kind\":{},\"reason\":{},\"t_s\":{:.17g},\"normal\":{}}},"
-      "\"points\":{},\"passes\":{},\"aero_samples\":{},\"record\":{},\"last\":{}}}\n",
+      "\"points\":{},\"passes\":{},\"aero_samples\":{},\"record\":{},"
+      "\"initial_release_s\":{},\"release_s\":{},\"left_data_at_s\":{},\"last\":{}}}\n",
       JsonString(core::TerminationKindName(r.summary.termination.kind)),
       JsonString(r.summary.termination.reason), r.summary.termination.t_s,
       core::IsNormalTermination(r.summary.termination.kind) ? "true" : "false", r.summary.points,
-      r.summary.passes, r.summary.aero_samples, JsonString(h5), last);
+      r.summary.passes, r.summary.aero_samples, JsonString(h5),
+      JsonTime(r.summary.initial_release_s), JsonTime(r.summary.release_s),
+      JsonTime(r.summary.first_extrapolated_t_s), last);
 }
 
 int BadInput(const std::exception& e) {

@@ -142,3 +142,37 @@ TEST_F(CliTest, DemoRunsTheBuiltInCase) {
 }
 
 }  // namespace
+
+namespace {
+
+// A flow-field model whose grid file is malformed is bad input: exit code 2,
+// the file, row and column named, nothing written (issue 5).
+TEST_F(CliTest, MalformedGridFileIsBadInput) {
+  const std::string free_air = std::string(STORESEP_DATA_DIR) + "/grids/finned_store_free_air.h5";
+  const std::string grid = Write("bad_grid.csv",
+                                 "x_ft,y_ft,z_ft,dpsi_deg,dtheta_deg,dphi_deg,alpha_deg,beta_deg,CN,CY,"
+                                 "CA,Cl,Cm,Cn,mach,q_psf,run,ndx\n"
+                                 "0,0,0,0,0,0,0,0,0.1,0,0.3,0,0.02,0,0.95,500,1,1\n"
+                                 "0,0,0.5,0,0,0,0,0,abc,0,0.3,0,0.02,0,0.95,500,1,2\n");
+  const std::string deck = Write("grid_deck.toml", "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\n"
+                                                   "model = \"tabulated\"\nfree_stream = \"" +
+                                                       free_air + "\"\ninterference_grid = \"" +
+                                                       grid + "\"\n");
+  const Result r = Storesep("run " + Deck("finned_store_2000lb.toml") + " " + deck + " -o " +
+                            Path("grid.h5"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("bad_grid.csv"));
+  EXPECT_THAT(r.output, HasSubstr("CN"));
+  EXPECT_FALSE(fs::exists(Path("grid.h5")));
+}
+
+// A run against the tabulated model that leaves the grid says so in its summary.
+TEST_F(CliTest, RunAgainstAFlowFieldModelReportsLeavingTheGrid) {
+  const Result r = Storesep("run " + Deck("finned_store_2000lb.toml") + " " +
+                            Deck("wing_pylon_tabulated.toml") + " -o " + Path("tab.h5") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"left_data_at_s\":"));
+  EXPECT_THAT(r.output, ::testing::Not(HasSubstr("\"left_data_at_s\":null")));
+}
+
+}  // namespace
