@@ -17,6 +17,7 @@
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
+#include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_compare.hpp"
 #include "storesep/core/simulation.hpp"
@@ -90,20 +91,6 @@ class Progress {
   bool shown_ = false;
 };
 
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (c == '\n') {
-      out += "\\n";
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
 
 struct RunResult {
   core::RunSummary summary;
@@ -174,10 +161,10 @@ std::string SummaryJson(const RunResult& r, const std::string& h5) {
       "{{\"termination\":{{\"kind\":{},\"reason\":{},\"t_s\":{:.17g},\"normal\":{}}},"
       "\"points\":{},\"passes\":{},\"aero_samples\":{},\"record\":{},"
       "\"initial_release_s\":{},\"release_s\":{},\"left_data_at_s\":{},\"last\":{}}}\n",
-      JsonString(core::TerminationKindName(r.summary.termination.kind)),
-      JsonString(r.summary.termination.reason), r.summary.termination.t_s,
+      core::JsonQuoted(core::TerminationKindName(r.summary.termination.kind)),
+      core::JsonQuoted(r.summary.termination.reason), r.summary.termination.t_s,
       core::IsNormalTermination(r.summary.termination.kind) ? "true" : "false", r.summary.points,
-      r.summary.passes, r.summary.aero_samples, JsonString(h5),
+      r.summary.passes, r.summary.aero_samples, core::JsonQuoted(h5),
       JsonTime(r.summary.initial_release_s), JsonTime(r.summary.release_s),
       JsonTime(r.summary.first_extrapolated_t_s), last);
 }

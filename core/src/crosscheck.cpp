@@ -1,6 +1,8 @@
 // The SUNDIALS cross-check (docs/crosscheck.md).
 #include "storesep/core/crosscheck.hpp"
 
+#include "storesep/core/json.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -738,43 +740,8 @@ std::string Sci(double v) {
   return fmt::format("{:.3e}", v);
 }
 
-void JsonString(std::string& out, std::string_view text) {
-  out += '"';
-  for (const char ch : text) {
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(ch) < 0x20) {
-          out += fmt::format("\\u{:04x}", static_cast<unsigned char>(ch));
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
-
-void JsonNumber(std::string& out, double v) {
-  if (std::isfinite(v)) {
-    out += fmt::format("{:.17g}", v);
-  } else {
-    out += "null";
-  }
-}
+void JsonString(std::string& out, std::string_view text) { AppendJsonString(out, text); }
+void JsonNumber(std::string& out, double v) { AppendJsonNumber(out, v); }
 
 void JsonWork(std::string& out, const IntegrationWork& w, const std::string& description) {
   out += "{\"description\":";

@@ -1,6 +1,8 @@
 // Record comparison (`storesep compare`) and the Vol. II Table 1 summary.
 #include "storesep/core/record_compare.hpp"
 
+#include "storesep/core/json.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -60,45 +62,6 @@ std::optional<std::string> UnitOf(const TrajectoryRecord& record, const std::str
   const auto it = record.units.find(column);
   if (it == record.units.end()) return std::nullopt;
   return it->second;
-}
-
-void AppendJsonString(std::string& out, std::string_view text) {
-  out += '"';
-  for (const char ch : text) {
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(ch) < 0x20) {
-          out += fmt::format("\\u{:04x}", static_cast<unsigned>(static_cast<unsigned char>(ch)));
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
-
-void AppendJsonNumber(std::string& out, double value) {
-  // JSON has no NaN or infinity.
-  if (std::isfinite(value)) {
-    out += fmt::format("{:.17g}", value);
-  } else {
-    out += "null";
-  }
 }
 
 void AppendJsonStringArray(std::string& out, const std::vector<std::string>& items) {
