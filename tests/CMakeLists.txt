@@ -2,7 +2,9 @@ include(GoogleTest)
 
 # One test program per library; each file under tests/<library>/ is one unit.
 file(GLOB STORESEP_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
-add_executable(storesep_core_tests ${STORESEP_CORE_TESTS})
+# Replaces operator new to count allocations (tests/support/allocation_counter.hpp).
+set(STORESEP_ALLOCATION_COUNTER ${CMAKE_CURRENT_SOURCE_DIR}/support/allocation_counter.cpp)
+add_executable(storesep_core_tests ${STORESEP_CORE_TESTS} ${STORESEP_ALLOCATION_COUNTER})
 target_link_libraries(storesep_core_tests PRIVATE storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
 target_include_directories(storesep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(storesep_core_tests PRIVATE
@@ -12,7 +14,7 @@ gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60)
 
 # storesep::flowfield: grid sets, free-stream tables, interference models, analytic fields.
 file(GLOB STORESEP_FLOWFIELD_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/flowfield/*.cpp)
-add_executable(storesep_flowfield_tests ${STORESEP_FLOWFIELD_TESTS})
+add_executable(storesep_flowfield_tests ${STORESEP_FLOWFIELD_TESTS} ${STORESEP_ALLOCATION_COUNTER})
 target_link_libraries(storesep_flowfield_tests PRIVATE storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
 target_include_directories(storesep_flowfield_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(storesep_flowfield_tests PRIVATE

@@ -8,46 +8,13 @@
 #include <cmath>
 
 #include <fmt/core.h>
-#include <cstdlib>
-#include <new>
 
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/simulation.hpp"
+#include "support/allocation_counter.hpp"
 #include "support/configs.hpp"
 #include "support/test_sources.hpp"
 #include "support/vector_sink.hpp"
-
-namespace {
-// Counts global allocations while armed (no-allocation check below).
-thread_local bool g_count_allocations = false;
-thread_local long g_allocations = 0;
-}  // namespace
-
-// Every replaceable non-aligned form is replaced, so that each allocation and
-// its deallocation go through the same malloc/free pair (AddressSanitizer
-// checks that they match).
-namespace {
-void* CountedAlloc(std::size_t n) noexcept {
-  if (g_count_allocations) ++g_allocations;
-  return std::malloc(n == 0 ? 1 : n);
-}
-}  // namespace
-void* operator new(std::size_t n) {
-  if (void* p = CountedAlloc(n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  if (void* p = CountedAlloc(n)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return CountedAlloc(n); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return CountedAlloc(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace storesep::core {
 namespace {
@@ -204,11 +171,10 @@ TEST(IntegratorTest, IntegrationLoopDoesNotAllocate) {
     const ClosedFormAero aero(SmoothAero());
     Simulation sim(c, aero);
     for (int i = 0; i < 10; ++i) ASSERT_TRUE(sim.Step());  // past the start
-    g_allocations = 0;
-    g_count_allocations = true;
+    storesep::testing::StartCountingAllocations();
     for (int i = 0; i < 500; ++i) sim.Step();
-    g_count_allocations = false;
-    EXPECT_EQ(g_allocations, 0) << "sampling " << static_cast<int>(sampling);
+    EXPECT_EQ(storesep::testing::StopCountingAllocations(), 0)
+        << "sampling " << static_cast<int>(sampling);
   }
 }
 

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "allocation_counter.hpp"
+#include "support/allocation_counter.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/units.hpp"
