@@ -10,3 +10,8 @@ target_compile_definitions(storesep_bench_flowfield PRIVATE STORESEP_DATA_DIR="$
 add_executable(storesep_bench_cvode bench_cvode.cpp)
 target_link_libraries(storesep_bench_cvode PRIVATE storesep::core benchmark::benchmark)
 target_compile_definitions(storesep_bench_cvode PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+
+# Fitted interference models (issue 6): fit time for 10,000 points, one evaluation.
+add_executable(storesep_bench_fitting bench_fitting.cpp)
+target_link_libraries(storesep_bench_fitting PRIVATE storesep::fitting storesep::flowfield storesep::core benchmark::benchmark)
+target_compile_definitions(storesep_bench_fitting PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")

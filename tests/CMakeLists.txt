@@ -33,3 +33,13 @@ if(STORESEP_E2E_TESTS AND TARGET storesep)
   add_dependencies(storesep_e2e_tests storesep)
   gtest_discover_tests(storesep_e2e_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# storesep::fitting: fitted interference models (issue 6).
+file(GLOB STORESEP_FITTING_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fitting/*.cpp)
+add_executable(storesep_fitting_tests ${STORESEP_FITTING_TESTS})
+target_link_libraries(storesep_fitting_tests PRIVATE storesep::fitting storesep::flowfield storesep::core Ceres::ceres GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_fitting_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_fitting_tests PRIVATE
+  STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_precompile_headers(storesep_fitting_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
+gtest_discover_tests(storesep_fitting_tests DISCOVERY_TIMEOUT 120)

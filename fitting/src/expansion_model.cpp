@@ -1,0 +1,215 @@
+#include "storesep/fitting/expansion_model.hpp"
+
+#include <fmt/format.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <stdexcept>
+
+#include "storesep/core/units.hpp"
+#include "storesep/flowfield/synthetic.hpp"
+
+namespace storesep::fitting {
+
+bool PoseBox::Contains(const flowfield::StorePose& pose, double tolerance) const {
+  const std::array<double, 6> v = {pose.p_cg_P_ft.x(),
+                                   pose.p_cg_P_ft.y(),
+                                   pose.p_cg_P_ft.z(),
+                                   core::RadToDeg(pose.euler_rad.psi),
+                                   core::RadToDeg(pose.euler_rad.theta),
+                                   core::RadToDeg(pose.euler_rad.phi)};
+  for (int d = 0; d < 6; ++d)
+    if (v[d] < min[d] - tolerance || v[d] > max[d] + tolerance) return false;
+  return true;
+}
+
+int ExpansionBasis::NumAttitudeTerms() const {
+  int n = 0;
+  for (bool s : attitude_swept) n += s ? 1 : 0;
+  return 1 + n + (quadratic_attitude ? n * (n + 1) / 2 : 0);
+}
+
+int ExpansionBasis::NumFeatures() const {
+  return x_terms * y_terms * (z_terms * NumAttitudeTerms() + static_cast<int>(bump_centres_ft.size()));
+}
+
+void ExpansionBasis::Validate() const {
+  auto fail = [](const std::string& what) {
+    throw std::invalid_argument("expansion basis: " + what);
+  };
+  if (!(decay_length_ft > 0.0) || !std::isfinite(decay_length_ft))
+    fail(fmt::format("decay_length_ft = {} must be positive and finite", decay_length_ft));
+  if (!(decay_ratio > 1.0)) fail(fmt::format("decay_ratio = {} must exceed 1", decay_ratio));
+  if (x_terms < 1 || x_terms > 3) fail(fmt::format("x_terms = {} must be 1..3", x_terms));
+  if (y_terms < 1 || y_terms > 3) fail(fmt::format("y_terms = {} must be 1..3", y_terms));
+  if (z_terms < 1 || z_terms > 8) fail(fmt::format("z_terms = {} must be 1..8", z_terms));
+  if (!(x_scale_ft > 0.0) || !(y_scale_ft > 0.0)) fail("x_scale_ft and y_scale_ft must be positive");
+  for (double s : attitude_scale_rad)
+    if (!(s > 0.0)) fail("attitude scales must be positive");
+  if (bump_centres_ft.size() != bump_widths_ft.size() || bump_centres_ft.size() > kMaxBumps)
+    fail("bump centres and widths must pair up, at most 16");
+  for (double h : bump_widths_ft)
+    if (!(h > 0.0)) fail("bump widths must be positive");
+  if (NumFeatures() > kMaxFeatures)
+    fail(fmt::format("{} features exceed the limit {}", NumFeatures(), kMaxFeatures));
+}
+
+namespace {
+
+// Powers 0..n-1 of the squashed coordinate t / sqrt(1 + t^2).
+void Powers(double t, int n, double* out) {
+  const double u = t / std::sqrt(1.0 + t * t);
+  out[0] = 1.0;
+  for (int i = 1; i < n; ++i) out[i] = out[i - 1] * u;
+}
+
+}  // namespace
+
+void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const {
+  double X[3], Y[3], Z[8], A[10];
+  Powers((pose.p_cg_P_ft.x() - x_centre_ft) / x_scale_ft, x_terms, X);
+  Powers((pose.p_cg_P_ft.y() - y_centre_ft) / y_scale_ft, y_terms, Y);
+  const double s = pose.p_cg_P_ft.z() - z_origin_ft;
+  double L = decay_length_ft;
+  for (int k = 0; k < z_terms; ++k, L *= decay_ratio) Z[k] = 1.0 / (1.0 + (s / L) * (s / L));
+  const double ang[3] = {pose.euler_rad.psi, pose.euler_rad.theta, pose.euler_rad.phi};
+  double lin[3];
+  int n = 0;
+  for (int d = 0; d < 3; ++d)
+    if (attitude_swept[d]) lin[n++] = ang[d] / attitude_scale_rad[d];
+  int na = 0;
+  A[na++] = 1.0;
+  for (int i = 0; i < n; ++i) A[na++] = lin[i];
+  if (quadratic_attitude)
+    for (int i = 0; i < n; ++i)
+      for (int j = i; j < n; ++j) A[na++] = lin[i] * lin[j];
+  int m = 0;
+  for (int l = 0; l < na; ++l)
+    for (int k = 0; k < z_terms; ++k)
+      for (int j = 0; j < y_terms; ++j)
+        for (int i = 0; i < x_terms; ++i) f[m++] = A[l] * Z[k] * Y[j] * X[i];
+  const double z = pose.p_cg_P_ft.z();
+  for (std::size_t b = 0; b < bump_centres_ft.size(); ++b) {
+    const double t = (z - bump_centres_ft[b]) / bump_widths_ft[b];
+    const double B = std::exp(-t * t);
+    for (int j = 0; j < y_terms; ++j)
+      for (int i = 0; i < x_terms; ++i) f[m++] = B * Y[j] * X[i];
+  }
+}
+
+Eigen::VectorXd ExpansionBasis::SmoothnessWeights() const {
+  int n = 0;
+  for (bool s : attitude_swept) n += s ? 1 : 0;
+  std::vector<int> adeg;
+  adeg.push_back(0);
+  for (int i = 0; i < n; ++i) adeg.push_back(1);
+  if (quadratic_attitude)
+    for (int i = 0; i < n; ++i)
+      for (int j = i; j < n; ++j) adeg.push_back(2);
+  Eigen::VectorXd w(NumFeatures());
+  int m = 0;
+  for (int a : adeg)
+    for (int k = 0; k < z_terms; ++k)
+      for (int j = 0; j < y_terms; ++j)
+        for (int i = 0; i < x_terms; ++i) w[m++] = 1.0 + a + k + i + j;
+  for (std::size_t b = 0; b < bump_centres_ft.size(); ++b)
+    for (int j = 0; j < y_terms; ++j)
+      for (int i = 0; i < x_terms; ++i) w[m++] = 2.0 + i + j;
+  return w;
+}
+
+ExpansionInterference::ExpansionInterference(ExpansionBasis basis,
+                                             std::array<Eigen::VectorXd, 6> parameters,
+                                             std::array<Eigen::MatrixXd, 6> covariance,
+                                             PoseBox coverage, double mach)
+    : basis_(basis),
+      parameters_(std::move(parameters)),
+      covariance_(std::move(covariance)),
+      coverage_(coverage),
+      mach_(mach) {
+  basis_.Validate();
+  const int p = basis_.NumFeatures();
+  for (int c = 0; c < 6; ++c) {
+    if (parameters_[c].size() != p)
+      throw std::invalid_argument(fmt::format("expansion model: coefficient {} has {} parameters, "
+                                              "the basis {}",
+                                              core::kCoefficientNames[c], parameters_[c].size(), p));
+    if (covariance_[c].size() != 0 && (covariance_[c].rows() != p || covariance_[c].cols() != p))
+      throw std::invalid_argument(fmt::format("expansion model: covariance of {} is not {}x{}",
+                                              core::kCoefficientNames[c], p, p));
+  }
+}
+
+flowfield::InterferenceSample ExpansionInterference::Evaluate(const flowfield::StorePose& pose,
+                                                              double mach) const {
+  std::array<double, kMaxFeatures> f;
+  basis_.Features(pose, f.data());
+  const int p = basis_.NumFeatures();
+  const Eigen::Map<const Eigen::VectorXd> fv(f.data(), p);
+  std::array<double, 6> v;
+  for (int c = 0; c < 6; ++c) v[c] = fv.dot(parameters_[c]);
+  flowfield::InterferenceSample s;
+  s.coefficients = core::Coefficients::FromArray(v);
+  s.extrapolated = !coverage_.Contains(pose) || std::abs(mach - mach_) > 0.005;
+  return s;
+}
+
+core::Coefficients ExpansionInterference::Sigma(const flowfield::StorePose& pose) const {
+  std::array<double, kMaxFeatures> f;
+  basis_.Features(pose, f.data());
+  const int p = basis_.NumFeatures();
+  const Eigen::Map<const Eigen::VectorXd> fv(f.data(), p);
+  std::array<double, 6> s{};
+  for (int c = 0; c < 6; ++c)
+    if (covariance_[c].size() != 0) s[c] = std::sqrt(std::max(0.0, fv.dot(covariance_[c] * fv)));
+  return core::Coefficients::FromArray(s);
+}
+
+ExpansionInterference ExpansionInterference::SampleParameters(std::uint64_t seed) const {
+  return SampleParameters(seed, 1).front();
+}
+
+std::vector<ExpansionInterference> ExpansionInterference::SampleParameters(std::uint64_t seed,
+                                                                           int count) const {
+  if (count < 1) throw std::invalid_argument("SampleParameters: count must be >= 1");
+  // Per coefficient a factor L with L L^T = C: Cholesky, or for a
+  // semi-definite covariance (a direction the data do not determine) the
+  // symmetric square root with negative round-off clamped to zero.
+  std::array<Eigen::MatrixXd, 6> factor;
+  for (int c = 0; c < 6; ++c) {
+    if (covariance_[c].size() == 0) continue;
+    Eigen::LLT<Eigen::MatrixXd> llt(covariance_[c]);
+    if (llt.info() == Eigen::Success) {
+      factor[c] = llt.matrixL();
+    } else {
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(covariance_[c]);
+      factor[c] = es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() *
+                  es.eigenvectors().transpose();
+    }
+  }
+  flowfield::GaussianNoise noise(seed);
+  std::vector<ExpansionInterference> out;
+  out.reserve(count);
+  for (int k = 0; k < count; ++k) {
+    std::array<Eigen::VectorXd, 6> drawn = parameters_;
+    for (int c = 0; c < 6; ++c) {
+      if (factor[c].size() == 0) continue;
+      Eigen::VectorXd z(factor[c].cols());
+      for (Eigen::Index i = 0; i < z.size(); ++i) z[i] = noise.Next();
+      drawn[c] += factor[c] * z;
+    }
+    out.emplace_back(basis_, std::move(drawn), covariance_, coverage_, mach_);
+  }
+  return out;
+}
+
+std::string ExpansionInterference::Describe() const {
+  return fmt::format(
+      "direct-expansion interference model: {} basis functions per coefficient ({} x, {} y, {} z "
+      "decays from L = {:.3g} ft by x{:.3g}, {} attitude terms), Mach {:.3f}",
+      basis_.NumFeatures(), basis_.x_terms, basis_.y_terms, basis_.z_terms,
+      basis_.decay_length_ft, basis_.decay_ratio, basis_.NumAttitudeTerms(), mach_);
+}
+
+}  // namespace storesep::fitting
