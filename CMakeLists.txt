@@ -40,6 +40,7 @@ set(STORESEP_BUILD_VERSION "${PROJECT_VERSION}+${STORESEP_GIT_DESCRIBE}")
 add_subdirectory(core)
 add_subdirectory(flowfield)
 add_subdirectory(fitting)
+add_subdirectory(rig)
 add_subdirectory(apps)
 
 enable_testing()

@@ -5,6 +5,8 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${STORESEP_SAMPLE
 file(READ ${STORESEP_SAMPLE_DECK} STORESEP_SAMPLE_DECK_TEXT)
 configure_file(sample_decks.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sample_decks.hpp @ONLY)
 
-add_executable(storesep main.cpp commands.cpp)
+add_executable(storesep main.cpp commands.cpp rig_commands.cpp)
 target_include_directories(storesep PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(storesep PRIVATE storesep::core storesep::flowfield CLI11::CLI11 fmt::fmt)
+# The rig subcommands (rigd, captive, grid): apps/rig_commands.cpp.
+target_link_libraries(storesep PRIVATE storesep::rig)

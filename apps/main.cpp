@@ -5,6 +5,7 @@
 #include <exception>
 
 #include "commands.hpp"
+#include "rig_commands.hpp"
 #include "storesep/core/version.hpp"
 
 int main(int argc, char** argv) {
@@ -51,6 +52,36 @@ int main(int argc, char** argv) {
   demo_cmd->add_option("--out", demo.out_dir, "output folder")->capture_default_str();
   demo_cmd->add_flag("--json", demo.json, "machine-readable summary on stdout");
 
+  RigdArgs rigd;
+  auto* rigd_cmd = app.add_subcommand("rigd", "the virtual tunnel as a rig server (protocol v1 on loopback)");
+  rigd_cmd->add_option("config", rigd.config, "virtual-tunnel file (data/rig/*.toml)")->required()->check(CLI::ExistingFile);
+  rigd_cmd->add_option("--port", rigd.port, "TCP port; 0 picks a free one (printed)")->capture_default_str()
+      ->check(CLI::Range(0, 65535));
+  rigd_cmd->add_option("--host", rigd.host, "IPv4 address to listen on")->capture_default_str();
+  rigd_cmd->add_option("--time-scale", rigd.time_scale, "real seconds per rig second (default: the file's)")
+      ->check(CLI::NonNegativeNumber);
+
+  CaptiveArgs captive;
+  auto* captive_cmd = app.add_subcommand("captive", "closed-loop captive trajectory on a rig");
+  captive_cmd->add_option("decks", captive.decks, "deck files, merged in order")->required()->check(CLI::ExistingFile);
+  captive_cmd->add_option("--rig", captive.rig, "sim:CONFIG.toml or tcp://HOST:PORT[?timeout_s=T]")->required();
+  captive_cmd->add_option("-o,--output", captive.output_h5, "HDF5 trajectory record to write")->required();
+  captive_cmd->add_option("--csv", captive.output_csv, "also write a CSV export");
+  captive_cmd->add_option("--setup", captive.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
+  captive_cmd->add_option("--prediction", captive.prediction, "fixed (the deck's data cycle) or adaptive (1968)")
+      ->check(CLI::IsMember({"fixed", "adaptive"}));
+  captive_cmd->add_option("--kinematics", captive.kinematics, "exact or report (App. K as written)")
+      ->check(CLI::IsMember({"exact", "report"}));
+  captive_cmd->add_flag("--json", captive.json, "machine-readable summary on stdout");
+
+  GridArgs grid;
+  auto* grid_cmd = app.add_subcommand("grid", "grid or free-air test on a rig, reduced to a grid set");
+  grid_cmd->add_option("schedules", grid.schedules, "grid schedule files, run in order")->required()->check(CLI::ExistingFile);
+  grid_cmd->add_option("--rig", grid.rig, "sim:CONFIG.toml or tcp://HOST:PORT[?timeout_s=T]")->required();
+  grid_cmd->add_option("-o,--output", grid.output, "grid set to write (.h5 or .csv)")->required();
+  grid_cmd->add_option("--setup", grid.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
+  grid_cmd->add_flag("--json", grid.json, "machine-readable summary on stdout");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -64,6 +95,9 @@ int main(int argc, char** argv) {
     if (*show_cmd) return ShowCommand(show_record);
     if (*crosscheck_cmd) return CrosscheckCommand(crosscheck);
     if (*demo_cmd) return DemoCommand(demo);
+    if (*rigd_cmd) return RigdCommand(rigd);
+    if (*captive_cmd) return CaptiveCommand(captive);
+    if (*grid_cmd) return GridCommand(grid);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "storesep: %s\n", e.what());
     return 1;

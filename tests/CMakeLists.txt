@@ -22,6 +22,16 @@ target_compile_definitions(storesep_flowfield_tests PRIVATE
 target_precompile_headers(storesep_flowfield_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
 gtest_discover_tests(storesep_flowfield_tests DISCOVERY_TIMEOUT 60)
 
+# storesep::rig: CTS kinematics, reduction, protocol, virtual tunnel, closed loop, grid tests.
+file(GLOB STORESEP_RIG_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rig/*.cpp)
+add_executable(storesep_rig_tests ${STORESEP_RIG_TESTS})
+target_link_libraries(storesep_rig_tests PRIVATE storesep::rig storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_rig_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_rig_tests PRIVATE
+  STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_precompile_headers(storesep_rig_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
+gtest_discover_tests(storesep_rig_tests DISCOVERY_TIMEOUT 60)
+
 # End-to-end tests run the storesep program itself.
 file(GLOB STORESEP_E2E_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*.cpp)
 if(STORESEP_E2E_TESTS AND TARGET storesep)
@@ -32,6 +42,11 @@ if(STORESEP_E2E_TESTS AND TARGET storesep)
     STORESEP_EXE="$<TARGET_FILE:storesep>" STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
   add_dependencies(storesep_e2e_tests storesep)
   gtest_discover_tests(storesep_e2e_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# The rig's end-to-end tests (tests/e2e/rig_*.cpp) read grid sets and rig records.
+if(TARGET storesep_e2e_tests AND TARGET storesep::rig)
+  target_link_libraries(storesep_e2e_tests PRIVATE storesep::rig)
 endif()
 
 # storesep::fitting: fitted interference models (issue 6).

@@ -461,6 +461,7 @@ class Hdf5RecordWriter final : public RecordSink {
     QuietHdf5Errors quiet;
     for (Handle& dataset : columns_) dataset = Handle();
     source_ = Handle();
+    aux_.clear();
     file_ = Handle();
   }
 
@@ -479,6 +480,7 @@ class Hdf5RecordWriter final : public RecordSink {
     WriteDeck(header.deck_text);
     WriteIntegrator(header.integrator);
     CreatePointDatasets();
+    CreateAuxTables(header.aux_tables);
     // From here on the file is only ever consistent on disk: SWMR write mode
     // orders metadata writes so that a reader (or a reader after a SIGKILL)
     // sees every point up to the last flush. No new object may be created
@@ -525,6 +527,42 @@ class Hdf5RecordWriter final : public RecordSink {
     }
   }
 
+  void AppendAux(std::size_t table, const std::vector<double>& row) override {
+    if (state_ != State::kWriting) {
+      throw std::logic_error(fmt::format(
+          "trajectory record '{}': AppendAux called before Begin or after Finish", path_));
+    }
+    if (table >= aux_.size()) {
+      throw std::invalid_argument(fmt::format(
+          "trajectory record '{}': auxiliary table {} does not exist ({} declared)", path_, table,
+          aux_.size()));
+    }
+    AuxWriter& aux = aux_[table];
+    if (row.size() != aux.columns.size()) {
+      throw std::invalid_argument(fmt::format(
+          "trajectory record '{}': a row of /{} needs {} values, got {}", path_, aux.name,
+          aux.columns.size(), row.size()));
+    }
+    QuietHdf5Errors quiet;
+    const hsize_t index = aux.rows;
+    const hsize_t new_size = aux.rows + 1;
+    for (std::size_t c = 0; c < row.size(); ++c) {
+      WriteAuxElement(aux.columns[c].get(), index, new_size, &row[c], aux.name, aux.column_names[c]);
+    }
+    // The row number goes last (1-based, never 0): a row whose number reached
+    // the file was complete when it was written.
+    const double number = static_cast<double>(new_size);
+    WriteAuxElement(aux.row.get(), index, new_size, &number, aux.name, "row");
+    aux.rows = new_size;
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_flush_).count() >= flush_interval_) {
+      if (H5Fflush(file_.get(), H5F_SCOPE_GLOBAL) < 0) {
+        ThrowHdf5(path_, fmt::format("flushing row {} of /{} to disk", index, aux.name));
+      }
+      last_flush_ = now;
+    }
+  }
+
   void Finish(const Termination& termination, const StateSnapshot& snapshot) override {
     if (state_ != State::kWriting) {
       throw std::logic_error(fmt::format(
@@ -536,6 +574,10 @@ class Hdf5RecordWriter final : public RecordSink {
     // the SWMR flags) and reopen in ordinary read-write mode for the summary.
     for (Handle& dataset : columns_) dataset.Close(path_, "closing a /points dataset");
     source_.Close(path_, "closing /points/source");
+    for (AuxWriter& aux : aux_) {
+      for (Handle& dataset : aux.columns) dataset.Close(path_, "closing an auxiliary dataset");
+      aux.row.Close(path_, "closing an auxiliary dataset");
+    }
     source_type_.Close(path_, "closing the source label type");
     element_space_.Close(path_, "closing a dataspace");
     file_.Close(path_, "closing the file after the last point");
@@ -628,6 +670,87 @@ class Hdf5RecordWriter final : public RecordSink {
     element_space_ = MakeSpace(H5Screate_simple(1, &one, nullptr), path_, "creating a dataspace");
   }
 
+  /// Root groups of auxiliary tables, one extendible float64 dataset per
+  /// column plus `row`, created before SWMR write mode begins.
+  void CreateAuxTables(const std::vector<AuxTableSpec>& tables) {
+    static const char* const kReserved[] = {"points", "deck", "integrator", "snapshot"};
+    for (const AuxTableSpec& spec : tables) {
+      RequirePlainName(spec.name, path_, "auxiliary table");
+      for (const char* reserved : kReserved) {
+        if (spec.name == reserved) {
+          throw std::invalid_argument(fmt::format(
+              "trajectory record '{}': auxiliary table name '{}' is reserved", path_, spec.name));
+        }
+      }
+      for (const AuxWriter& other : aux_) {
+        if (other.name == spec.name) {
+          throw std::invalid_argument(fmt::format(
+              "trajectory record '{}': auxiliary table '{}' declared twice", path_, spec.name));
+        }
+      }
+      Handle gcpl = CreationOrderGroupProperties(path_);
+      const std::string where = "/" + spec.name;
+      Handle group = MakeGroup(
+          H5Gcreate2(file_.get(), spec.name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
+          "creating " + where);
+      WriteStringAttribute(group.get(), "aux_table", spec.description, path_, where);
+      const hsize_t initial_size = 0;
+      const hsize_t max_size = H5S_UNLIMITED;
+      Handle space =
+          MakeSpace(H5Screate_simple(1, &initial_size, &max_size), path_, "creating a dataspace");
+      Handle dcpl = MakePlist(H5Pcreate(H5P_DATASET_CREATE), path_, "creating dataset properties");
+      Check(H5Pset_chunk(dcpl.get(), 1, &kChunkPoints), path_, "setting an auxiliary chunk size");
+      AuxWriter aux;
+      aux.name = spec.name;
+      auto create = [&](const std::string& name, const std::string& unit,
+                        const std::string& description) {
+        RequirePlainName(name, path_, "auxiliary column");
+        const std::string op = fmt::format("creating {}/{}", where, name);
+        Handle dataset = MakeDataset(H5Dcreate2(group.get(), name.c_str(), H5T_IEEE_F64LE,
+                                                space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                                     path_, op);
+        const std::string at = where + "/" + name;
+        WriteStringAttribute(dataset.get(), "units", unit, path_, at);
+        WriteStringAttribute(dataset.get(), "description", description, path_, at);
+        return dataset;
+      };
+      for (const AuxColumn& col : spec.columns) {
+        if (col.name == "row") {
+          throw std::invalid_argument(fmt::format(
+              "trajectory record '{}': column name 'row' of /{} is reserved", path_, spec.name));
+        }
+        for (const std::string& existing : aux.column_names) {
+          if (existing == col.name) {
+            throw std::invalid_argument(fmt::format(
+                "trajectory record '{}': column '{}' of /{} declared twice", path_, col.name,
+                spec.name));
+          }
+        }
+        aux.columns.push_back(create(col.name, col.unit, col.description));
+        aux.column_names.push_back(col.name);
+      }
+      aux.row = create("row", "1", "1-based row number, written last: 0 (the fill value) marks "
+                                   "a row that was not completed");
+      group.Close(path_, "closing " + where);
+      aux_.push_back(std::move(aux));
+    }
+  }
+
+  void WriteAuxElement(hid_t dataset, hsize_t index, hsize_t new_size, const double* value,
+                       const std::string& table, std::string_view column) {
+    if (H5Dset_extent(dataset, &new_size) < 0) {
+      ThrowHdf5(path_, fmt::format("extending /{}/{} to {} rows", table, column, new_size));
+    }
+    Handle file_space = MakeSpace(H5Dget_space(dataset), path_, "getting a dataspace");
+    const hsize_t count = 1;
+    Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &index, nullptr, &count, nullptr),
+          path_, "selecting a row");
+    if (H5Dwrite(dataset, H5T_NATIVE_DOUBLE, element_space_.get(), file_space.get(), H5P_DEFAULT,
+                 value) < 0) {
+      ThrowHdf5(path_, fmt::format("writing row {} of /{}/{}", index, table, column));
+    }
+  }
+
   /// Extends `dataset` to `new_size` elements and writes element `index`.
   /// (The messages are formatted only on failure: this runs for every column
   /// of every point.)
@@ -691,6 +814,14 @@ class Hdf5RecordWriter final : public RecordSink {
   Handle source_type_;
   Handle element_space_;  ///< memory dataspace of one element, reused by Append
   hsize_t n_points_ = 0;
+  struct AuxWriter {
+    std::string name;
+    std::vector<std::string> column_names;
+    std::vector<Handle> columns;
+    Handle row;
+    hsize_t rows = 0;
+  };
+  std::vector<AuxWriter> aux_;
   std::chrono::steady_clock::time_point last_flush_;
 };
 
@@ -817,6 +948,10 @@ void MultiSink::Append(const TrajectoryPoint& point) {
   for (RecordSink* sink : sinks_) sink->Append(point);
 }
 
+void MultiSink::AppendAux(std::size_t table, const std::vector<double>& row) {
+  for (RecordSink* sink : sinks_) sink->AppendAux(table, row);
+}
+
 void MultiSink::Finish(const Termination& termination, const StateSnapshot& snapshot) {
   // Every sink gets its Finish even if an earlier one fails (a full disk for
   // the CSV must not leave the HDF5 record unfinished); the first error wins.
@@ -837,6 +972,14 @@ std::unique_ptr<RecordSink> MakeHdf5RecordWriter(const std::string& path, double
 
 std::unique_ptr<RecordSink> MakeCsvRecordWriter(const std::string& path) {
   return std::make_unique<CsvRecordWriter>(path);
+}
+
+const std::vector<double>& AuxTable::column(const std::string& name) const {
+  const auto it = columns.find(name);
+  if (it == columns.end()) {
+    throw std::out_of_range(fmt::format("auxiliary table has no column '{}'", name));
+  }
+  return it->second;
 }
 
 const std::vector<double>& TrajectoryRecord::column(const std::string& name) const {
@@ -958,6 +1101,51 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
     while (n > 0 && record.sources[n - 1].empty()) --n;
     record.sources.resize(n);
     for (auto& [name, values] : record.columns) values.resize(n);
+  }
+
+  // Auxiliary tables: root groups carrying an `aux_table` attribute. As for
+  // /points, only rows present in every column and whose `row` number (written
+  // last) reached the file count.
+  for (const std::string& name : LinkNames(root, path, "/")) {
+    {
+      const hid_t object = H5Oopen(root, name.c_str(), H5P_DEFAULT);
+      if (object < 0) ThrowHdf5(path, "inspecting /" + name);
+      const H5I_type_t type = H5Iget_type(object);
+      H5Oclose(object);
+      if (type != H5I_GROUP) continue;
+    }
+    const std::string where = "/" + name;
+    Handle group = MakeGroup(H5Gopen2(root, name.c_str(), H5P_DEFAULT), path, "opening " + where);
+    if (!HasAttribute(group.get(), "aux_table", path)) continue;
+    AuxTable table;
+    table.description = ReadStringAttribute(group.get(), "aux_table", path, where);
+    std::vector<double> rows;
+    bool have_row = false;
+    for (const std::string& col : LinkNames(group.get(), path, where)) {
+      const std::string at = where + "/" + col;
+      Handle dataset =
+          MakeDataset(H5Dopen2(group.get(), col.c_str(), H5P_DEFAULT), path, "opening " + at);
+      if (col == "row") {
+        rows = ReadDoubles(dataset.get(), path, at);
+        have_row = true;
+        continue;
+      }
+      table.columns[col] = ReadDoubles(dataset.get(), path, at);
+      table.units[col] = HasAttribute(dataset.get(), "units", path)
+                             ? ReadStringAttribute(dataset.get(), "units", path, at)
+                             : std::string();
+      table.column_names.push_back(col);
+    }
+    if (!have_row) {
+      throw std::runtime_error(
+          fmt::format("trajectory record '{}': auxiliary table {} has no 'row' dataset", path, where));
+    }
+    std::size_t n = rows.size();
+    for (const auto& [col, values] : table.columns) n = std::min(n, values.size());
+    while (n > 0 && rows[n - 1] == 0.0) --n;
+    for (auto& [col, values] : table.columns) values.resize(n);
+    table.rows = n;
+    record.aux[name] = std::move(table);
   }
 
   record.finished =

@@ -22,6 +22,23 @@ struct StateSnapshot {
   std::map<std::string, std::string> strings;
 };
 
+/// One float64 column of an auxiliary table.
+struct AuxColumn {
+  std::string name;         ///< dataset name, carrying its unit (e.g. "pitch_cmd_deg")
+  std::string unit;         ///< `units` attribute ("1" for dimensionless)
+  std::string description;  ///< `description` attribute
+};
+
+/// An auxiliary table written beside /points, one row at a time, with the
+/// same SWMR and flush rules (e.g. /rig: one row per rig point of a captive
+/// run, written as it happens). Declared in the header because no HDF5
+/// object can be created once the file is in SWMR write mode.
+struct AuxTableSpec {
+  std::string name;         ///< root group name; not points, deck, integrator or snapshot
+  std::string description;  ///< the group's `aux_table` attribute
+  std::vector<AuxColumn> columns;
+};
+
 struct RecordHeader {
   std::string title;
   std::string deck_text;      ///< the merged deck, TOML
@@ -29,6 +46,8 @@ struct RecordHeader {
   std::string aero_source;    ///< one line describing the aero source
   /// Integrator settings as key/value text (method, dt_s, kint, sampling, ...).
   std::vector<std::pair<std::string, std::string>> integrator;
+  /// Auxiliary tables (none for an ordinary run).
+  std::vector<AuxTableSpec> aux_tables;
 };
 
 /// How a run ended.
@@ -56,6 +75,9 @@ class RecordSink {
   virtual void Begin(const RecordHeader& header) = 0;
   virtual void Append(const TrajectoryPoint& point) = 0;
   virtual void Finish(const Termination& termination, const StateSnapshot& snapshot) = 0;
+  /// One row of auxiliary table `table` (index into RecordHeader::aux_tables),
+  /// one value per column. Sinks without auxiliary tables ignore it.
+  virtual void AppendAux(std::size_t /*table*/, const std::vector<double>& /*row*/) {}
 };
 
 /// Feeds several sinks (HDF5 and CSV together).
@@ -65,6 +87,7 @@ class MultiSink final : public RecordSink {
   void Begin(const RecordHeader& header) override;
   void Append(const TrajectoryPoint& point) override;
   void Finish(const Termination& termination, const StateSnapshot& snapshot) override;
+  void AppendAux(std::size_t table, const std::vector<double>& row) override;
 
  private:
   std::vector<RecordSink*> sinks_;
@@ -80,6 +103,17 @@ std::unique_ptr<RecordSink> MakeHdf5RecordWriter(const std::string& path,
 /// the columns); each line is flushed as it is written.
 std::unique_ptr<RecordSink> MakeCsvRecordWriter(const std::string& path);
 
+/// An auxiliary table read back (rows the writer completed; see file-formats).
+struct AuxTable {
+  std::string description;
+  std::vector<std::string> column_names;  ///< in creation order
+  std::map<std::string, std::vector<double>> columns;
+  std::map<std::string, std::string> units;
+  std::size_t rows = 0;
+  /// The named column; throws std::out_of_range naming the column if absent.
+  const std::vector<double>& column(const std::string& name) const;
+};
+
 /// A trajectory record read back.
 struct TrajectoryRecord {
   RecordHeader header;
@@ -90,6 +124,8 @@ struct TrajectoryRecord {
   std::map<std::string, std::string> units;
   std::vector<std::string> sources;
   StateSnapshot snapshot;
+  /// Auxiliary tables by name (empty for an ordinary run).
+  std::map<std::string, AuxTable> aux;
 
   std::size_t size() const { return sources.size(); }
   /// The named column; throws std::out_of_range naming the column if absent.

@@ -1,0 +1,364 @@
+// storesep rigd, captive and grid: wiring of storesep::rig (docs/rig.md).
+#include "rig_commands.hpp"
+
+#include <fmt/core.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+
+#include "storesep/core/deck.hpp"
+#include "storesep/core/record.hpp"
+#include "storesep/flowfield/grid_set.hpp"
+#include "storesep/rig/captive.hpp"
+#include "storesep/rig/grid.hpp"
+#include "storesep/rig/setup.hpp"
+#include "storesep/rig/transport.hpp"
+#include "storesep/rig/virtual_tunnel.hpp"
+
+namespace storesep::apps {
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitAbnormal = 1;
+constexpr int kExitBadInput = 2;
+
+int BadInput(const std::string& what) {
+  std::fprintf(stderr, "storesep: %s\n", what.c_str());
+  return kExitBadInput;
+}
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (c == '\n') {
+      out += "\\n";
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      out += fmt::format("\\u{:04x}", static_cast<unsigned>(c));
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+// Signals: rigd stops its server; captive and grid ask the operator control
+// to terminate before the next move (a clean end, exit code 1).
+std::atomic<rig::RigServer*> g_server{nullptr};
+rig::OperatorControl g_operator;
+
+extern "C" void OnStopSignal(int) {
+  if (rig::RigServer* s = g_server.load()) s->Stop();
+}
+extern "C" void OnTerminateSignal(int) { g_operator.terminate.store(true); }
+// DAP pause and continue (Vol. II Section 3.1): SIGUSR1 pauses before the next
+// move, SIGUSR2 continues.
+extern "C" void OnPauseSignal(int) { g_operator.pause.store(true); }
+extern "C" void OnContinueSignal(int) { g_operator.pause.store(false); }
+
+void InstallOperatorSignals() {
+  std::signal(SIGINT, OnTerminateSignal);
+  std::signal(SIGTERM, OnTerminateSignal);
+  std::signal(SIGUSR1, OnPauseSignal);
+  std::signal(SIGUSR2, OnContinueSignal);
+  std::signal(SIGPIPE, SIG_IGN);
+}
+
+/// A rig connection and whatever it needs to stay alive (an in-process tunnel).
+struct Connection {
+  std::unique_ptr<rig::VirtualTunnel> tunnel;
+  std::unique_ptr<rig::RigClient> client;
+  rig::RigSetup setup;
+};
+
+/// Resolves URL and setup. Bad input (URL, files) throws std::invalid_argument
+/// or rig::SetupError; a TCP connection that fails is reported as a rig fault
+/// by the caller (TransportError).
+Connection Connect(const std::string& url_text, const std::string& setup_path) {
+  const rig::RigUrl url = rig::ParseRigUrl(url_text);
+  Connection c;
+  if (url.kind == rig::RigUrl::Kind::kSim) {
+    const rig::VirtualTunnelConfig vt = rig::LoadVirtualTunnel(url.config_path);
+    c.setup = setup_path.empty() ? vt.setup : rig::LoadRigSetup(setup_path);
+    c.tunnel = std::make_unique<rig::VirtualTunnel>(vt);
+    c.client = std::make_unique<rig::RigClient>(
+        rig::ConnectInProcess(c.tunnel.get(), url.timeout_s, url_text));
+    return c;
+  }
+  if (setup_path.empty()) {
+    throw std::invalid_argument(
+        fmt::format("rig URL '{}': a TCP rig needs the installation the facility computer knows: "
+                    "--setup SETUP.toml",
+                    url_text));
+  }
+  c.setup = rig::LoadRigSetup(setup_path);
+  c.client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s));
+  return c;
+}
+
+/// A progress line on a terminal for runs longer than a second.
+class Progress {
+ public:
+  Progress() : start_(std::chrono::steady_clock::now()), tty_(isatty(STDERR_FILENO) == 1) {}
+  void operator()(double t, double t_final) {
+    if (!tty_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100))
+      return;
+    last_ = now;
+    shown_ = true;
+    std::fprintf(stderr, "\r  t = %.3f of %.3f s", t, t_final);
+  }
+  ~Progress() {
+    if (shown_) std::fputc('\n', stderr);
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_, last_{};
+  bool tty_;
+  bool shown_ = false;
+};
+
+}  // namespace
+
+int RigdCommand(const RigdArgs& args) {
+  rig::VirtualTunnelConfig vt;
+  try {
+    vt = rig::LoadVirtualTunnel(args.config);
+    if (args.time_scale >= 0.0) vt.time_scale = args.time_scale;
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  }
+  std::unique_ptr<rig::VirtualTunnel> tunnel;
+  try {
+    tunnel = std::make_unique<rig::VirtualTunnel>(vt);
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  }
+  std::unique_ptr<rig::RigServer> server;
+  try {
+    server = std::make_unique<rig::RigServer>(tunnel.get(), args.host, args.port);
+  } catch (const std::runtime_error& e) {
+    return BadInput(e.what());
+  }
+  g_server.store(server.get());
+  std::signal(SIGINT, OnStopSignal);
+  std::signal(SIGTERM, OnStopSignal);
+  std::signal(SIGPIPE, SIG_IGN);
+  std::printf("rigd: %s listening on %s:%d (protocol 1; field %s)\n", vt.name.c_str(),
+              args.host.c_str(), server->port(), tunnel->DescribeField().c_str());
+  std::fflush(stdout);
+  server->Serve();
+  g_server.store(nullptr);
+  const rig::VirtualTunnel::Stats s = tunnel->stats();
+  std::printf(
+      "rigd: stopped after %lld requests (%lld bad), %lld moves, %lld readings, %.1f s of rig "
+      "time\n",
+      static_cast<long long>(s.requests), static_cast<long long>(s.bad_requests),
+      static_cast<long long>(s.moves), static_cast<long long>(s.reads), s.rig_time_s);
+  return kExitOk;
+}
+
+int CaptiveCommand(const CaptiveArgs& args) {
+  core::Deck deck;
+  Connection conn;
+  try {
+    deck = core::LoadDecks(args.decks);
+    const rig::RigUrl url = rig::ParseRigUrl(args.rig);
+    // Setup first (bad input before anything connects or is written).
+    conn.setup = url.kind == rig::RigUrl::Kind::kSim
+                     ? (args.setup.empty() ? rig::LoadVirtualTunnel(url.config_path).setup
+                                           : rig::LoadRigSetup(args.setup))
+                     : (args.setup.empty() ? rig::RigSetup{} : rig::LoadRigSetup(args.setup));
+    if (url.kind == rig::RigUrl::Kind::kTcp && args.setup.empty()) {
+      throw std::invalid_argument(
+          fmt::format("rig URL '{}': a TCP rig needs the installation the facility computer knows: "
+                      "--setup SETUP.toml",
+                      args.rig));
+    }
+    if (args.prediction == "adaptive") {
+      conn.setup.loop.prediction.mode = rig::PredictionMode::kAdaptive;
+    } else if (args.prediction == "fixed") {
+      conn.setup.loop.prediction.mode = rig::PredictionMode::kFixed;
+    } else if (!args.prediction.empty()) {
+      throw std::invalid_argument("--prediction must be fixed or adaptive");
+    }
+    if (args.kinematics == "report") {
+      conn.setup.loop.kinematics = rig::KinematicsMode::kReport;
+    } else if (args.kinematics == "exact") {
+      conn.setup.loop.kinematics = rig::KinematicsMode::kExact;
+    } else if (!args.kinematics.empty()) {
+      throw std::invalid_argument("--kinematics must be exact or report");
+    }
+    rig::CheckDeckAgainstSetup(deck.config, args.decks.back(), conn.setup);
+  } catch (const core::DeckError& e) {
+    return BadInput(e.what());
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  } catch (const std::invalid_argument& e) {
+    return BadInput(e.what());
+  }
+
+  // The record exists before the rig is touched (a bad path fails here), and
+  // every point reaches the disk as it is written (flush interval 0), so a
+  // killed run keeps all of them.
+  std::unique_ptr<core::RecordSink> h5;
+  std::unique_ptr<core::RecordSink> csv;
+  core::MultiSink sinks;
+  try {
+    h5 = core::MakeHdf5RecordWriter(args.output_h5, 0.0);
+    sinks.Add(h5.get());
+    if (!args.output_csv.empty()) {
+      csv = core::MakeCsvRecordWriter(args.output_csv);
+      sinks.Add(csv.get());
+    }
+  } catch (const std::runtime_error& e) {
+    return BadInput(e.what());
+  }
+
+  std::unique_ptr<rig::RigClient> client;
+  std::unique_ptr<rig::VirtualTunnel> tunnel;
+  std::string connect_error;
+  try {
+    const rig::RigUrl url = rig::ParseRigUrl(args.rig);
+    if (url.kind == rig::RigUrl::Kind::kSim) {
+      tunnel = std::make_unique<rig::VirtualTunnel>(rig::LoadVirtualTunnel(url.config_path));
+      client = std::make_unique<rig::RigClient>(
+          rig::ConnectInProcess(tunnel.get(), url.timeout_s, args.rig));
+    } else {
+      client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s));
+    }
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  } catch (const rig::TransportError& e) {
+    connect_error = e.what();
+  }
+  if (!client) {
+    // A rig that cannot be reached is a rig fault: write the record saying so.
+    core::RecordHeader header;
+    header.title = deck.config.title;
+    header.deck_text = deck.merged_toml;
+    header.aero_source = fmt::format("CTS rig at {} (not reached)", args.rig);
+    header.aux_tables.push_back(rig::RigTableSpec());
+    sinks.Begin(header);
+    const core::Termination t{
+        core::TerminationKind::kAborted,
+        fmt::format("rig connection failed before the run: {}", connect_error), 0.0};
+    sinks.Finish(t, {});
+    std::fprintf(stderr, "storesep: %s\n", t.reason.c_str());
+    if (args.json) {
+      std::printf(
+          "{\"termination\":{\"kind\":\"aborted\",\"reason\":%s,\"t_s\":0,\"normal\":false},"
+          "\"points\":0,"
+          "\"record\":%s}\n",
+          JsonString(t.reason).c_str(), JsonString(args.output_h5).c_str());
+    }
+    return kExitAbnormal;
+  }
+
+  InstallOperatorSignals();
+  Progress progress;
+  rig::CaptiveOptions options;
+  options.url = args.rig;
+  options.control = &g_operator;
+  options.progress = [&](double t, double tf) { progress(t, tf); };
+  rig::CaptiveResult r;
+  try {
+    r = rig::RunCaptive(deck.config, deck.merged_toml, conn.setup, std::move(client), &sinks,
+                        options);
+  } catch (const std::invalid_argument& e) {
+    return BadInput(e.what());
+  }
+  const bool normal = core::IsNormalTermination(r.termination.kind);
+  if (args.json) {
+    std::string last = "{";
+    if (r.has_last) {
+      for (std::size_t i = 0; i < core::kNumRequiredCsvColumns; ++i) {
+        last +=
+            fmt::format("{}\"{}\":{:.17g}", i ? "," : "", core::kColumns[i].name, r.last.values[i]);
+      }
+    }
+    last += "}";
+    std::printf(
+        "{\"termination\":{\"kind\":%s,\"reason\":%s,\"t_s\":%.17g,\"normal\":%s},\"points\":%zu,"
+        "\"passes\":%lld,\"rig\":%s,\"rig_points\":%lld,\"moves\":%lld,\"repositions\":%lld,"
+        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"prediction\":{\"mode\":%s,\"hits\":%lld,"
+        "\"misses\":%lld},"
+        "\"record\":%s,\"last\":%s}\n",
+        JsonString(core::TerminationKindName(r.termination.kind)).c_str(),
+        JsonString(r.termination.reason).c_str(), r.termination.t_s, normal ? "true" : "false",
+        r.points, static_cast<long long>(r.passes), JsonString(r.rig_name).c_str(),
+        static_cast<long long>(r.rig_points), static_cast<long long>(r.moves),
+        static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
+        JsonString(rig::PredictionModeName(conn.setup.loop.prediction.mode)).c_str(),
+        static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
+        JsonString(args.output_h5).c_str(), last.c_str());
+  } else {
+    std::printf(
+        "%s\n  %zu trajectory points, %lld rig points (%lld moves, %lld repositions), %.1f min of "
+        "tunnel "
+        "time on %s -> %s\n",
+        r.termination.reason.c_str(), r.points, static_cast<long long>(r.rig_points),
+        static_cast<long long>(r.moves), static_cast<long long>(r.repositions), r.rig_time_s / 60.0,
+        r.rig_name.empty() ? args.rig.c_str() : r.rig_name.c_str(), args.output_h5.c_str());
+  }
+  return normal ? kExitOk : kExitAbnormal;
+}
+
+int GridCommand(const GridArgs& args) {
+  std::vector<rig::GridSchedule> schedules;
+  Connection conn;
+  try {
+    for (const std::string& s : args.schedules) schedules.push_back(rig::LoadGridSchedule(s));
+    conn = Connect(args.rig, args.setup);
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  } catch (const std::invalid_argument& e) {
+    return BadInput(e.what());
+  } catch (const rig::TransportError& e) {
+    std::fprintf(stderr, "storesep: %s\n", e.what());
+    return kExitAbnormal;
+  }
+  InstallOperatorSignals();
+  rig::RigSession session(conn.setup, std::move(conn.client), nullptr, 0);
+  session.set_operator(&g_operator);
+  rig::GridResult r;
+  try {
+    r = rig::RunGrid(schedules, &session, args.rig);
+  } catch (const rig::SetupError& e) {
+    return BadInput(e.what());
+  }
+  if (!r.set.points.empty()) {
+    try {
+      flowfield::ValidateGridSet(&r.set, args.output);
+      flowfield::WriteGridSet(r.set, args.output);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "storesep: writing the grid set: %s\n", e.what());
+      return kExitAbnormal;
+    }
+  }
+  if (args.json) {
+    std::printf(
+        "{\"complete\":%s,\"reason\":%s,\"points\":%zu,\"rig_points\":%lld,\"moves\":%lld,"
+        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"output\":%s}\n",
+        r.complete ? "true" : "false", JsonString(r.reason).c_str(), r.set.points.size(),
+        static_cast<long long>(r.rig_points), static_cast<long long>(r.moves), r.rig_time_s,
+        r.rig_time_s / 60.0, JsonString(r.set.points.empty() ? "" : args.output).c_str());
+  } else {
+    std::printf("%s\n  %zu grid points, %lld rig points, %.1f min of tunnel time -> %s\n",
+                r.complete ? "grid complete" : r.reason.c_str(), r.set.points.size(),
+                static_cast<long long>(r.rig_points), r.rig_time_s / 60.0,
+                r.set.points.empty() ? "(nothing written)" : args.output.c_str());
+  }
+  return r.complete ? kExitOk : kExitAbnormal;
+}
+
+}  // namespace storesep::apps

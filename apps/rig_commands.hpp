@@ -1,0 +1,41 @@
+#pragma once
+// The rig subcommands (rigd, captive, grid) as plain functions; main.cpp
+// parses the arguments into these structs. Exit codes of DESIGN.md section 4:
+// 0 success, 1 the run ended abnormally (a rig fault, a limit, aborted), 2 bad
+// input or usage.
+#include <string>
+#include <vector>
+
+namespace storesep::apps {
+
+struct RigdArgs {
+  std::string config;  ///< virtual-tunnel file
+  int port = 0;        ///< 0: an ephemeral port (printed)
+  std::string host = "127.0.0.1";
+  double time_scale = -1.0;  ///< < 0: the file's
+};
+
+struct CaptiveArgs {
+  std::vector<std::string> decks;
+  std::string rig;  ///< sim:CONFIG.toml or tcp://HOST:PORT[?timeout_s=T]
+  std::string output_h5;
+  std::string output_csv;  ///< empty: none
+  std::string setup;       ///< rig setup file (required for tcp://; overrides a sim: file's)
+  std::string prediction;  ///< "", "fixed" or "adaptive"
+  std::string kinematics;  ///< "", "exact" or "report"
+  bool json = false;
+};
+
+struct GridArgs {
+  std::vector<std::string> schedules;
+  std::string rig;
+  std::string output;  ///< .h5 or .csv grid set
+  std::string setup;
+  bool json = false;
+};
+
+int RigdCommand(const RigdArgs& args);
+int CaptiveCommand(const CaptiveArgs& args);
+int GridCommand(const GridArgs& args);
+
+}  // namespace storesep::apps

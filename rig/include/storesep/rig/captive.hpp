@@ -1,0 +1,62 @@
+#pragma once
+// Closed-loop captive trajectories on a rig (Vol. II Fig. 8, Section 3.1):
+// Reset CTS, Set CTS to IP, then the trajectory, either with the deck's fixed
+// data cycle (the trajectory core samples the rig every K_int integrations,
+// with multiple-pass integration and pseudo data in between, Section 3.5) or
+// with the 1968 report's coefficient prediction (Section 3.3): a straight-line
+// prediction of each coefficient over an adaptive prediction interval, a
+// measured point inside the acceptance band is a hit, a miss discards the
+// interval and re-integrates it from the last good state with a halved
+// interval; a run of hits doubles it. The record gets every trajectory point,
+// every rig point (/rig) as it happens, the termination (which limit, when)
+// and the resumable snapshot at the last good point.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "storesep/core/config.hpp"
+#include "storesep/core/record.hpp"
+#include "storesep/core/simulation.hpp"
+#include "storesep/rig/session.hpp"
+#include "storesep/rig/setup.hpp"
+
+namespace storesep::rig {
+
+/// A deck that does not fit the installation (different store reference
+/// data, a carriage attitude or angle of attack the touch point does not
+/// have). Throws SetupError naming both files.
+void CheckDeckAgainstSetup(const core::RunConfig& config, const std::string& deck_name,
+                           const RigSetup& setup);
+
+struct CaptiveOptions {
+  std::string url;  ///< the rig URL, for the record
+  OperatorControl* control = nullptr;
+  std::function<void(double, double)> progress;  ///< (t, t_final) at recorded points
+};
+
+struct CaptiveResult {
+  core::Termination termination;
+  std::size_t points = 0;       ///< trajectory points recorded
+  std::int64_t passes = 0;      ///< integration passes
+  std::int64_t rig_points = 0;  ///< balance readings
+  std::int64_t moves = 0;       ///< moves sent
+  std::int64_t repositions = 0;
+  std::int64_t prediction_hits = 0;    ///< adaptive: accepted intervals
+  std::int64_t prediction_misses = 0;  ///< adaptive: discarded intervals
+  double rig_time_s = 0.0;             ///< simulated (or real) tunnel time
+  double max_roll_error_deg = 0.0;     ///< NOROLL
+  std::string rig_name;
+  bool has_last = false;
+  core::TrajectoryPoint last;
+};
+
+/// Runs a captive trajectory. `sink` gets the header (with the /rig table)
+/// at once, every point and Finish; it may be null. Never throws for a rig
+/// fault (the result's termination says what happened, kAborted); throws
+/// std::invalid_argument for an unusable configuration.
+CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
+                         const RigSetup& setup, std::unique_ptr<RigClient> client,
+                         core::RecordSink* sink, const CaptiveOptions& options = {});
+
+}  // namespace storesep::rig

@@ -1,0 +1,425 @@
+// End-to-end tests of `storesep rigd`, `captive` and `grid`: the virtual
+// tunnel served on 127.0.0.1 with an ephemeral port, captive runs over TCP and
+// in process, fault injection ending with exit code 1, a client killed with
+// SIGKILL, bad input ending with exit code 2.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "storesep/core/record.hpp"
+#include "storesep/flowfield/grid_set.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+struct Result {
+  int exit_code = -1;
+  std::string output;
+};
+
+Result Storesep(const std::string& args) {
+  const std::string cmd = std::string(STORESEP_EXE) + " " + args + " 2>&1";
+  Result r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), buf.size(), pipe)) r.output += buf.data();
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string Data(const std::string& rel) { return std::string(STORESEP_DATA_DIR) + "/" + rel; }
+
+/// A child process with its stdout on a pipe.
+class Child {
+ public:
+  explicit Child(const std::vector<std::string>& argv) {
+    int out[2];
+    if (pipe(out) != 0) return;
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
+    posix_spawn_file_actions_addclose(&fa, out[0]);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    if (posix_spawn(&pid_, argv[0].c_str(), &fa, nullptr, args.data(), environ) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&fa);
+    close(out[1]);
+    fd_ = out[0];
+  }
+  ~Child() {
+    if (pid_ > 0 && !reaped_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (fd_ >= 0) close(fd_);
+  }
+  /// Reads stdout until `needle` appears or `timeout_s` passes.
+  std::string ReadUntil(const std::string& needle, double timeout_s) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (out_.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 50) > 0) {
+        char b[4096];
+        const ssize_t n = read(fd_, b, sizeof b);
+        if (n <= 0) break;
+        out_.append(b, static_cast<std::size_t>(n));
+      }
+    }
+    return out_;
+  }
+  /// Sends `sig` and waits; the exit code, or -signal.
+  int Stop(int sig) {
+    kill(pid_, sig);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    reaped_ = true;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+  }
+  pid_t pid() const { return pid_; }
+
+ private:
+  pid_t pid_ = -1;
+  int fd_ = -1;
+  bool reaped_ = false;
+  std::string out_;
+};
+
+/// `storesep rigd CONFIG --port 0` on 127.0.0.1; the port it printed.
+class Rigd {
+ public:
+  explicit Rigd(const std::string& config, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> argv = {STORESEP_EXE, "rigd", config, "--port", "0"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    child_ = std::make_unique<Child>(argv);
+    const std::string out = child_->ReadUntil("listening on 127.0.0.1:", 10.0);
+    const auto at = out.find("127.0.0.1:");
+    if (at != std::string::npos) port_ = std::atoi(out.c_str() + at + 10);
+  }
+  int port() const { return port_; }
+  std::string url(const std::string& query = "") const {
+    return "tcp://127.0.0.1:" + std::to_string(port_) + query;
+  }
+  int Stop() { return child_->Stop(SIGTERM); }
+
+ private:
+  std::unique_ptr<Child> child_;
+  int port_ = 0;
+};
+
+class RigCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("storesep-rig-cli-" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string Write(const std::string& name, const std::string& text) const {
+    std::ofstream(Path(name)) << text;
+    return Path(name);
+  }
+  /// A copy of a data/rig virtual-tunnel file with `extra` appended (its
+  /// relative field path made absolute).
+  std::string TunnelWith(const std::string& name, const std::string& base,
+                         const std::string& extra) const {
+    std::ifstream in(Data("rig/" + base));
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    const std::string rel = "config = \"../flowfield/virtual_tunnel.toml\"";
+    text.replace(text.find(rel), rel.size(),
+                 "config = \"" + Data("flowfield/virtual_tunnel.toml") + "\"");
+    return Write(name, text + "\n" + extra + "\n");
+  }
+  static std::string Deck() { return Data("decks/finned_store_2000lb.toml"); }
+  fs::path dir_;
+};
+
+TEST_F(RigCli, RigdServesACaptiveRunOverTcp) {
+  Rigd rigd(Data("rig/vt_finned_store.toml"));
+  ASSERT_GT(rigd.port(), 0);
+  const Result r = Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " +
+                            Data("rig/vt_finned_store.toml") + " -o " + Path("c.h5") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"kind\":\"end_time\""));
+  EXPECT_THAT(r.output, HasSubstr("\"rig\":\"virtual 4T\""));
+  const storesep::core::TrajectoryRecord rec = storesep::core::ReadTrajectoryRecord(Path("c.h5"));
+  EXPECT_TRUE(rec.finished);
+  EXPECT_EQ(rec.size(), 103u);
+  ASSERT_EQ(rec.aux.count("rig"), 1u);
+  EXPECT_EQ(rec.aux.at("rig").rows, 105u);  // station keeping, IP, 103 data points
+  EXPECT_EQ(rec.sources.front(), "rig");
+  EXPECT_FALSE(rec.snapshot.reals.empty());
+  EXPECT_EQ(rigd.Stop(), 0);
+}
+
+TEST_F(RigCli, TheSameCaptiveRunInProcessAndOverTcpGivesIdenticalRecords) {
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  ASSERT_EQ(Storesep("captive " + Deck() + " --rig sim:" + vt + " -o " + Path("sim.h5")).exit_code,
+            0);
+  Rigd rigd(vt);
+  const Result tcp = Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " + vt +
+                              " -o " + Path("tcp.h5"));
+  ASSERT_EQ(tcp.exit_code, 0) << tcp.output;
+  const auto a = storesep::core::ReadTrajectoryRecord(Path("sim.h5"));
+  const auto b = storesep::core::ReadTrajectoryRecord(Path("tcp.h5"));
+  ASSERT_EQ(a.size(), b.size());
+  for (const std::string& name : a.column_names) {
+    const auto& x = a.column(name);
+    const auto& y = b.column(name);
+    ASSERT_EQ(std::memcmp(x.data(), y.data(), sizeof(double) * x.size()), 0) << name;
+  }
+  EXPECT_EQ(a.sources, b.sources);
+  EXPECT_EQ(a.termination.reason, b.termination.reason);
+  const auto& ra = a.aux.at("rig");
+  const auto& rb = b.aux.at("rig");
+  ASSERT_EQ(ra.rows, rb.rows);
+  for (const std::string& name : ra.column_names) {
+    ASSERT_EQ(std::memcmp(ra.column(name).data(), rb.column(name).data(), sizeof(double) * ra.rows),
+              0)
+        << name;
+  }
+  for (const auto& [name, values] : a.snapshot.reals) {
+    ASSERT_EQ(std::memcmp(values.data(), b.snapshot.reals.at(name).data(),
+                          sizeof(double) * values.size()),
+              0)
+        << name;
+  }
+}
+
+struct FaultCli {
+  const char* name;
+  const char* faults;  ///< appended [virtual_tunnel.faults] body
+  const char* deck;    ///< an extra deck, or ""
+  bool tcp;
+  const char* reason;
+};
+
+class RigCliFault : public RigCli, public ::testing::WithParamInterface<FaultCli> {};
+
+TEST_P(RigCliFault, EndsWithExitCode1AndAReadableRecord) {
+  const FaultCli& f = GetParam();
+  const std::string vt = TunnelWith("vt.toml", "vt_finned_store.toml",
+                                    std::string("[virtual_tunnel.faults]\n") + f.faults);
+  std::string decks = Deck();
+  if (*f.deck) decks += " " + Write("extra.toml", f.deck);
+  Result r;
+  if (f.tcp) {
+    Rigd rigd(vt);
+    r = Storesep("captive " + decks + " --rig " + rigd.url("?timeout_s=0.5") + " --setup " + vt +
+                 " -o " + Path("c.h5"));
+  } else {
+    r = Storesep("captive " + decks + " --rig sim:" + vt + " -o " + Path("c.h5"));
+  }
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr(f.reason));
+  const storesep::core::TrajectoryRecord rec = storesep::core::ReadTrajectoryRecord(Path("c.h5"));
+  EXPECT_TRUE(rec.finished);
+  EXPECT_EQ(rec.termination.kind, storesep::core::TerminationKind::kAborted);
+  EXPECT_THAT(rec.termination.reason, HasSubstr(f.reason));
+  EXPECT_GT(rec.size(), 3u);
+  EXPECT_NEAR(rec.column("t_s").back(), rec.termination.t_s, 1e-12);
+  const auto& rig = rec.aux.at("rig");
+  const double last_event = rig.column("event").back();
+  EXPECT_TRUE(last_event == 6.0 || last_event == 7.0) << last_event;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Injected, RigCliFault,
+    ::testing::Values(
+        FaultCli{"disconnect", "disconnect_at_request = 40", "", true,
+                 "the rig closed the connection"},
+        FaultCli{"timeout", "drop_reply_at_request = 41", "", true, "no reply within 0.5 s"},
+        FaultCli{"malformed_reply", "malformed_reply_at_request = 42", "", true, "malformed reply"},
+        FaultCli{"store_ground", "", "[ejector]\nmode = \"none\"\n[offsets]\nnormal = 4.0\n", false,
+                 "store ground"},
+        FaultCli{"estop", "estop_at_move = 15", "", false, "emergency stop"},
+        FaultCli{"balance_overload", "spike_at_read = 15\nspike = { FN_lb = 12.0 }", "", false,
+                 "balance static limit"},
+        FaultCli{"out_of_tolerance", "stall_from_move = 15\nstall_axis = 3\nstall_offset = 0.5", "",
+                 false, "pitch out of tolerance"}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST_F(RigCli, CriticalMomentNeedsAStrongBalance) {
+  // The critical-moment case above needs the balance not to overload first;
+  // its spike (45 lb) is far past the 10-lb balance, so the static limit
+  // wins there unless the balance is strong: check with a 100-lb balance.
+  std::ifstream in(Data("rig/vt_finned_store.toml"));
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  const std::string old =
+      "static_limit = { FN_lb = 10.0, FY_lb = 10.0, FA_lb = 4.0, Ml_inlb = 4.0, Mm_inlb = 15.0, "
+      "Mn_inlb = 15.0 }";
+  text.replace(text.find(old), old.size(),
+               "static_limit = { FN_lb = 100.0, FY_lb = 100.0, FA_lb = 100.0, Ml_inlb = 100.0, "
+               "Mm_inlb = 100.0, Mn_inlb = 100.0 }");
+  const std::string rel = "config = \"../flowfield/virtual_tunnel.toml\"";
+  text.replace(text.find(rel), rel.size(),
+               "config = \"" + Data("flowfield/virtual_tunnel.toml") + "\"");
+  const std::string vt =
+      Write("strong.toml",
+            text + "\n[virtual_tunnel.faults]\nspike_at_read = 15\nspike = { FN_lb = 45.0 }\n");
+  const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " -o " + Path("c.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("critical moment at t = "));
+}
+
+TEST_F(RigCli, ALimitStopsBeforeTheMoveWithReasonAndTimeInTheRecord) {
+  // The sample case flown for 2 s runs out of vertical travel (+14.7 in., the
+  // Section 3.7 table) at about 1.29 s.
+  const std::string longer = Write("long.toml", "[termination]\nt_final_s = 2.0\n");
+  const Result r = Storesep("captive " + Deck() + " " + longer + " --rig sim:" + Data("rig/vt_finned_store.toml") + " -o " +
+                            Path("c.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const storesep::core::TrajectoryRecord rec = storesep::core::ReadTrajectoryRecord(Path("c.h5"));
+  EXPECT_THAT(rec.termination.reason, HasSubstr("vertical travel limit (+14.7 in.) at t = "));
+  EXPECT_THAT(rec.termination.reason, HasSubstr("no move sent"));
+  const auto& rig = rec.aux.at("rig");
+  EXPECT_EQ(rig.column("event").back(), 6.0);      // limit stop
+  EXPECT_EQ(rig.column("measured").back(), 0.0);   // nothing read
+  EXPECT_GT(rig.column("cmd_z_in").back(), 14.7);  // the command that was not sent
+  EXPECT_LE(rig.column("cmd_z_in")[rig.rows - 2], 14.7);
+}
+
+TEST_F(RigCli, AClientKilledMidRunLeavesAReadableRecord) {
+  // A slow tunnel (0.003 real s per rig s: about 12 ms a point) so that the
+  // run is still going when it is killed.
+  Rigd rigd(Data("rig/vt_finned_store.toml"), {"--time-scale", "0.003"});
+  ASSERT_GT(rigd.port(), 0);
+  Child client({STORESEP_EXE, "captive", Deck(), "--rig", rigd.url(), "--setup",
+                Data("rig/vt_finned_store.toml"), "-o", Path("killed.h5")});
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  EXPECT_EQ(client.Stop(SIGKILL), -SIGKILL);
+  const storesep::core::TrajectoryRecord rec =
+      storesep::core::ReadTrajectoryRecord(Path("killed.h5"));
+  EXPECT_FALSE(rec.finished);
+  EXPECT_EQ(rec.termination.kind, storesep::core::TerminationKind::kAborted);
+  EXPECT_THAT(rec.termination.reason, HasSubstr("record not finished"));
+  EXPECT_GT(rec.size(), 5u);
+  EXPECT_LT(rec.size(), 103u);
+  const auto& rig = rec.aux.at("rig");
+  EXPECT_GE(rig.rows, rec.size());  // every trajectory point's rig row, and the setup rows
+  // The rig server is still there for the next client.
+  const Result again =
+      Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " +
+               Data("rig/vt_finned_store.toml") + " -o " + Path("again.h5") + " --json");
+  EXPECT_THAT(again.output, HasSubstr("\"points\":"));
+  RecordProperty("points_kept", std::to_string(rec.size()));
+  RecordProperty("rig_rows_kept", std::to_string(rig.rows));
+}
+
+TEST_F(RigCli, RigdSurvivesGarbageThenServesACaptiveRun) {
+  Rigd rigd(Data("rig/vt_ideal.toml"));
+  {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(rigd.port()));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    std::string junk;
+    for (int i = 0; i < 2000; ++i)
+      junk += "{\"cmd\":\"move\",\"x_in\":" + std::to_string(i) + "} garbage \x01\n";
+    junk += std::string(200000, 'z') + "\n";
+    send(fd, junk.data(), junk.size(), MSG_NOSIGNAL);
+    // Read all 2001 replies.
+    std::string got;
+    int lines = 0;
+    while (lines < 2001) {
+      char b[65536];
+      const ssize_t n = recv(fd, b, sizeof b, 0);
+      if (n <= 0) break;
+      for (ssize_t i = 0; i < n; ++i) lines += b[i] == '\n';
+    }
+    EXPECT_EQ(lines, 2001);
+    close(fd);
+  }
+  const Result r = Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " +
+                            Data("rig/vt_ideal.toml") + " -o " + Path("c.h5"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(rigd.Stop(), 0);
+}
+
+TEST_F(RigCli, BadInputExitsWith2BeforeAnythingRuns) {
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  // A TCP rig without the installation.
+  Result r = Storesep("captive " + Deck() + " --rig tcp://127.0.0.1:9 -o " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("--setup SETUP.toml"));
+  // A malformed URL.
+  r = Storesep("captive " + Deck() + " --rig ftp://x -o " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("expected sim:CONFIG.toml or tcp://HOST:PORT"));
+  // An unknown key in the setup names file, line and key.
+  const std::string bad = TunnelWith("bad.toml", "vt_finned_store.toml", "[loop.extra]\nfoo = 1\n");
+  r = Storesep("captive " + Deck() + " --rig sim:" + bad + " -o " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("loop.extra: unknown key"));
+  // A deck the installation does not fit.
+  r = Storesep("captive " + Deck() + " " + Write("d.toml", "[store]\nref_area_ft2 = 3.0\n") +
+               " --rig sim:" + vt + " -o " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("store.ref_area_ft2 = 3"));
+  EXPECT_FALSE(fs::exists(Path("a.h5")));
+  // rigd with a bad file.
+  r = Storesep("rigd " + bad + " --port 0");
+  EXPECT_EQ(r.exit_code, 2);
+  // A rig nobody serves: a rig fault (exit 1), with a record saying so.
+  r = Storesep("captive " + Deck() + " --rig tcp://127.0.0.1:9 --setup " + vt + " -o " +
+               Path("b.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(storesep::core::ReadTrajectoryRecord(Path("b.h5")).termination.reason,
+              HasSubstr("rig connection failed before the run"));
+}
+
+TEST_F(RigCli, GridAndFreeAirRunsWriteGridSets) {
+  Result r = Storesep("grid " + Data("rig/grid_pylon.toml") + " --rig sim:" +
+                      Data("rig/vt_finned_store.toml") + " -o " + Path("g.h5") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"complete\":true"));
+  const storesep::flowfield::GridSet g = storesep::flowfield::ReadGridSet(Path("g.h5"));
+  EXPECT_EQ(g.points.size(), 44u);
+  EXPECT_EQ(g.metadata.axis_system, storesep::flowfield::GridAxisSystem::kPylon);
+  EXPECT_TRUE(g.metadata.synthetic);
+  r = Storesep("grid " + Data("rig/free_air.toml") + " --rig sim:" + Data("rig/vt_free_air.toml") +
+               " -o " + Path("f.csv"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const storesep::flowfield::GridSet f = storesep::flowfield::ReadGridSet(Path("f.csv"));
+  EXPECT_TRUE(f.metadata.free_air);
+  EXPECT_EQ(f.points.size(), 36u);
+  // A fault mid-grid: exit 1, the points so far written.
+  const std::string vt =
+      TunnelWith("vt.toml", "vt_finned_store.toml",
+                 "[virtual_tunnel.faults]\nspike_at_read = 8\nspike = { Mm_inlb = 40.0 }\n");
+  r = Storesep("grid " + Data("rig/grid_pylon.toml") + " --rig sim:" + vt + " -o " + Path("p.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_EQ(storesep::flowfield::ReadGridSet(Path("p.h5")).points.size(), 6u);
+}
+
+}  // namespace

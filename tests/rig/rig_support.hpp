@@ -1,0 +1,174 @@
+#pragma once
+// Helpers for the rig tests: sample files, an in-process virtual tunnel and
+// client, a captive run into memory, the model-driven reference.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "storesep/core/deck.hpp"
+#include "storesep/core/simulation.hpp"
+#include "storesep/flowfield/flow_field_source.hpp"
+#include "storesep/rig/captive.hpp"
+#include "storesep/rig/kinematics.hpp"
+#include "storesep/rig/setup.hpp"
+#include "storesep/rig/transport.hpp"
+#include "storesep/rig/virtual_tunnel.hpp"
+#include "support/vector_sink.hpp"
+
+namespace storesep::testing {
+
+inline std::string RigData(const std::string& name) {
+  return std::string(STORESEP_DATA_DIR) + "/rig/" + name;
+}
+inline std::string DeckData(const std::string& name) {
+  return std::string(STORESEP_DATA_DIR) + "/decks/" + name;
+}
+inline std::string FieldConfig() {
+  return std::string(STORESEP_DATA_DIR) + "/flowfield/virtual_tunnel.toml";
+}
+
+/// A sink that keeps points and auxiliary rows in memory.
+class RecordingSink final : public core::RecordSink {
+ public:
+  void Begin(const core::RecordHeader& h) override {
+    header = h;
+    ++begins;
+  }
+  void Append(const core::TrajectoryPoint& p) override { points.push_back(p); }
+  void Finish(const core::Termination& t, const core::StateSnapshot& s) override {
+    termination = t;
+    snapshot = s;
+    finished = true;
+  }
+  void AppendAux(std::size_t table, const std::vector<double>& row) override {
+    if (table == 0) rig_rows.push_back(row);
+  }
+  /// Column `name` of /rig over all rows.
+  std::vector<double> RigColumn(const std::string& name) const {
+    const auto& cols = header.aux_tables.at(0).columns;
+    std::size_t k = cols.size();
+    for (std::size_t i = 0; i < cols.size(); ++i) {
+      if (cols[i].name == name) k = i;
+    }
+    EXPECT_LT(k, cols.size()) << "no /rig column " << name;
+    std::vector<double> v;
+    for (const auto& r : rig_rows) v.push_back(k < r.size() ? r[k] : 0.0);
+    return v;
+  }
+  core::RecordHeader header;
+  int begins = 0;
+  std::vector<core::TrajectoryPoint> points;
+  std::vector<std::vector<double>> rig_rows;
+  core::Termination termination;
+  core::StateSnapshot snapshot;
+  bool finished = false;
+};
+
+/// A virtual tunnel in this process and a client connected to it.
+struct SimRig {
+  std::unique_ptr<rig::VirtualTunnel> tunnel;
+  std::unique_ptr<rig::RigClient> Client(double timeout_s = 5.0) {
+    return std::make_unique<rig::RigClient>(
+        rig::ConnectInProcess(tunnel.get(), timeout_s, "sim:test"));
+  }
+};
+
+inline SimRig MakeSimRig(const rig::VirtualTunnelConfig& config) {
+  SimRig r;
+  r.tunnel = std::make_unique<rig::VirtualTunnel>(config);
+  return r;
+}
+
+inline rig::VirtualTunnelConfig LoadTunnel(const std::string& name) {
+  return rig::LoadVirtualTunnel(RigData(name));
+}
+
+/// The deck(s) merged, as the CLI loads them.
+inline core::Deck LoadSampleDeck(const std::vector<std::string>& extra_decks = {}) {
+  std::vector<std::string> files = {DeckData("finned_store_2000lb.toml")};
+  for (const auto& d : extra_decks) files.push_back(d);
+  return core::LoadDecks(files);
+}
+
+struct CaptiveRun {
+  rig::CaptiveResult result;
+  RecordingSink sink;
+};
+
+inline CaptiveRun RunCaptiveInProcess(const core::RunConfig& config,
+                                      const rig::VirtualTunnelConfig& vt,
+                                      const rig::RigSetup* client_setup = nullptr,
+                                      rig::VirtualTunnel** tunnel_out = nullptr) {
+  static std::vector<std::unique_ptr<rig::VirtualTunnel>> keep;  // outlive the runs for inspection
+  keep.push_back(std::make_unique<rig::VirtualTunnel>(vt));
+  rig::VirtualTunnel* tunnel = keep.back().get();
+  if (tunnel_out) *tunnel_out = tunnel;
+  CaptiveRun run;
+  run.result = rig::RunCaptive(
+      config, "# test deck\n", client_setup ? *client_setup : vt.setup,
+      std::make_unique<rig::RigClient>(rig::ConnectInProcess(tunnel, 5.0, "sim:test")), &run.sink,
+      rig::CaptiveOptions{"sim:test", nullptr, {}});
+  return run;
+}
+
+/// The analytic field as a CTS sees it: the model is set at the store's
+/// attitude to the wind (App. J, with the induced angles of the cg velocity),
+/// so its attitude relative to the aircraft -- hence the pylon-axis R_BP the
+/// interference depends on -- differs from the store's in flight by those
+/// angles. The position, alpha_s and beta_s are the same. A captive run
+/// converges to the model-driven trajectory in this field as the data cycle
+/// shrinks (docs/rig.md, "What a CTS cannot simulate").
+class WindAttitudeField final : public core::AeroSource {
+ public:
+  explicit WindAttitudeField(std::unique_ptr<core::AeroSource> field) : field_(std::move(field)) {}
+  core::AeroSample Evaluate(const core::AeroQuery& q) const override {
+    core::AeroQuery t = q;
+    const core::Mat3 R_PF = q.R_BP.transpose() * q.R_BF;
+    t.R_BP = rig::AttitudeToWindExact(q.R_BI, q.v_cg_I_fps, q.U_A_fps) * R_PF.transpose();
+    return field_->Evaluate(t);
+  }
+  std::string Describe() const override { return "analytic field at the attitude to the wind"; }
+
+ private:
+  std::unique_ptr<core::AeroSource> field_;
+};
+
+inline std::unique_ptr<core::AeroSource> MakeField(const std::string& field = "wing_pylon",
+                                                   bool wind_attitude = false) {
+  flowfield::FlowFieldSourceSpec spec;
+  spec.field_config = FieldConfig();
+  spec.field = field;
+  std::unique_ptr<core::AeroSource> f = flowfield::MakeFlowFieldAeroSource(spec);
+  if (wind_attitude) return std::make_unique<WindAttitudeField>(std::move(f));
+  return f;
+}
+
+/// Runs a configuration against an aero source as the deck says (sampling and all).
+inline std::vector<core::TrajectoryPoint> RunModel(const core::RunConfig& config,
+                                                   const core::AeroSource& aero) {
+  core::Simulation sim(config, aero);
+  VectorSink sink;
+  sim.Run(&sink, core::RecordHeader{});
+  return sink.points;
+}
+
+/// The model-driven reference: the same analytic field as the tunnel's, sampled continuously.
+inline std::vector<core::TrajectoryPoint> ModelReference(core::RunConfig config,
+                                                         const std::string& field = "wing_pylon",
+                                                         double dt_s = 0.0) {
+  flowfield::FlowFieldSourceSpec spec;
+  spec.field_config = FieldConfig();
+  spec.field = field;
+  const std::unique_ptr<core::AeroSource> aero = flowfield::MakeFlowFieldAeroSource(spec);
+  config.integration.sampling = core::Sampling::kContinuous;
+  config.integration.kint = 1;
+  if (dt_s > 0.0) config.integration.dt_s = dt_s;
+  core::Simulation sim(config, *aero);
+  VectorSink sink;
+  sim.Run(&sink, core::RecordHeader{});
+  return sink.points;
+}
+
+}  // namespace storesep::testing
