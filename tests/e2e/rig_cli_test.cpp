@@ -28,6 +28,8 @@
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 
+#include "support/cli.hpp"
+
 extern char** environ;
 
 namespace {
@@ -35,22 +37,8 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-struct Result {
-  int exit_code = -1;
-  std::string output;
-};
-
-Result Storesep(const std::string& args) {
-  const std::string cmd = std::string(STORESEP_EXE) + " " + args + " 2>&1";
-  Result r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buf{};
-  while (fgets(buf.data(), buf.size(), pipe)) r.output += buf.data();
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Result = storesep::testing::CliResult;
+using storesep::testing::Storesep;
 
 std::string Data(const std::string& rel) { return std::string(STORESEP_DATA_DIR) + "/" + rel; }
 
