@@ -8,6 +8,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 
@@ -173,31 +174,34 @@ int CaptiveCommand(const CaptiveArgs& args) {
   try {
     deck = core::LoadDecks(args.decks);
     const rig::RigUrl url = rig::ParseRigUrl(args.rig);
-    // Setup first (bad input before anything connects or is written).
-    conn.setup = url.kind == rig::RigUrl::Kind::kSim
-                     ? (args.setup.empty() ? rig::LoadVirtualTunnel(url.config_path).setup
-                                           : rig::LoadRigSetup(args.setup))
-                     : (args.setup.empty() ? rig::RigSetup{} : rig::LoadRigSetup(args.setup));
-    if (url.kind == rig::RigUrl::Kind::kTcp && args.setup.empty()) {
+    // Setup first (bad input before anything connects or is written): --setup,
+    // else the deck's rig.setup, else the sim: file's own.
+    const std::string setup_path = !args.setup.empty() ? args.setup : deck.config.rig.setup;
+    if (!setup_path.empty()) {
+      conn.setup = rig::LoadRigSetup(setup_path);
+    } else if (url.kind == rig::RigUrl::Kind::kSim) {
+      conn.setup = rig::LoadVirtualTunnel(url.config_path).setup;
+    } else {
       throw std::invalid_argument(
           fmt::format("rig URL '{}': a TCP rig needs the installation the facility computer knows: "
-                      "--setup SETUP.toml",
+                      "--setup SETUP.toml or the deck's rig.setup",
                       args.rig));
     }
-    if (args.prediction == "adaptive") {
-      conn.setup.loop.prediction.mode = rig::PredictionMode::kAdaptive;
-    } else if (args.prediction == "fixed") {
-      conn.setup.loop.prediction.mode = rig::PredictionMode::kFixed;
-    } else if (!args.prediction.empty()) {
-      throw std::invalid_argument("--prediction must be fixed or adaptive");
+    // The command line overrides the deck's [rig] choices, which override the
+    // setup's; RunCaptive applies config.rig.
+    if (!args.prediction.empty()) {
+      if (args.prediction != "fixed" && args.prediction != "adaptive") {
+        throw std::invalid_argument("--prediction must be fixed or adaptive");
+      }
+      deck.config.rig.prediction.mode = args.prediction;
     }
-    if (args.kinematics == "report") {
-      conn.setup.loop.kinematics = rig::KinematicsMode::kReport;
-    } else if (args.kinematics == "exact") {
-      conn.setup.loop.kinematics = rig::KinematicsMode::kExact;
-    } else if (!args.kinematics.empty()) {
-      throw std::invalid_argument("--kinematics must be exact or report");
+    if (!args.kinematics.empty()) {
+      if (args.kinematics != "exact" && args.kinematics != "report") {
+        throw std::invalid_argument("--kinematics must be exact or report");
+      }
+      deck.config.rig.kinematics = args.kinematics;
     }
+    conn.setup = rig::ApplyDeckRigChoices(conn.setup, deck.config.rig, args.decks.back());
     rig::CheckDeckAgainstSetup(deck.config, args.decks.back(), conn.setup);
   } catch (const core::DeckError& e) {
     return BadInput(e.what());
@@ -327,15 +331,32 @@ int GridCommand(const GridArgs& args) {
     std::fprintf(stderr, "storesep: %s\n", e.what());
     return kExitAbnormal;
   }
+  // Every rig point reaches the rig record as it happens (flush interval 0):
+  // a killed grid run keeps its points.
+  std::string record_path = args.record;
+  if (record_path.empty()) {
+    std::filesystem::path p(args.output);
+    p.replace_extension(".rig.h5");
+    record_path = p.string();
+  }
+  std::unique_ptr<core::RecordSink> record;
+  try {
+    record = core::MakeHdf5RecordWriter(record_path, 0.0);
+  } catch (const std::runtime_error& e) {
+    return BadInput(e.what());
+  }
+  record->Begin(rig::GridRecordHeader(schedules, conn.setup, args.rig));
   InstallOperatorSignals();
-  rig::RigSession session(conn.setup, std::move(conn.client), nullptr, 0);
+  rig::RigSession session(conn.setup, std::move(conn.client), record.get(), 0);
   session.set_operator(&g_operator);
   rig::GridResult r;
   try {
     r = rig::RunGrid(schedules, &session, args.rig);
   } catch (const rig::SetupError& e) {
+    record->Finish({core::TerminationKind::kAborted, e.what(), 0.0}, {});
     return BadInput(e.what());
   }
+  record->Finish(rig::GridTermination(r), {});
   if (!r.set.points.empty()) {
     try {
       flowfield::ValidateGridSet(&r.set, args.output);
@@ -348,15 +369,18 @@ int GridCommand(const GridArgs& args) {
   if (args.json) {
     std::printf(
         "{\"complete\":%s,\"reason\":%s,\"points\":%zu,\"rig_points\":%lld,\"moves\":%lld,"
-        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"output\":%s}\n",
+        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"output\":%s,\"record\":%s}\n",
         r.complete ? "true" : "false", JsonString(r.reason).c_str(), r.set.points.size(),
         static_cast<long long>(r.rig_points), static_cast<long long>(r.moves), r.rig_time_s,
-        r.rig_time_s / 60.0, JsonString(r.set.points.empty() ? "" : args.output).c_str());
+        r.rig_time_s / 60.0, JsonString(r.set.points.empty() ? "" : args.output).c_str(),
+        JsonString(record_path).c_str());
   } else {
-    std::printf("%s\n  %zu grid points, %lld rig points, %.1f min of tunnel time -> %s\n",
-                r.complete ? "grid complete" : r.reason.c_str(), r.set.points.size(),
-                static_cast<long long>(r.rig_points), r.rig_time_s / 60.0,
-                r.set.points.empty() ? "(nothing written)" : args.output.c_str());
+    std::printf(
+        "%s\n  %zu grid points, %lld rig points, %.1f min of tunnel time -> %s (rig "
+        "points: %s)\n",
+        r.complete ? "grid complete" : r.reason.c_str(), r.set.points.size(),
+        static_cast<long long>(r.rig_points), r.rig_time_s / 60.0,
+        r.set.points.empty() ? "(nothing written)" : args.output.c_str(), record_path.c_str());
   }
   return r.complete ? kExitOk : kExitAbnormal;
 }

@@ -30,6 +30,9 @@ struct GridArgs {
   std::vector<std::string> schedules;
   std::string rig;
   std::string output;  ///< .h5 or .csv grid set
+  /// HDF5 record of every rig point (the /rig table), written as it happens;
+  /// empty: the output's path with its extension replaced by ".rig.h5".
+  std::string record;
   std::string setup;
   bool json = false;
 };

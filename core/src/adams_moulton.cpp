@@ -146,16 +146,22 @@ StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
   return Accept(tick_ + step_ticks_, Pc);
 }
 
-StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& P) {
-  if (!AllFinite(P)) return StepStatus::kNonFinite;
+StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& P_integrated) {
+  if (!AllFinite(P_integrated)) return StepStatus::kNonFinite;
   const double t = TickTime(tick);
   const bool data = tick == next_data_tick_;
+  StateVector P = P_integrated;
   Coefficients C;
   bool extrapolated = extrapolated_;
   if (data || sampling_ == Sampling::kContinuous) {
     const AeroSample s = system_->Sample(t, P);
     C = s.coefficients;
     extrapolated = s.extrapolated;
+    // A data point's state correction (App. L: the simulated roll set to the
+    // model's, "just after input processing"), before the derivative at this
+    // point, so that the derivative is the corrected state's. This point is
+    // pass npass_ + 1; none during the start.
+    if (data && npass_ >= kStartPasses) Correct(t, s, &P);
   } else {
     C = Extrapolate(tunnel_, tunnel_count_, t);  // pseudo data, Fig. 13
   }
@@ -179,6 +185,31 @@ StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& 
   }
   ++npass_;
   return StepStatus::kOk;
+}
+
+bool AdamsMoultonIntegrator::Correct(double t, const AeroSample& sample, StateVector* P) {
+  std::array<StateVector*, kHistory> history{};
+  const int n = std::min(history_count_, kHistory);
+  for (int i = 0; i < n; ++i) history[static_cast<std::size_t>(i)] = &history_[i].f;
+  return system_->CorrectState(t, sample, P, history.data(), n);
+}
+
+bool AdamsMoultonIntegrator::CorrectCurrent(const AeroSample& sample) {
+  if (npass_ <= kStartPasses) return false;  // the current point is pass npass_
+  // The current derivative is evaluated again below; everything else is
+  // corrected in place, so work on copies until the derivative is finite.
+  const std::array<Derivative, kHistory> saved = history_;
+  StateVector P = P_;
+  if (!Correct(t(), sample, &P)) return false;
+  StateVector f;
+  system_->Derivative(t(), P, C_, &f);
+  if (!AllFinite(f)) {
+    history_ = saved;  // nothing changes
+    return false;
+  }
+  P_ = P;
+  history_[head(history_count_, 0)].f = f;
+  return true;
 }
 
 bool AdamsMoultonIntegrator::CanDouble(bool both) const {

@@ -274,8 +274,9 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   c.Finite("aero.closed_form.dyaw_carriage", a.dyaw_carriage);
   c.Positive("aero.closed_form.decay_length_ft", a.decay_length_ft);
   const FlowFieldAeroConfig& ff = config.aero.flowfield;
-  if (ff.model != "analytic" && ff.model != "tabulated") {
-    c.Add("aero.flowfield.model", fmt::format("must be 'analytic' or 'tabulated' (got '{}')", ff.model));
+  if (ff.model != "analytic" && ff.model != "tabulated" && ff.model != "fitted") {
+    c.Add("aero.flowfield.model",
+          fmt::format("must be 'analytic', 'tabulated' or 'fitted' (got '{}')", ff.model));
   }
   if (ff.free_stream_axes != "alpha_beta" && ff.free_stream_axes != "cruciform") {
     c.Add("aero.flowfield.free_stream_axes",
@@ -289,6 +290,35 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
     if (ff.model == "tabulated" && ff.free_stream.empty()) {
       c.Add("aero.flowfield.free_stream", "must name the free-air grid set file");
     }
+    if (ff.model == "fitted" && ff.model_file.empty()) {
+      c.Add("aero.flowfield.model_file", "must name the model file (storesep fit)");
+    }
+  }
+  // [rig]: only the values a deck may give; what they mean is storesep::rig's.
+  const RigRunConfig& rig = config.rig;
+  if (!rig.kinematics.empty() && rig.kinematics != "exact" && rig.kinematics != "report") {
+    c.Add("rig.kinematics", fmt::format("must be 'exact' or 'report' (got '{}')", rig.kinematics));
+  }
+  if (rig.noroll && (*rig.noroll < 0 || *rig.noroll > 3)) {
+    c.Add("rig.noroll", fmt::format("must be 0, 1, 2 or 3 (App. L NOROLL; got {})", *rig.noroll));
+  }
+  if (rig.ip_mode && (*rig.ip_mode < 1 || *rig.ip_mode > 4)) {
+    c.Add("rig.ip_mode", fmt::format("must be 1, 2, 3 or 4 (got {})", *rig.ip_mode));
+  }
+  const RigRunConfig::Prediction& rp = rig.prediction;
+  if (!rp.mode.empty() && rp.mode != "fixed" && rp.mode != "adaptive") {
+    c.Add("rig.prediction.mode", fmt::format("must be 'fixed' or 'adaptive' (got '{}')", rp.mode));
+  }
+  if (rp.band) {
+    for (std::size_t i = 0; i < rp.band->size(); ++i) {
+      c.Positive(fmt::format("rig.prediction.band[{}]", i), (*rp.band)[i]);
+    }
+  }
+  if (rp.initial_interval_s) c.Positive("rig.prediction.initial_interval_s", *rp.initial_interval_s);
+  if (rp.max_interval_s) c.Positive("rig.prediction.max_interval_s", *rp.max_interval_s);
+  if (rp.min_interval_s) c.NonNegative("rig.prediction.min_interval_s", *rp.min_interval_s);
+  if (rp.hits_to_double && *rp.hits_to_double < 1) {
+    c.Add("rig.prediction.hits_to_double", fmt::format("must be >= 1 (got {})", *rp.hits_to_double));
   }
   return problems;
 }

@@ -54,11 +54,13 @@ namespace {
 // The key schema: one row per deck key.
 
 using Vec3Array = std::array<double, 3>;
+using Coefficient6Array = std::array<double, 6>;
 
 /// The RunConfig field a key fills; the alternative says how the key is read.
-using FieldRef = std::variant<double*, std::optional<double>*, int*, bool*, std::string*, Poly5*,
-                              Vec3Array*, ThrustMode*, EjectMode*, Sampling*, StepOption*,
-                              MotionOption*, IntegratorMethod*>;
+using FieldRef = std::variant<double*, std::optional<double>*, int*, std::optional<int>*, bool*,
+                              std::string*, Poly5*, Vec3Array*,
+                              std::optional<Coefficient6Array>*, ThrustMode*, EjectMode*,
+                              Sampling*, StepOption*, MotionOption*, IntegratorMethod*>;
 
 enum class Presence {
   kDefault,      ///< absent: the RunConfig default (or the value of default_from)
@@ -209,13 +211,14 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("termination.max_attitude_deg", termination.max_attitude_deg, kOptional, "attitude bound, deg"),
 
       STORESEP_KEY("aero.source", aero.source, kDefault, "aero source"),
-      STORESEP_KEY("aero.flowfield.model", aero.flowfield.model, kDefault, "flow-field model: analytic or tabulated"),
+      STORESEP_KEY("aero.flowfield.model", aero.flowfield.model, kDefault, "flow-field model: analytic, tabulated or fitted"),
       STORESEP_KEY("aero.flowfield.field_config", aero.flowfield.field_config, kDefault, "analytic-field config file (TOML)"),
       STORESEP_KEY("aero.flowfield.field", aero.flowfield.field, kDefault, "analytic field name, or none"),
       STORESEP_KEY("aero.flowfield.free_stream", aero.flowfield.free_stream, kDefault, "free-air grid set file"),
       STORESEP_KEY("aero.flowfield.interference_grid", aero.flowfield.interference_grid, kDefault, "interference grid set file"),
       STORESEP_KEY("aero.flowfield.free_stream_axes", aero.flowfield.free_stream_axes, kDefault, "free-stream table axes"),
       STORESEP_KEY("aero.flowfield.fade_length_ft", aero.flowfield.fade_length_ft, kDefault, "out-of-grid fade length, ft"),
+      STORESEP_KEY("aero.flowfield.model_file", aero.flowfield.model_file, kDefault, "fitted model file (storesep fit)"),
       STORESEP_KEY("aero.closed_form.normal0", aero.closed_form.normal0, kDefault, "C_N constant part"),
       STORESEP_KEY("aero.closed_form.side0", aero.closed_form.side0, kDefault, "C_Y constant part"),
       STORESEP_KEY("aero.closed_form.axial0", aero.closed_form.axial0, kDefault, "C_A constant part"),
@@ -232,6 +235,18 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("aero.closed_form.dpitch_carriage", aero.closed_form.dpitch_carriage, kDefault, "Delta C_m at carriage"),
       STORESEP_KEY("aero.closed_form.dyaw_carriage", aero.closed_form.dyaw_carriage, kDefault, "Delta C_n at carriage"),
       STORESEP_KEY("aero.closed_form.decay_length_ft", aero.closed_form.decay_length_ft, kDefault, "L, increment decay length, ft"),
+
+      // Carried for storesep::rig, which interprets them (docs/rig.md); unset: the rig setup's.
+      STORESEP_KEY("rig.setup", rig.setup, kDefault, "rig setup file (the installation)"),
+      STORESEP_KEY("rig.kinematics", rig.kinematics, kDefault, "CTS kinematics: exact or report (App. K)"),
+      STORESEP_KEY("rig.noroll", rig.noroll, kOptional, "NOROLL, nonrolling-sting option 0-3 (App. L)"),
+      STORESEP_KEY("rig.ip_mode", rig.ip_mode, kOptional, "Set CTS to IP mode 1-4 (Section 2.2.7)"),
+      STORESEP_KEY("rig.prediction.mode", rig.prediction.mode, kDefault, "data cycle: fixed or adaptive (1968 prediction)"),
+      STORESEP_KEY("rig.prediction.band", rig.prediction.band, kOptional, "acceptance band per coefficient"),
+      STORESEP_KEY("rig.prediction.initial_interval_s", rig.prediction.initial_interval_s, kOptional, "initial prediction interval, s"),
+      STORESEP_KEY("rig.prediction.max_interval_s", rig.prediction.max_interval_s, kOptional, "largest prediction interval, s"),
+      STORESEP_KEY("rig.prediction.min_interval_s", rig.prediction.min_interval_s, kOptional, "smallest prediction interval, s"),
+      STORESEP_KEY("rig.prediction.hits_to_double", rig.prediction.hits_to_double, kOptional, "hits in a row before the interval doubles"),
   };
   return schema;
 }
@@ -483,6 +498,18 @@ ReadResult ReadValue(const toml::node& node, FieldRef field) {
       }
       *out = static_cast<int>(i->get());
       return std::nullopt;
+    }
+    ReadResult operator()(std::optional<int>* out) const {
+      int v = 0;
+      ReadResult r = (*this)(&v);
+      if (!r) *out = v;
+      return r;
+    }
+    ReadResult operator()(std::optional<Coefficient6Array>* out) const {
+      Coefficient6Array v{};
+      ReadResult r = ReadNumbers(node, v, "C_N, C_Y, C_A, C_l, C_m, C_n");
+      if (!r) *out = v;
+      return r;
     }
     ReadResult operator()(bool* out) const {
       const auto* b = node.as_boolean();
@@ -804,6 +831,8 @@ class DeckBuilder {
     ResolvePath("aero.flowfield.field_config", &config.aero.flowfield.field_config);
     ResolvePath("aero.flowfield.free_stream", &config.aero.flowfield.free_stream);
     ResolvePath("aero.flowfield.interference_grid", &config.aero.flowfield.interference_grid);
+    ResolvePath("rig.setup", &config.rig.setup);
+    ResolvePath("aero.flowfield.model_file", &config.aero.flowfield.model_file);
     const EjectMode mode = config.ejector.mode;
     for (const KeySpec& spec : Schema()) {
       const bool set = set_keys_.count(spec.path) != 0;
@@ -929,6 +958,13 @@ Deck LoadDecks(const std::vector<std::string>& paths) {
 
 Deck ParseDeckString(const std::string& text, const std::string& name) {
   return LoadSources({{name, text}});
+}
+
+Deck LoadDeckTexts(const std::vector<DeckText>& decks) {
+  std::vector<DeckSource> sources;
+  sources.reserve(decks.size());
+  for (const DeckText& d : decks) sources.push_back({d.name, d.text});
+  return LoadSources(sources);
 }
 
 std::vector<std::string> DeckKeyPaths() {

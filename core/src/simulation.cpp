@@ -1,6 +1,7 @@
 #include "storesep/core/simulation.hpp"
 
 #include <cmath>
+#include <numbers>
 
 #include <fmt/core.h>
 
@@ -87,6 +88,39 @@ AeroSample Simulation::Sample(double t, const StateVector& P) {
   sampled_P_ = P;
   sampled_k_ = model_.Convert(t, P);
   return aero_.Evaluate(model_.Query(t, sampled_k_));
+}
+
+bool Simulation::CorrectState(double /*t*/, const AeroSample& sample, StateVector* P,
+                              StateVector* const* history, int n) {
+  if (!sample.roll_override_rad) return false;
+  // P10..P18 hold TOBODY column by column (state.hpp), Eigen's layout.
+  Eigen::Map<Mat3> R_BI(P->data() + state::kTobody);
+  // Fig. C-2: omega_I = atan2(-TOBODY(3,2), TOBODY(2,2)). TME(nu, eta, omega, 1)
+  // = R_x(omega) R_z(eta) R_y(nu), so setting omega_I to the override while
+  // keeping nu_I, eta_I is a roll about X_B by the difference.
+  const double omega_I = std::atan2(-R_BI(2, 1), R_BI(1, 1));
+  const double d_omega =
+      std::remainder(*sample.roll_override_rad - omega_I, 2.0 * std::numbers::pi);
+  if (d_omega == 0.0) return false;
+  const Mat3 R_x = Tme(0.0, 0.0, d_omega, Sequence::kPitchYawRoll);
+  const Mat3 corrected = R_x * R_BI;
+  R_BI = corrected;
+  // d/dt (R_x TOBODY(t)) = R_x dTOBODY/dt: the history of the rolled past,
+  // which passes through the corrected state. Kept as it was, the history's
+  // TOBODY rows would belong to the unrolled trajectory and the next steps
+  // would leave TOBODY non-orthonormal (4e-5 after 1 s in the test case).
+  for (int i = 0; i < n; ++i) {
+    Eigen::Map<Mat3> dR_BI(history[i]->data() + state::kTobody);
+    const Mat3 rolled = R_x * dR_BI;
+    dR_BI = rolled;
+  }
+  return true;
+}
+
+bool Simulation::ApplyCorrection(const AeroSample& sample) {
+  if (!integrator_->CorrectCurrent(sample)) return false;
+  model_.Commit(t(), P(), integrator_->C(), &flags_);
+  return true;
 }
 
 void Simulation::Events(double t, const StateVector& P, double* g) {

@@ -180,9 +180,67 @@ void CheckDeckAgainstSetup(const core::RunConfig& c, const std::string& deck_nam
   }
 }
 
+RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& deck,
+                             const std::string& deck_name) {
+  RigSetup s = setup;
+  LoopConfig& loop = s.loop;
+  // The deck validated the values (core::ValidateRunConfig); unknown names
+  // cannot reach here from a deck, but can from a RunConfig built in code.
+  std::vector<std::string> problems;
+  if (deck.kinematics == "exact") {
+    loop.kinematics = KinematicsMode::kExact;
+  } else if (deck.kinematics == "report") {
+    loop.kinematics = KinematicsMode::kReport;
+  } else if (!deck.kinematics.empty()) {
+    problems.push_back(
+        fmt::format("rig.kinematics must be 'exact' or 'report' (got '{}')", deck.kinematics));
+  }
+  if (deck.noroll) loop.noroll = *deck.noroll;
+  if (deck.ip_mode) {
+    if (*deck.ip_mode >= 1 && *deck.ip_mode <= 4) {
+      loop.ip_mode = static_cast<IpMode>(*deck.ip_mode);
+    } else {
+      problems.push_back(fmt::format("rig.ip_mode must be 1, 2, 3 or 4 (got {})", *deck.ip_mode));
+    }
+  }
+  const core::RigRunConfig::Prediction& dp = deck.prediction;
+  PredictionConfig& p = loop.prediction;
+  if (dp.mode == "fixed") {
+    p.mode = PredictionMode::kFixed;
+  } else if (dp.mode == "adaptive") {
+    p.mode = PredictionMode::kAdaptive;
+  } else if (!dp.mode.empty()) {
+    problems.push_back(
+        fmt::format("rig.prediction.mode must be 'fixed' or 'adaptive' (got '{}')", dp.mode));
+  }
+  if (dp.band) p.band = *dp.band;
+  if (dp.initial_interval_s) p.initial_interval_s = *dp.initial_interval_s;
+  if (dp.max_interval_s) p.max_interval_s = *dp.max_interval_s;
+  if (dp.min_interval_s) p.min_interval_s = *dp.min_interval_s;
+  if (dp.hits_to_double) p.hits_to_double = *dp.hits_to_double;
+  for (const std::string& problem : ValidateRigSetup(s)) problems.push_back(problem);
+  if (!problems.empty()) {
+    std::string all;
+    for (const std::string& problem : problems) {
+      all += fmt::format("{}{}: [rig] over the setup {}: {}", all.empty() ? "" : "\n", deck_name,
+                         s.path, problem);
+    }
+    throw SetupError(all);
+  }
+  return s;
+}
+
 CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
-                         const RigSetup& setup, std::unique_ptr<RigClient> client,
+                         const RigSetup& installation, std::unique_ptr<RigClient> client,
                          core::RecordSink* sink, const CaptiveOptions& options) {
+  const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
+  if (setup.loop.noroll >= 1 &&
+      config.integration.method != core::IntegratorMethod::kAdamsMoulton) {
+    throw std::invalid_argument(fmt::format(
+        "NOROLL {} resets the simulated roll at data points (App. L), which the Adams-Moulton "
+        "integrator does; integration.method = {} cannot",
+        setup.loop.noroll, core::IntegratorMethodName(config.integration.method)));
+  }
   const bool adaptive = setup.loop.prediction.mode == PredictionMode::kAdaptive;
   core::RunConfig cfg = config;
   if (adaptive) {
@@ -338,6 +396,13 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
       m.row.accepted = true;
       session.WriteRow(m.row);
       ++result.prediction_hits;
+      if (m.roll_override_rad) {
+        // NOROLL 1-3 (App. L): the simulated roll set to the model's at the
+        // measured point, as the fixed data cycle does inside the integrator.
+        core::AeroSample reset;
+        reset.roll_override_rad = m.roll_override_rad;
+        sim->ApplyCorrection(reset);
+      }
       last_point = sim->CurrentPoint();
       early.Append(last_point);
       if (options.progress) options.progress(t, cfg.termination.t_final_s);

@@ -6,9 +6,12 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <set>
+#include <sstream>
 
 #include "storesep/core/units.hpp"
+#include "storesep/core/version.hpp"
 
 namespace storesep::rig {
 
@@ -262,6 +265,42 @@ GridResult RunGrid(const std::vector<GridSchedule>& schedules, RigSession* sessi
       set.points.size());
   done(true, "");
   return out;
+}
+
+core::RecordHeader GridRecordHeader(const std::vector<GridSchedule>& schedules,
+                                    const RigSetup& setup, const std::string& url) {
+  core::RecordHeader h;
+  std::string titles, text;
+  for (const GridSchedule& sched : schedules) {
+    titles += (titles.empty() ? "" : "; ") + sched.title;
+    std::ifstream in(sched.path, std::ios::binary);
+    std::ostringstream body;
+    body << in.rdbuf();
+    text += fmt::format("# grid schedule {}\n{}\n", sched.path, body.str());
+  }
+  h.title = "grid test: " + titles;
+  h.deck_text = text;
+  h.build_version = core::BuildVersion();
+  h.aero_source = fmt::format("CTS rig at {} ({} kinematics, setup {}); grid test, no trajectory",
+                              url, KinematicsModeName(setup.loop.kinematics), setup.path);
+  h.integrator = {{"rig_url", url},
+                  {"rig_setup", setup.path},
+                  {"rig_kinematics", KinematicsModeName(setup.loop.kinematics)},
+                  {"rig_ip_mode", std::to_string(static_cast<int>(setup.loop.ip_mode))}};
+  h.aux_tables.push_back(RigTableSpec());
+  return h;
+}
+
+core::Termination GridTermination(const GridResult& r) {
+  if (r.complete) {
+    return {
+        core::TerminationKind::kEndTime,
+        fmt::format("grid complete: {} points, {} rig points", r.set.points.size(), r.rig_points),
+        0.0};
+  }
+  return {core::TerminationKind::kAborted,
+          fmt::format("{} (after {} grid points; they are kept)", r.reason, r.set.points.size()),
+          0.0};
 }
 
 }  // namespace storesep::rig

@@ -83,6 +83,9 @@ core::AuxTableSpec RigTableSpec() {
   c.push_back(Col("nose_wall_in", "in", "store nose to the nearest test-section wall"));
   c.push_back(Col("sting_clearance_in", "in", "sting to the nearest part of the aircraft model"));
   c.push_back(Col("roll_error_deg", "deg", "NOROLL: target minus actual model roll (App. L)"));
+  c.push_back(Col("roll_reset_deg", "deg",
+                  "NOROLL 1-3: correction of the simulated roll asked at this point (App. L; 0: "
+                  "within 0.25 deg)"));
   for (const char* n : core::kCoefficientNames) {
     c.push_back(Col(std::string(n) + "_pred", "1", "adaptive prediction: predicted coefficient"));
   }
@@ -129,6 +132,7 @@ std::vector<double> RigRow::ToValues() const {
   v.push_back(nose_wall_in);
   v.push_back(sting_clearance_in);
   v.push_back(roll_error_deg);
+  v.push_back(roll_reset_deg);
   for (int i = 0; i < 6; ++i)
     v.push_back(predicted ? predicted->ToArray()[static_cast<std::size_t>(i)] : kNaN);
   v.push_back(accepted ? 1.0 : 0.0);
@@ -581,7 +585,22 @@ Measurement RigSession::MeasureAt(const core::AeroQuery& q, bool defer_row) {
   if (setup_.loop.kinematics == KinematicsMode::kReport) {
     report = AttitudeToWindReport(q.R_BI, q.v_cg_I_fps, q.U_A_fps);
   }
-  return Execute(target, report, RigEvent::kTrajectory, q.t_s, defer_row);
+  // NOROLL 1-3 (App. L): the simulated roll is set to the model's. The row
+  // is written here, after the reset is known.
+  const bool reset = setup_.loop.noroll >= 1;
+  Measurement m = Execute(target, report, RigEvent::kTrajectory, q.t_s, defer_row || reset);
+  if (reset && std::abs(m.row.roll_error_deg) >= kNorollResetThresholdDeg) {
+    // Rolling TOBODY about X_B by d adds d to the target's roll in rig axes
+    // (both attitudes to the wind, App. J, are R_x(d) times the old), so d =
+    // -(target roll - model roll) makes the target the model's attitude in
+    // roll. In the report's form omega_t = omega_I and this is omega_I =
+    // omega_TR exactly.
+    const double omega_I = core::PitchYawRollFromMatrix(q.R_BI).omega;
+    m.row.roll_reset_deg = -m.row.roll_error_deg;
+    m.roll_override_rad = omega_I + DegToRad(m.row.roll_reset_deg);
+  }
+  if (reset && !defer_row) WriteRow(m.row);
+  return m;
 }
 
 Measurement RigSession::MeasurePose(const ModelPose& target, RigEvent event, double t_s) {
@@ -677,8 +696,10 @@ RigAeroSource::RigAeroSource(RigSession* session, std::string url)
     : session_(session), url_(std::move(url)) {}
 
 core::AeroSample RigAeroSource::Evaluate(const core::AeroQuery& query) const {
+  const Measurement m = session_->MeasureAt(query);
   core::AeroSample s;
-  s.coefficients = session_->MeasureAt(query).coefficients;
+  s.coefficients = m.coefficients;
+  s.roll_override_rad = m.roll_override_rad;
   return s;
 }
 

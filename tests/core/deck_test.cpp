@@ -651,5 +651,89 @@ TEST(ConfigValidate, InertiaMatrixMustBePositiveDefinite) {
   EXPECT_THAT(ValidateRunConfig(c), ::testing::IsEmpty());
 }
 
+// ---------------------------------------------------------------------------
+// [rig] and [rig.prediction]: carried for storesep::rig, checked like any
+// other table.
+
+TEST(DeckRig, UnsetKeysStayUnsetAndSetOnesAreCarried) {
+  const Deck plain = ParseDeckString(kMinimalDeck, "deck.toml");
+  EXPECT_TRUE(plain.config.rig.setup.empty());
+  EXPECT_TRUE(plain.config.rig.kinematics.empty());
+  EXPECT_FALSE(plain.config.rig.noroll);
+  EXPECT_FALSE(plain.config.rig.ip_mode);
+  EXPECT_TRUE(plain.config.rig.prediction.mode.empty());
+  EXPECT_FALSE(plain.config.rig.prediction.band);
+  EXPECT_FALSE(plain.config.rig.prediction.hits_to_double);
+
+  const Deck d = ParseDeckString(std::string(kMinimalDeck) +
+                                     "[rig]\n"
+                                     "kinematics = \"report\"\n"
+                                     "noroll = 2\n"
+                                     "ip_mode = 1\n"
+                                     "[rig.prediction]\n"
+                                     "mode = \"adaptive\"\n"
+                                     "band = [0.1, 0.2, 0.3, 0.04, 0.5, 0.6]\n"
+                                     "initial_interval_s = 0.02\n"
+                                     "max_interval_s = 0.16\n"
+                                     "min_interval_s = 0\n"
+                                     "hits_to_double = 3\n",
+                                 "deck.toml");
+  const RigRunConfig& r = d.config.rig;
+  EXPECT_EQ(r.kinematics, "report");
+  EXPECT_EQ(r.noroll, 2);
+  EXPECT_EQ(r.ip_mode, 1);
+  EXPECT_EQ(r.prediction.mode, "adaptive");
+  ASSERT_TRUE(r.prediction.band);
+  EXPECT_EQ(*r.prediction.band, (std::array<double, 6>{0.1, 0.2, 0.3, 0.04, 0.5, 0.6}));
+  EXPECT_EQ(r.prediction.initial_interval_s, 0.02);
+  EXPECT_EQ(r.prediction.max_interval_s, 0.16);
+  EXPECT_EQ(r.prediction.min_interval_s, 0.0);
+  EXPECT_EQ(r.prediction.hits_to_double, 3);
+  // The merged deck (what a record stores) keeps them.
+  const Deck again = ParseDeckString(d.merged_toml, "merged.toml");
+  EXPECT_EQ(again.config.rig.noroll, 2);
+  EXPECT_EQ(*again.config.rig.prediction.band, *r.prediction.band);
+}
+
+TEST(DeckRig, MistakesNameTheFileLineAndKey) {
+  const std::string deck = std::string(kMinimalDeck) + "[rig]\n";  // [rig] is line 14
+  EXPECT_THAT(ErrorOf(deck + "norol = 1\n"),
+              HasSubstr("deck.toml:15: rig.norol: unknown key 'norol'; did you mean 'noroll'?"));
+  EXPECT_THAT(ErrorOf(deck + "noroll = 1.0\n"),
+              HasSubstr("deck.toml:15: rig.noroll: expected an integer, got a float"));
+  EXPECT_THAT(ErrorOf(deck + "noroll = 4\n"),
+              HasSubstr("deck.toml:15: rig.noroll: must be 0, 1, 2 or 3 (App. L NOROLL; got 4)"));
+  EXPECT_THAT(ErrorOf(deck + "ip_mode = 0\n"),
+              HasSubstr("deck.toml:15: rig.ip_mode: must be 1, 2, 3 or 4 (got 0)"));
+  EXPECT_THAT(ErrorOf(deck + "kinematics = \"exakt\"\n"),
+              HasSubstr("deck.toml:15: rig.kinematics: must be 'exact' or 'report' (got 'exakt')"));
+  // rig.prediction is a table (its mode is rig.prediction.mode).
+  EXPECT_THAT(ErrorOf(deck + "prediction = \"adaptive\"\n"),
+              HasSubstr("deck.toml:15: rig.prediction: expected a table [rig.prediction], got a "
+                        "string"));
+  const std::string pred = deck + "[rig.prediction]\n";  // line 15
+  EXPECT_THAT(ErrorOf(pred + "mode = \"adaptve\"\n"),
+              HasSubstr("deck.toml:16: rig.prediction.mode: must be 'fixed' or 'adaptive'"));
+  EXPECT_THAT(ErrorOf(pred + "band = [0.1, 0.2]\n"),
+              HasSubstr("deck.toml:16: rig.prediction.band: expected an array of exactly 6 "
+                        "numbers (C_N, C_Y, C_A, C_l, C_m, C_n), got 2 elements"));
+  EXPECT_THAT(ErrorOf(pred + "band = [0.1, 0.2, 0.0, 0.1, 0.1, 0.1]\n"),
+              HasSubstr("deck.toml:16: rig.prediction.band[2]: must be > 0 (got 0)"));
+  EXPECT_THAT(ErrorOf(pred + "hits_to_double = 0\n"),
+              HasSubstr("deck.toml:16: rig.prediction.hits_to_double: must be >= 1 (got 0)"));
+  EXPECT_THAT(ErrorOf(pred + "initial_interval_s = -0.01\n"),
+              HasSubstr("deck.toml:16: rig.prediction.initial_interval_s: must be > 0"));
+}
+
+using DeckRigFiles = DeckFiles;
+
+TEST_F(DeckRigFiles, TheSetupPathIsRelativeToTheDeckThatNamesIt) {
+  fs::create_directories(dir_ / "decks");
+  const std::string base = Write("base.toml", kMinimalDeck);
+  const std::string over = Write("decks/over.toml", "[rig]\nsetup = \"../rig/setup.toml\"\n");
+  const Deck d = LoadDecks({base, over});
+  EXPECT_EQ(fs::path(d.config.rig.setup), (dir_ / "rig" / "setup.toml").lexically_normal());
+}
+
 }  // namespace
 }  // namespace storesep::core

@@ -410,4 +410,112 @@ TEST_F(RigCli, GridAndFreeAirRunsWriteGridSets) {
   EXPECT_EQ(storesep::flowfield::ReadGridSet(Path("p.h5")).points.size(), 6u);
 }
 
+/// Rows of a /rig table with the given event code.
+std::size_t RowsWithEvent(const storesep::core::AuxTable& rig, double event) {
+  std::size_t n = 0;
+  for (double e : rig.column("event")) n += e == event ? 1 : 0;
+  return n;
+}
+
+TEST_F(RigCli, GridRunsRecordEveryRigPointAsItHappens) {
+  // Event codes of the /rig table (docs/rig.md): 7 fault, 8 grid point.
+  constexpr double kFault = 7.0, kGridPoint = 8.0;
+  Result r = Storesep("grid " + Data("rig/grid_pylon.toml") + " --rig sim:" +
+                      Data("rig/vt_finned_store.toml") + " -o " + Path("g.h5") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"record\":\"" + Path("g.rig.h5") + "\""));
+  const storesep::core::TrajectoryRecord rec =
+      storesep::core::ReadTrajectoryRecord(Path("g.rig.h5"));
+  EXPECT_TRUE(rec.finished);
+  EXPECT_EQ(rec.termination.kind, storesep::core::TerminationKind::kEndTime);
+  EXPECT_THAT(rec.termination.reason, HasSubstr("grid complete: 44 points"));
+  EXPECT_EQ(rec.size(), 0u);  // no trajectory
+  const auto& rig = rec.aux.at("rig");
+  EXPECT_EQ(RowsWithEvent(rig, kGridPoint), 44u);
+  // The grid set's coefficients are the rows' (same reading, same reduction).
+  const storesep::flowfield::GridSet g = storesep::flowfield::ReadGridSet(Path("g.h5"));
+  std::vector<double> row_cn;
+  for (std::size_t i = 0; i < rig.rows; ++i) {
+    if (rig.column("event")[i] == kGridPoint) row_cn.push_back(rig.column("CN")[i]);
+  }
+  ASSERT_EQ(row_cn.size(), g.points.size());
+  for (std::size_t i = 0; i < row_cn.size(); ++i) EXPECT_EQ(row_cn[i], g.points[i].coefficients.CN);
+  for (const char* c : {"cmd_z_in", "set_z_in", "FN_g_lb", "defl_pitch_deg", "ground"}) {
+    EXPECT_EQ(rig.column(c).size(), rig.rows) << c;
+  }
+
+  // A fault mid-grid: the rows up to it and the fault row, an aborted record.
+  const std::string vt =
+      TunnelWith("vt.toml", "vt_finned_store.toml",
+                 "[virtual_tunnel.faults]\nspike_at_read = 8\nspike = { Mm_inlb = 40.0 }\n");
+  r = Storesep("grid " + Data("rig/grid_pylon.toml") + " --rig sim:" + vt + " -o " + Path("p.h5") +
+               " --record " + Path("p-points.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const storesep::core::TrajectoryRecord fault =
+      storesep::core::ReadTrajectoryRecord(Path("p-points.h5"));
+  EXPECT_EQ(fault.termination.kind, storesep::core::TerminationKind::kAborted);
+  EXPECT_THAT(fault.termination.reason, HasSubstr("after 6 grid points"));
+  const auto& frig = fault.aux.at("rig");
+  EXPECT_EQ(RowsWithEvent(frig, kGridPoint), 6u);
+  EXPECT_EQ(frig.column("event").back(), kFault);
+}
+
+TEST_F(RigCli, AGridRunKilledMidRunKeepsItsRigPoints) {
+  // rigd at 0.003 real s per rig s: a grid point takes about 0.1 s of real
+  // time (measured: 3 points in the first 0.5 s), so after 1.5 s about a
+  // dozen of the 44 are measured; the rig's own sleeps keep it from finishing
+  // early on a fast machine.
+  Rigd rigd(Data("rig/vt_finned_store.toml"), {"--time-scale", "0.003"});
+  ASSERT_GT(rigd.port(), 0);
+  Child client({STORESEP_EXE, "grid", Data("rig/grid_pylon.toml"), "--rig", rigd.url(), "--setup",
+                Data("rig/vt_finned_store.toml"), "-o", Path("killed.h5")});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(client.Stop(SIGKILL), -SIGKILL);
+  EXPECT_FALSE(fs::exists(Path("killed.h5")));  // the grid set is written at the end
+  const storesep::core::TrajectoryRecord rec =
+      storesep::core::ReadTrajectoryRecord(Path("killed.rig.h5"));
+  EXPECT_FALSE(rec.finished);
+  const auto& rig = rec.aux.at("rig");
+  const std::size_t kept = RowsWithEvent(rig, 8.0);
+  EXPECT_GT(kept, 2u);
+  EXPECT_LT(kept, 44u);
+  RecordProperty("grid_points_kept", std::to_string(kept));
+}
+
+TEST_F(RigCli, CaptiveTakesItsRigChoicesFromTheDeckAndFlagsOverrideThem) {
+  const std::string noroll = Data("decks/captive_noroll.toml");
+  // rig.setup names the installation: no --setup, and the sim: file is only the tunnel.
+  Result r = Storesep("captive " + Deck() + " " + noroll + " --rig sim:" +
+                      Data("rig/vt_finned_store.toml") + " -o " + Path("deck.h5") + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("\"prediction\":{\"mode\":\"adaptive\""));
+  auto setting = [](const storesep::core::TrajectoryRecord& rec, const std::string& key) {
+    for (const auto& [k, v] : rec.header.integrator) {
+      if (k == key) return v;
+    }
+    return std::string("(absent)");
+  };
+  const storesep::core::TrajectoryRecord deck =
+      storesep::core::ReadTrajectoryRecord(Path("deck.h5"));
+  EXPECT_EQ(setting(deck, "rig_noroll"), "1");
+  EXPECT_EQ(setting(deck, "rig_prediction"), "adaptive");
+  EXPECT_EQ(setting(deck, "rig_kinematics"), "exact");
+  // The command line overrides the deck.
+  r = Storesep("captive " + Deck() + " " + noroll +
+               " --rig sim:" + Data("rig/vt_finned_store.toml") + " -o " + Path("flag.h5") +
+               " --prediction fixed --kinematics report");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const storesep::core::TrajectoryRecord flag =
+      storesep::core::ReadTrajectoryRecord(Path("flag.h5"));
+  EXPECT_EQ(setting(flag, "rig_prediction"), "fixed");
+  EXPECT_EQ(setting(flag, "rig_kinematics"), "report");
+  EXPECT_EQ(setting(flag, "rig_noroll"), "1");
+  // A deck's bad rig value is bad input naming the file, line and key.
+  const std::string bad = Write("bad.toml", "[rig]\nnoroll = 7\n");
+  r = Storesep("captive " + Deck() + " " + bad + " --rig sim:" + Data("rig/vt_finned_store.toml") +
+               " -o " + Path("bad.h5"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr(bad + ":2: rig.noroll: must be 0, 1, 2 or 3"));
+}
+
 }  // namespace

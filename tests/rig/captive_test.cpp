@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <numbers>
 #include <thread>
 
 #include "rig/rig_support.hpp"
@@ -463,8 +464,15 @@ TEST(CaptiveSetup, InitialPositionModes) {
   EXPECT_TRUE(run.sink.points.empty());
 }
 
-TEST(CaptiveSetup, NorollHoldsTheRollDrive) {
-  const core::Deck deck = testing::LoadSampleDeck();
+/// NOROLL 1-2 on the 12-deg bent sting of the test below: the largest roll
+/// error a data point sees, deg: App. L's threshold (0.25 deg) plus what one
+/// 10-ms data cycle adds (measured 0.30; 9.09 without the reset).
+constexpr double kMaxNorollErrorDeg = 0.5;
+/// The same with adaptive prediction (intervals up to 40 ms here; measured 0.57).
+constexpr double kMaxNorollAdaptiveErrorDeg = 1.0;
+
+/// The ideal tunnel with a 12-deg bent sting and no aircraft model.
+VirtualTunnelConfig BentStingTunnel() {
   VirtualTunnelConfig vt = testing::LoadTunnel("vt_ideal.toml");
   vt.setup.sting.prebend_pitch_deg = 12.0;
   // A 12-deg bent sting needs a touch point whose attitude is the carriage
@@ -472,6 +480,12 @@ TEST(CaptiveSetup, NorollHoldsTheRollDrive) {
   vt.setup.touch.rig.pitch_deg = -12.0;
   vt.setup.touch.rig.z_in = -1.0;
   vt.setup.tunnel.aircraft.clear();
+  return vt;
+}
+
+TEST(CaptiveSetup, NorollHoldsTheRollDrive) {
+  const core::Deck deck = testing::LoadSampleDeck();
+  const VirtualTunnelConfig vt = BentStingTunnel();
   for (int noroll : {1, 3}) {
     VirtualTunnelConfig v = vt;
     v.setup.loop.noroll = noroll;
@@ -485,6 +499,124 @@ TEST(CaptiveSetup, NorollHoldsTheRollDrive) {
     RecordProperty(fmt::format("noroll{}_max_roll_error_deg", noroll),
                    fmt::format("{:.3f}", run.result.max_roll_error_deg));
   }
+}
+
+/// Roll of the model in rig axes (pitch-yaw-roll sequence) from a /rig row's
+/// coordinates as set and deflections, minus the roll of the target attitude
+/// the trajectory's final state asks for (App. J, exact), deg.
+double FinalRollDifferenceDeg(const CaptiveRun& run, const VirtualTunnelConfig& vt,
+                              const core::RunConfig& config) {
+  const auto& P_values = run.sink.snapshot.reals.at("am.P");
+  const core::StateVector P = Eigen::Map<const core::StateVector>(P_values.data());
+  const core::TrajectoryModel model(config);
+  const double t = run.sink.points.back()[Column::kT];
+  const core::AeroQuery q = model.Query(t, model.Convert(t, P));
+  const Mat3 target = AttitudeToWindExact(q.R_BI, q.v_cg_I_fps, q.U_A_fps);
+  // The last trajectory row.
+  const auto events = run.sink.RigColumn("event");
+  std::size_t last = events.size();
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    if (events[i] == static_cast<double>(RigEvent::kTrajectory)) last = i;
+  }
+  EXPECT_LT(last, events.size());
+  std::array<double, 6> set{};
+  const char* names[] = {"set_x_in",      "set_y_in",    "set_z_in",
+                         "set_pitch_deg", "set_yaw_deg", "set_roll_deg"};
+  for (std::size_t k = 0; k < 6; ++k) set[k] = run.sink.RigColumn(names[k])[last];
+  Deflections d;
+  d.pitch = core::DegToRad(run.sink.RigColumn("defl_pitch_deg")[last]);
+  d.yaw = core::DegToRad(run.sink.RigColumn("defl_yaw_deg")[last]);
+  d.roll = core::DegToRad(run.sink.RigColumn("defl_roll_deg")[last]);
+  d.y_in = run.sink.RigColumn("defl_y_in")[last];
+  d.z_in = run.sink.RigColumn("defl_z_in")[last];
+  const ModelPose model_pose =
+      CtsKinematics(vt.setup).Forward(ToPose(RigCoordinates::FromArray(set)), d);
+  return core::RadToDeg(std::remainder(core::PitchYawRollFromMatrix(target).omega -
+                                           core::PitchYawRollFromMatrix(model_pose.R_BR).omega,
+                                       2.0 * std::numbers::pi));
+}
+
+TEST(CaptiveSetup, NorollResetsTheSimulatedRollToTheModelsAtEveryDataPoint) {
+  // App. L on a 12-deg bent sting: with the roll drive held, pitching and
+  // yawing the head swings the model round the roll axis, so its roll drifts
+  // from the store's. Nonrolling hardware without the restraint (NOROLL 0)
+  // lets the two digress; NOROLL 1 and 2 set the simulated roll to the
+  // model's after each data point's input processing.
+  const core::Deck deck = testing::LoadSampleDeck();
+  VirtualTunnelConfig vt = BentStingTunnel();
+  vt.setup.sting.nonrolling = true;
+
+  VirtualTunnelConfig free = vt;
+  free.setup.loop.noroll = 0;
+  const CaptiveRun digress = testing::RunCaptiveInProcess(deck.config, free);
+  ASSERT_EQ(digress.result.termination.kind, core::TerminationKind::kEndTime)
+      << digress.result.termination.reason;
+  for (double r : digress.sink.RigColumn("roll_reset_deg")) EXPECT_EQ(r, 0.0);
+  const double digress_final = FinalRollDifferenceDeg(digress, free, deck.config);
+  // The unrestrained roll error: 9.1 deg measured before the reset existed.
+  EXPECT_GT(digress.result.max_roll_error_deg, 5.0);
+  EXPECT_GT(std::abs(digress_final), 5.0);
+
+  for (int noroll : {1, 2}) {
+    VirtualTunnelConfig v = vt;
+    v.setup.loop.noroll = noroll;
+    const CaptiveRun run = testing::RunCaptiveInProcess(deck.config, v);
+    ASSERT_EQ(run.result.termination.kind, core::TerminationKind::kEndTime)
+        << run.result.termination.reason;
+    for (double r : run.sink.RigColumn("cmd_roll_deg")) EXPECT_EQ(r, 0.0);
+    // At every data point the simulated roll is within App. L's 0.25 deg of
+    // the model's, or is reset to it: the error a point sees is what one data
+    // cycle of motion adds to the residual of the previous point.
+    const auto events = run.sink.RigColumn("event");
+    const auto error = run.sink.RigColumn("roll_error_deg");
+    const auto reset = run.sink.RigColumn("roll_reset_deg");
+    int resets = 0;
+    double worst = 0.0;
+    for (std::size_t i = 0; i < events.size(); ++i) {
+      if (events[i] != static_cast<double>(RigEvent::kTrajectory)) continue;
+      worst = std::max(worst, std::abs(error[i]));
+      if (std::abs(error[i]) >= kNorollResetThresholdDeg) {
+        EXPECT_EQ(reset[i], -error[i]);
+        ++resets;
+      } else {
+        EXPECT_EQ(reset[i], 0.0);
+      }
+    }
+    EXPECT_GT(resets, 10);
+    EXPECT_LT(worst, kMaxNorollErrorDeg) << "NOROLL " << noroll;
+    // Independently of the rig's bookkeeping: the trajectory's final state
+    // (the record's snapshot) asks for the roll the model has, within the
+    // threshold.
+    const double final_difference = FinalRollDifferenceDeg(run, v, deck.config);
+    EXPECT_LT(std::abs(final_difference), kNorollResetThresholdDeg + 1e-9);
+    RecordProperty(fmt::format("noroll{}_max_roll_error_deg", noroll),
+                   fmt::format("{:.3f}", worst));
+    RecordProperty(fmt::format("noroll{}_resets", noroll), resets);
+    RecordProperty(fmt::format("noroll{}_final_roll_difference_deg", noroll),
+                   fmt::format("{:.3f}", final_difference));
+  }
+  // The adaptive driver resets the roll at each accepted point
+  // (Simulation::ApplyCorrection). Its intervals grow to 40 ms on the ideal
+  // tunnel, so the drift between points is larger than a 10-ms cycle's.
+  VirtualTunnelConfig a = vt;
+  a.setup.loop.noroll = 1;
+  a.setup.loop.prediction.mode = PredictionMode::kAdaptive;
+  const CaptiveRun adaptive = testing::RunCaptiveInProcess(deck.config, a);
+  ASSERT_EQ(adaptive.result.termination.kind, core::TerminationKind::kEndTime)
+      << adaptive.result.termination.reason;
+  int adaptive_resets = 0;
+  for (double r : adaptive.sink.RigColumn("roll_reset_deg")) adaptive_resets += r != 0.0 ? 1 : 0;
+  EXPECT_GT(adaptive_resets, 5);
+  EXPECT_LT(adaptive.result.max_roll_error_deg, kMaxNorollAdaptiveErrorDeg);
+  const double adaptive_final = FinalRollDifferenceDeg(adaptive, a, deck.config);
+  EXPECT_LT(std::abs(adaptive_final), kNorollResetThresholdDeg + 1e-9);
+  RecordProperty("noroll1_adaptive_max_roll_error_deg",
+                 fmt::format("{:.3f}", adaptive.result.max_roll_error_deg));
+  RecordProperty("noroll1_adaptive_resets", adaptive_resets);
+  RecordProperty("noroll0_nonrolling_max_roll_error_deg",
+                 fmt::format("{:.3f}", digress.result.max_roll_error_deg));
+  RecordProperty("noroll0_nonrolling_final_roll_difference_deg",
+                 fmt::format("{:.3f}", digress_final));
 }
 
 TEST(CaptiveSetup, BoxInputsCorrectACarriageTheTouchPointMissed) {

@@ -71,12 +71,20 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   /// Precondition: CanDouble(both).
   void Double(bool both) override;
 
+  /// The state correction at the current point (after the start only): the
+  /// state and the older history are corrected, the derivative at the point
+  /// evaluated again at the corrected state with the current coefficients.
+  bool CorrectCurrent(const AeroSample& sample) override;
+
   /// Everything needed to continue exactly, under keys "am.*".
   void Save(StateSnapshot* snapshot) const override;
 
  private:
   static constexpr int kHistory = 16;  ///< derivative history depth (>= 7 at even spacing)
   static constexpr int kStack = 5;     ///< extrapolator / tunnel-data stack depth
+  /// Passes of the Runge-Kutta start (1-4 half steps, 5 a full step). State
+  /// corrections are not applied to them (App. L: "If (NPASS <= 5)" bypass).
+  static constexpr std::int64_t kStartPasses = 5;
 
   struct Derivative {
     std::int64_t tick = 0;
@@ -88,13 +96,15 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   };
 
   static int head(int count, int back) { return (count - 1 - back) % kHistory; }
+  /// IntegratedSystem::CorrectState with the whole derivative history; true if P changed.
+  bool Correct(double t, const AeroSample& sample, StateVector* P);
   const StateVector* FindDerivative(std::int64_t tick) const;
   Coefficients StageCoefficients(double t, const StateVector& P);
   Coefficients Extrapolate(const std::array<CoefficientValue, kStack>& stack, int count,
                            double t) const;
   StepStatus RungeKutta(std::int64_t h_ticks);
   StepStatus AdamsMoulton();
-  StepStatus Accept(std::int64_t tick, const StateVector& P);
+  StepStatus Accept(std::int64_t tick, const StateVector& P_integrated);
   static void Push(std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t tick,
                    const Coefficients& c);
   static bool StackHas(const std::array<CoefficientValue, kStack>& stack, int count,

@@ -4,6 +4,7 @@
 // the flight conditions, return the six body-axis coefficients. A CTS rig, a
 // tabulated or fitted flow-field model and the closed-form test fields all
 // implement it, so the same core runs against any of them.
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -45,6 +46,17 @@ struct AeroSample {
   /// True if the source had to go beyond the data it was built from (outside a
   /// grid); the point is flagged in the record.
   bool extrapolated = false;
+  /// A state correction for a source that measures where the store really is:
+  /// the store's roll omega_I (pitch-yaw-roll sequence of TOBODY, Fig. C-2:
+  /// omega_I = atan2(-TOBODY(3,2), TOBODY(2,2))) is to be set to this value,
+  /// rad. Vol. II App. L: a nonrolling sting cannot set the simulated roll, so
+  /// the simulated roll is set equal to the model's actual roll. The
+  /// Adams-Moulton integrator applies it at data points after its start
+  /// (passes > 5, App. L's "NPASS <= 5" bypass), before the derivative there,
+  /// by rolling TOBODY about X_B (P11, P12, P14, P15, P17, P18 change; the
+  /// velocities, rates and history are kept: docs/integration.md, "State
+  /// corrections"). It is ignored at every other evaluation and by CVODE.
+  std::optional<double> roll_override_rad;
 };
 
 /// Thrown by AeroSource::Evaluate when the source cannot give coefficients at

@@ -235,19 +235,42 @@ struct ClosedFormAeroConfig {
 /// that the core stays free of grid files. Relative paths in a deck are
 /// resolved against the folder of the deck file that sets them.
 struct FlowFieldAeroConfig {
-  std::string model = "analytic";  ///< "analytic" or "tabulated"
+  std::string model = "analytic";  ///< "analytic", "tabulated" or "fitted"
   std::string field_config;        ///< analytic: the virtual-tunnel field config (TOML)
   std::string field = "wing_pylon";  ///< analytic: [fields.NAME] of it, or "none"
   std::string free_stream;         ///< tabulated: the free-air grid set
   std::string interference_grid;   ///< tabulated: the interference grid set ("" free stream only)
   std::string free_stream_axes = "alpha_beta";  ///< tabulated: or "cruciform"
   double fade_length_ft = 5.0;     ///< tabulated: out-of-grid fade of the position axes
+  std::string model_file;          ///< fitted: a model file of `storesep fit` (docs/fitting.md)
 };
 
 struct AeroConfig {
   std::string source = "closed_form";  ///< which aero source the deck names
   ClosedFormAeroConfig closed_form;
   FlowFieldAeroConfig flowfield;
+};
+
+/// Per-trajectory choices for a run on a CTS rig: the [rig] and
+/// [rig.prediction] deck tables. The core carries them as plain values and
+/// never acts on them; storesep::rig interprets them (docs/rig.md, "Deck
+/// keys"). An empty string or an unset optional leaves the value of the rig
+/// setup file (the installation); command-line flags override both.
+struct RigRunConfig {
+  std::string setup;       ///< the installation (rig setup TOML); relative to the deck
+  std::string kinematics;  ///< "exact" or "report" (App. K)
+  std::optional<int> noroll;   ///< NOROLL 0-3 (App. L)
+  std::optional<int> ip_mode;  ///< Set CTS to IP mode 1-4 (Section 2.2.7)
+  /// The 1968 coefficient prediction (seeds/001 Section 3.3).
+  struct Prediction {
+    std::string mode;  ///< "fixed" (the deck's data cycle) or "adaptive"
+    /// Acceptance band per coefficient C_N, C_Y, C_A, C_l, C_m, C_n.
+    std::optional<std::array<double, 6>> band;
+    std::optional<double> initial_interval_s;  ///< Delta T_p at the start, s
+    std::optional<double> max_interval_s;      ///< upper bound, s
+    std::optional<double> min_interval_s;      ///< lower bound, s (0: the integration step)
+    std::optional<int> hits_to_double;         ///< consecutive hits before the interval doubles
+  } prediction;
 };
 
 struct RunConfig {
@@ -264,6 +287,7 @@ struct RunConfig {
   IntegrationConfig integration;
   TerminationConfig termination;
   AeroConfig aero;
+  RigRunConfig rig;
 };
 
 /// Checks physical possibility and consistency. Returns one message per

@@ -60,6 +60,17 @@ Deck LoadDecks(const std::vector<std::string>& paths);
 /// trajectory records); name stands for the file name in problems.
 Deck ParseDeckString(const std::string& text, const std::string& name);
 
+/// One deck already in memory: its text and the file name it stands for (a
+/// real path resolves the relative file paths it names, as LoadDecks does).
+struct DeckText {
+  std::string name;
+  std::string text;
+};
+
+/// LoadDecks for decks held in memory, merged in order: a sweep's base decks,
+/// read once, plus the small override deck of each case (sweep.hpp).
+Deck LoadDeckTexts(const std::vector<DeckText>& decks);
+
 /// The `storesep deck` printout, after the reports' constants tabulation: input
 /// files, the merged deck, and the staging and once-only calculations of
 /// Vol. II App. A-2 and A-3 (conditions at altitude, weight components and

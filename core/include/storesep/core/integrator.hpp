@@ -23,6 +23,17 @@ class IntegratedSystem {
                           StateVector* Pdot) = 0;
   /// Measured (rig) or model coefficients at (t, P).
   virtual AeroSample Sample(double t, const StateVector& P) = 0;
+  /// Applies the state correction a data point's sample asks for
+  /// (AeroSample::roll_override_rad) to P at time t, and maps the integrator's
+  /// derivative history history[0..n) (derivatives of the uncorrected past)
+  /// onto the corrected trajectory, so that a multistep method goes on with
+  /// the history of one smooth trajectory (docs/integration.md, "State
+  /// corrections"). Returns true if P changed. The integrator calls it at
+  /// accepted data points only.
+  virtual bool CorrectState(double /*t*/, const AeroSample& /*sample*/, StateVector* /*P*/,
+                            StateVector* const* /*history*/, int /*n*/) {
+    return false;
+  }
   /// Number of event functions (constant for a run).
   virtual int EventCount() const { return 0; }
   /// Fills g[0..EventCount()) with functions of (t, P) that change sign where the
@@ -53,6 +64,12 @@ class TrajectoryIntegrator {
   virtual double dt() const = 0;
   /// Resolution of the integrator's clock, s: times within a quarter of it are equal.
   virtual double tick_s() const = 0;
+  /// Applies `sample`'s state correction at the current point as a data
+  /// point's sample would have (IntegratedSystem::CorrectState), for a driver
+  /// that measures after the integrator accepted the point (the 1968
+  /// prediction). Returns true if the state changed; methods without state
+  /// corrections return false.
+  virtual bool CorrectCurrent(const AeroSample& /*sample*/) { return false; }
   /// Fig. 14 interval doubling; methods without it never allow it.
   virtual bool CanDouble(bool /*both*/) const { return false; }
   virtual void Double(bool /*both*/) {}

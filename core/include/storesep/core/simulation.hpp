@@ -69,6 +69,14 @@ class Simulation final : public IntegratedSystem {
   /// Called at every recorded point with (t, t_final), for progress displays.
   void SetProgress(std::function<void(double, double)> progress) { progress_ = std::move(progress); }
 
+  /// Applies a sample's state correction (AeroSample::roll_override_rad) at
+  /// the current point, as a data point's sample does inside the integrator,
+  /// for a driver that measures after the point was accepted (the rig's 1968
+  /// prediction). Module flags are latched again at the corrected state.
+  /// Returns true if the state changed (false during the integrator's start,
+  /// without a correction, or with an integrator that has none).
+  bool ApplyCorrection(const AeroSample& sample);
+
   /// The current point's record columns.
   TrajectoryPoint CurrentPoint() const;
   /// Everything needed to resume exactly.
@@ -78,6 +86,13 @@ class Simulation final : public IntegratedSystem {
   void Derivative(double t, const StateVector& P, const Coefficients& Cx,
                   StateVector* Pdot) override;
   AeroSample Sample(double t, const StateVector& P) override;
+  /// App. L's roll reset: TOBODY = TME(nu_I, eta_I, omega_override, 1), as
+  /// R_x(omega_override - omega_I) TOBODY (the first row, P10, P13, P16, is
+  /// unchanged; the report updates P11, P12, P14, P15, P17, P18). The
+  /// history's TOBODY derivatives are rolled the same way: they become the
+  /// derivatives of the rolled past R_x TOBODY(t).
+  bool CorrectState(double t, const AeroSample& sample, StateVector* P,
+                    StateVector* const* history, int n) override;
   int EventCount() const override { return TrajectoryModel::kEventCount; }
   void Events(double t, const StateVector& P, double* g) override;
 

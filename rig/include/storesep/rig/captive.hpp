@@ -29,6 +29,14 @@ namespace storesep::rig {
 void CheckDeckAgainstSetup(const core::RunConfig& config, const std::string& deck_name,
                            const RigSetup& setup);
 
+/// The per-trajectory choices of a deck's [rig] tables (kinematics, noroll,
+/// ip_mode, [rig.prediction]; core::RigRunConfig) over the setup's: what a
+/// deck sets replaces the setup file's value, what it leaves unset stays.
+/// (`rig.setup` names the setup file itself; the caller loads it.) Throws
+/// SetupError naming `deck_name` if the result is not a valid setup.
+RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& deck,
+                             const std::string& deck_name);
+
 struct CaptiveOptions {
   std::string url;  ///< the rig URL, for the record
   OperatorControl* control = nullptr;
@@ -51,10 +59,13 @@ struct CaptiveResult {
   core::TrajectoryPoint last;
 };
 
-/// Runs a captive trajectory. `sink` gets the header (with the /rig table)
-/// at once, every point and Finish; it may be null. Never throws for a rig
-/// fault (the result's termination says what happened, kAborted); throws
-/// std::invalid_argument for an unusable configuration.
+/// Runs a captive trajectory. The deck's [rig] choices (`config.rig`) apply
+/// over `setup`'s (ApplyDeckRigChoices). `sink` gets the header (with the
+/// /rig table) at once, every point and Finish; it may be null. Never throws
+/// for a rig fault (the result's termination says what happened, kAborted);
+/// throws std::invalid_argument for an unusable configuration (NOROLL 1-3
+/// with a CVODE integrator: its state correction is the Adams-Moulton one's)
+/// and SetupError for [rig] choices the setup cannot take.
 CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
                          const RigSetup& setup, std::unique_ptr<RigClient> client,
                          core::RecordSink* sink, const CaptiveOptions& options = {});

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "storesep/core/record.hpp"
+
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/rig/session.hpp"
 
@@ -60,7 +62,19 @@ struct GridResult {
 /// Runs the schedules in order on a connected session (Connect is called
 /// here; the rig goes to station keeping first). A rig fault ends the run:
 /// the set holds the points measured before it and `complete` is false.
+/// Every rig point goes to the session's sink as it happens (its /rig table).
 GridResult RunGrid(const std::vector<GridSchedule>& schedules, RigSession* session,
                    const std::string& url);
+
+/// The header of a grid run's rig record: a trajectory record without
+/// trajectory points whose /rig table (RigTableSpec, at index 0) gets every
+/// rig point of the run as it happens, so that a killed run keeps them
+/// (docs/rig.md, "Grid runs"). The schedules' text stands in the deck's place.
+core::RecordHeader GridRecordHeader(const std::vector<GridSchedule>& schedules,
+                                    const RigSetup& setup, const std::string& url);
+
+/// How a grid run ended, for its rig record: kEndTime ("grid complete: N
+/// points") or kAborted with the reason.
+core::Termination GridTermination(const GridResult& result);
 
 }  // namespace storesep::rig

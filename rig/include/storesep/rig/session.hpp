@@ -43,7 +43,7 @@ enum class RigEvent {
 
 /// The /rig auxiliary table (columns in order; docs/rig.md lists them).
 core::AuxTableSpec RigTableSpec();
-inline constexpr std::size_t kRigTableColumns = 62;
+inline constexpr std::size_t kRigTableColumns = 63;
 
 /// One row of /rig.
 struct RigRow {
@@ -63,6 +63,9 @@ struct RigRow {
   double nose_wall_in = 0.0, sting_clearance_in = 0.0;
   double roll_error_deg =
       0.0;  ///< NOROLL: simulated minus actual model roll (App. L, Delta omega_TR)
+  /// NOROLL 1-3: the correction of the simulated roll asked of the trajectory
+  /// at this point (App. L: minus roll_error_deg when that reaches 0.25 deg), deg.
+  double roll_reset_deg = 0.0;
   std::optional<core::Coefficients> predicted;  ///< adaptive prediction
   bool accepted = true;
   bool measured = true;  ///< false: nothing was read (a limit stop or a fault before reading)
@@ -81,7 +84,16 @@ struct Measurement {
   core::Coefficients coefficients;
   RigRow row;
   ModelPose pose_estimate;  ///< the model's pose from the set coordinates and the deflections
+  /// NOROLL 1-3 (App. L): the store roll omega_I (pitch-yaw-roll sequence of
+  /// TOBODY) that makes the simulated roll the model's actual roll, rad; unset
+  /// when the two differ by less than App. L's 0.25 deg. For the core's
+  /// AeroSample::roll_override_rad.
+  std::optional<double> roll_override_rad;
 };
+
+/// App. L: the simulated roll is not reset while it is within this of the
+/// model's ("If (Delta omega_TR < 0.25)" bypass), deg.
+inline constexpr double kNorollResetThresholdDeg = 0.25;
 
 class RigSession {
  public:
