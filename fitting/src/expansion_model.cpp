@@ -30,8 +30,17 @@ int ExpansionBasis::NumAttitudeTerms() const {
   return 1 + n + (quadratic_attitude ? n * (n + 1) / 2 : 0);
 }
 
+int ExpansionBasis::NumWaveFeatures() const {
+  if (!wave) return 0;
+  int n = 0;
+  for (bool s : attitude_swept) n += s ? 1 : 0;
+  return (1 + n) * z_terms * y_terms;
+}
+
 int ExpansionBasis::NumFeatures() const {
-  return x_terms * y_terms * (z_terms * NumAttitudeTerms() + static_cast<int>(bump_centres_ft.size()));
+  return x_terms * y_terms *
+             (z_terms * NumAttitudeTerms() + static_cast<int>(bump_centres_ft.size())) +
+         NumWaveFeatures();
 }
 
 void ExpansionBasis::Validate() const {
@@ -51,6 +60,10 @@ void ExpansionBasis::Validate() const {
     fail("bump centres and widths must pair up, at most 16");
   for (double h : bump_widths_ft)
     if (!(h > 0.0)) fail("bump widths must be positive");
+  if (wave && (!(wave_width_ft > 0.0) || !std::isfinite(wave_width_ft) ||
+               !std::isfinite(wave_x_ft) || !std::isfinite(wave_slope)))
+    fail(fmt::format("wave: x {} ft, slope {}, width {} ft (width must be positive, all finite)",
+                     wave_x_ft, wave_slope, wave_width_ft));
   if (NumFeatures() > kMaxFeatures)
     fail(fmt::format("{} features exceed the limit {}", NumFeatures(), kMaxFeatures));
 }
@@ -96,6 +109,13 @@ void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const
     for (int j = 0; j < y_terms; ++j)
       for (int i = 0; i < x_terms; ++i) f[m++] = B * Y[j] * X[i];
   }
+  if (wave) {
+    const double xi = (pose.p_cg_P_ft.x() - wave_x_ft - wave_slope * z) / wave_width_ft;
+    const double W = 0.5 * (1.0 - std::tanh(xi));
+    for (int l = 0; l <= n; ++l)  // the constant and the linear attitude terms
+      for (int k = 0; k < z_terms; ++k)
+        for (int j = 0; j < y_terms; ++j) f[m++] = W * A[l] * Z[k] * Y[j];
+  }
 }
 
 Eigen::VectorXd ExpansionBasis::SmoothnessWeights() const {
@@ -116,19 +136,28 @@ Eigen::VectorXd ExpansionBasis::SmoothnessWeights() const {
   for (std::size_t b = 0; b < bump_centres_ft.size(); ++b)
     for (int j = 0; j < y_terms; ++j)
       for (int i = 0; i < x_terms; ++i) w[m++] = 2.0 + i + j;
+  if (wave)
+    for (int l = 0; l <= n; ++l)
+      for (int k = 0; k < z_terms; ++k)
+        for (int j = 0; j < y_terms; ++j) w[m++] = 1.0 + (l > 0 ? 1 : 0) + k + j;
   return w;
 }
 
 ExpansionInterference::ExpansionInterference(ExpansionBasis basis,
                                              std::array<Eigen::VectorXd, 6> parameters,
                                              std::array<Eigen::MatrixXd, 6> covariance,
-                                             PoseBox coverage, double mach)
+                                             PoseBox coverage, double mach,
+                                             std::array<double, 6> model_error)
     : basis_(basis),
       parameters_(std::move(parameters)),
       covariance_(std::move(covariance)),
       coverage_(coverage),
-      mach_(mach) {
+      mach_(mach),
+      model_error_(model_error) {
   basis_.Validate();
+  for (double b : model_error_)
+    if (!(b >= 0.0) || !std::isfinite(b))
+      throw std::invalid_argument(fmt::format("expansion model: model error {} must be >= 0", b));
   const int p = basis_.NumFeatures();
   for (int c = 0; c < 6; ++c) {
     if (parameters_[c].size() != p)
@@ -156,6 +185,12 @@ flowfield::InterferenceSample ExpansionInterference::Evaluate(const flowfield::S
 }
 
 core::Coefficients ExpansionInterference::Sigma(const flowfield::StorePose& pose) const {
+  auto s = ParameterSigma(pose).ToArray();
+  for (int c = 0; c < 6; ++c) s[c] = std::hypot(s[c], model_error_[c]);
+  return core::Coefficients::FromArray(s);
+}
+
+core::Coefficients ExpansionInterference::ParameterSigma(const flowfield::StorePose& pose) const {
   std::array<double, kMaxFeatures> f;
   basis_.Features(pose, f.data());
   const int p = basis_.NumFeatures();
@@ -199,7 +234,7 @@ std::vector<ExpansionInterference> ExpansionInterference::SampleParameters(std::
       for (Eigen::Index i = 0; i < z.size(); ++i) z[i] = noise.Next();
       drawn[c] += factor[c] * z;
     }
-    out.emplace_back(basis_, std::move(drawn), covariance_, coverage_, mach_);
+    out.emplace_back(basis_, std::move(drawn), covariance_, coverage_, mach_, model_error_);
   }
   return out;
 }
@@ -207,9 +242,13 @@ std::vector<ExpansionInterference> ExpansionInterference::SampleParameters(std::
 std::string ExpansionInterference::Describe() const {
   return fmt::format(
       "direct-expansion interference model: {} basis functions per coefficient ({} x, {} y, {} z "
-      "decays from L = {:.3g} ft by x{:.3g}, {} attitude terms), Mach {:.3f}",
+      "decays from L = {:.3g} ft by x{:.3g}, {} attitude terms{}), Mach {:.3f}",
       basis_.NumFeatures(), basis_.x_terms, basis_.y_terms, basis_.z_terms,
-      basis_.decay_length_ft, basis_.decay_ratio, basis_.NumAttitudeTerms(), mach_);
+      basis_.decay_length_ft, basis_.decay_ratio, basis_.NumAttitudeTerms(),
+      basis_.wave ? fmt::format(", oblique wave at x = {:.3g} {:+.3g} z ft, width {:.3g} ft",
+                                basis_.wave_x_ft, basis_.wave_slope, basis_.wave_width_ft)
+                  : std::string(),
+      mach_);
 }
 
 }  // namespace storesep::fitting

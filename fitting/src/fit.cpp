@@ -1,4 +1,5 @@
-// The Ceres fit of the direct-expansion model. The only translation unit
+// The Ceres fit of the direct-expansion model (and the NLopt choice of its
+// oblique wave). The only translation unit
 // that includes Ceres (compile time).
 #include "storesep/fitting/fit.hpp"
 
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <nlopt.hpp>
 #include <random>
 #include <stdexcept>
 
@@ -110,6 +112,8 @@ double Median(std::vector<double> v) {
 }
 
 // Fits one coefficient on `rows` of (F, y).
+// A warm start (`start`) is a cross-validation fold: its rows come without
+// the full fit's outliers, so the hard-rejection pass is skipped.
 SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector<int>& rows,
                  const Eigen::VectorXd& weights, const FitOptions& o, bool covariance,
                  const SingleFit* start = nullptr) {
@@ -178,7 +182,7 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   // outliers is removed).
   ceres::Problem* last = &problem;
   std::unique_ptr<ceres::Problem> again;
-  if (o.loss != Loss::kLeastSquares) {
+  if (o.loss != Loss::kLeastSquares && start == nullptr) {
     std::vector<int> kept;
     kept.reserve(n);
     for (int r : rows)
@@ -231,6 +235,176 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   return out;
 }
 
+// The oblique wave's geometry (ExpansionBasis::wave) by screening: plain
+// least squares of all six coefficients with the wave's features (a tiny
+// ridge only for conditioning), scored by generalised cross-validation,
+// GCV_c = n RSS_c / (n - p)^2, summed over the coefficients in units of
+// their noise scales. The basis without the wave is scored alike; the wave
+// is kept only if it scores lower. The features split as F = [F_b | W M]
+// with W the wave's step at each point and M (the wave features' other
+// factors) fixed, so each trial geometry costs only the W M blocks of the
+// normal equations.
+class WaveScreen {
+ public:
+  WaveScreen(const ExpansionBasis& basis, const std::vector<flowfield::StorePose>& poses,
+             const Eigen::MatrixXd& Y)
+      : Y_(Y), n_(static_cast<int>(poses.size())) {
+    ExpansionBasis b = basis;
+    b.wave = true;
+    b.wave_x_ft = 1e12;  // W = 1 everywhere: the last columns are M
+    b.wave_slope = 0.0;
+    b.wave_width_ft = 1.0;
+    const int p = b.NumFeatures();
+    pw_ = b.NumWaveFeatures();
+    pb_ = p - pw_;
+    RowMatrix F(n_, p);
+    x_.resize(n_);
+    z_.resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      b.Features(poses[i], F.row(i).data());
+      x_[i] = poses[i].p_cg_P_ft.x();
+      z_[i] = poses[i].p_cg_P_ft.z();
+    }
+    Fb_ = F.leftCols(pb_);
+    M_ = F.rightCols(pw_);
+    Gbb_ = Fb_.transpose() * Fb_;
+    Bb_ = Fb_.transpose() * Y_;
+    yy_ = Y_.colwise().squaredNorm().transpose();
+    // Noise scales: 1.4826 MAD of the base fit's residuals (robust).
+    const Eigen::MatrixXd A = Solve(Gbb_, Bb_);
+    const Eigen::MatrixXd R = Y_ - Fb_ * A;
+    for (int c = 0; c < 6; ++c) {
+      std::vector<double> absr(n_);
+      for (int i = 0; i < n_; ++i) absr[i] = std::abs(R(i, c));
+      scale_[c] = std::max(1.4826 * Median(absr), 1e-12);
+    }
+    base_score_ = Score(Gbb_, Bb_, A, pb_);
+  }
+
+  double base_score() const { return base_score_; }
+
+  /// GCV score with the wave at front x = wave_x + slope z, width (ft).
+  double Score(double wave_x_ft, double slope, double width_ft) const {
+    Eigen::VectorXd W(n_);
+    for (int i = 0; i < n_; ++i)
+      W[i] = 0.5 * (1.0 - std::tanh((x_[i] - wave_x_ft - slope * z_[i]) / width_ft));
+    const RowMatrix Fw = W.asDiagonal() * M_;
+    const int p = pb_ + pw_;
+    Eigen::MatrixXd G(p, p);
+    G.topLeftCorner(pb_, pb_) = Gbb_;
+    G.topRightCorner(pb_, pw_) = Fb_.transpose() * Fw;
+    G.bottomLeftCorner(pw_, pb_) = G.topRightCorner(pb_, pw_).transpose();
+    G.bottomRightCorner(pw_, pw_) = Fw.transpose() * Fw;
+    Eigen::MatrixXd B(p, 6);
+    B.topRows(pb_) = Bb_;
+    B.bottomRows(pw_) = Fw.transpose() * Y_;
+    return Score(G, B, Solve(G, B), p);
+  }
+
+ private:
+  static Eigen::MatrixXd Solve(const Eigen::MatrixXd& G, const Eigen::MatrixXd& B) {
+    Eigen::MatrixXd A = G;
+    A.diagonal().array() += 1e-10 * std::max(1.0, G.diagonal().maxCoeff());
+    return A.ldlt().solve(B);
+  }
+  double Score(const Eigen::MatrixXd& G, const Eigen::MatrixXd& B, const Eigen::MatrixXd& A,
+               int p) const {
+    if (n_ <= p) return std::numeric_limits<double>::infinity();
+    double score = 0.0;
+    for (int c = 0; c < 6; ++c) {
+      // RSS = y'y - 2 a'F'y + a'F'F a.
+      const double rss = std::max(
+          0.0, yy_[c] - 2.0 * A.col(c).dot(B.col(c)) + A.col(c).dot(G * A.col(c)));
+      score += n_ * rss / (double(n_ - p) * (n_ - p)) / (scale_[c] * scale_[c]);
+    }
+    return score / 6.0;
+  }
+
+  const Eigen::MatrixXd& Y_;
+  int n_, pb_ = 0, pw_ = 0;
+  std::vector<double> x_, z_;
+  RowMatrix Fb_, M_;
+  Eigen::MatrixXd Gbb_, Bb_;
+  Eigen::VectorXd yy_;
+  std::array<double, 6> scale_{};
+  double base_score_ = 0.0;
+};
+
+/// `basis` with the oblique wave whose screening score is lowest, or
+/// unchanged if no wave beats the basis without one.
+ExpansionBasis ChooseWave(const ExpansionBasis& basis,
+                          const std::vector<flowfield::StorePose>& poses,
+                          const Eigen::MatrixXd& Y, const flowfield::GridCoverage& cov) {
+  const auto& xa = cov.axis(flowfield::GridAxis::kX);
+  const auto& za = cov.axis(flowfield::GridAxis::kZ);
+  if (xa.nodes.size() < 2 || za.nodes.size() < 3) return basis;
+  // The wave and the local z functions are two ways of carrying the local
+  // structure near the aircraft: the wave is tried in place of the local
+  // functions, and the basis with them is the one it must beat.
+  ExpansionBasis without_bumps = basis;
+  without_bumps.bump_centres_ft.clear();
+  without_bumps.bump_widths_ft.clear();
+  const WaveScreen screen(without_bumps, poses, Y);
+  const double base_score =
+      basis.bump_centres_ft.empty() ? screen.base_score() : WaveScreen(basis, poses, Y).base_score();
+  const double dx = xa.max - xa.min, zm = 0.5 * (za.min + za.max);
+  // Variables: the front's x at mid-depth zm (ft), its slope dx/dz, and
+  // log10 of its width (ft); bounds keep the front within half the x range
+  // of the grid at mid-depth, the slope within +-3 (a front within 18 deg
+  // of the x axis is a wave the z stations cannot place) and the width
+  // between 2.5 % and 100 % of the x range.
+  const std::vector<double> lo = {xa.min - 0.5 * dx, -3.0, std::log10(0.025 * dx)};
+  const std::vector<double> hi = {xa.max + 0.5 * dx, 3.0, std::log10(dx)};
+  auto score = [&](const std::vector<double>& v) {
+    return screen.Score(v[0] - v[1] * zm, v[1], std::pow(10.0, v[2]));
+  };
+  // A coarse scan first (the score has a local minimum wherever the front
+  // passes near a station's step), then BOBYQA from its three best points.
+  std::vector<std::pair<double, std::vector<double>>> scan;
+  const double w0 = std::log10(0.25 * dx);
+  for (int i = 0; i <= 12; ++i)
+    for (int j = 0; j <= 8; ++j) {
+      const std::vector<double> v = {lo[0] + (hi[0] - lo[0]) * i / 12.0, -2.0 + 0.5 * j, w0};
+      scan.emplace_back(score(v), v);
+    }
+  std::partial_sort(scan.begin(), scan.begin() + 3, scan.end(),
+                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<double> best = scan.front().second;
+  double best_score = scan.front().first;
+  for (int start = 0; start < 3; ++start) {
+    nlopt::opt opt(nlopt::LN_BOBYQA, 3);
+    opt.set_lower_bounds(lo);
+    opt.set_upper_bounds(hi);
+    opt.set_maxeval(60);
+    opt.set_xtol_abs({0.005 * dx, 0.005, 0.005});
+    opt.set_initial_step({0.1 * dx, 0.2, 0.2});
+    opt.set_min_objective(
+        [](const std::vector<double>& v, std::vector<double>&, void* data) {
+          return (*static_cast<decltype(score)*>(data))(v);
+        },
+        &score);
+    std::vector<double> v = scan[start].second;
+    double f = scan[start].first;
+    try {
+      opt.optimize(v, f);
+    } catch (const std::exception&) {
+      // A roundoff-limited stop: NLopt leaves the best point found in v.
+    }
+    if (f < best_score) best = v, best_score = f;
+  }
+  // The lowest of the three: with the local functions, without them, and
+  // with the wave in their place.
+  if (!(best_score < base_score && best_score < screen.base_score()))
+    return screen.base_score() < base_score ? without_bumps : basis;
+  ExpansionBasis b = without_bumps;
+  b.wave = true;
+  b.wave_slope = best[1];
+  b.wave_x_ft = best[0] - best[1] * zm;
+  b.wave_width_ft = std::pow(10.0, best[2]);
+  b.Validate();
+  return b;
+}
+
 }  // namespace
 
 FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& options) {
@@ -244,21 +418,30 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
         "fit: the set is in " +
         std::string(flowfield::GridAxisSystemName(set.metadata.axis_system)) +
         " axes; the model is fitted in pylon axes (flowfield::ToPylonAxes)");
-  const ExpansionBasis basis = BasisForGrid(set, options);
-  const int p = basis.NumFeatures();
+  ExpansionBasis basis = BasisForGrid(set, options);
   const int n = static_cast<int>(set.points.size());
-  RowMatrix F(n, p);
+  std::vector<flowfield::StorePose> poses;
+  poses.reserve(n);
   Eigen::MatrixXd Y(n, 6);
+  for (const auto& g : set.points)
+    poses.push_back(flowfield::StorePose::FromGrid(g.x_ft, g.y_ft, g.z_ft, g.dpsi_deg,
+                                                   g.dtheta_deg, g.dphi_deg));
+  for (int i = 0; i < n; ++i) {
+    const auto c = set.points[i].coefficients.ToArray();
+    for (int k = 0; k < 6; ++k) Y(i, k) = c[k];
+  }
+  if (options.oblique_wave && n > basis.NumFeatures()) {
+    if (options.progress) options.progress(0.0, "oblique wave");
+    basis = ChooseWave(basis, poses, Y, flowfield::Coverage(set));
+  }
+  const int p = basis.NumFeatures();
+  RowMatrix F(n, p);
   PoseBox box;
   box.min.fill(std::numeric_limits<double>::infinity());
   box.max.fill(-std::numeric_limits<double>::infinity());
   for (int i = 0; i < n; ++i) {
     const auto& g = set.points[i];
-    const flowfield::StorePose pose =
-        flowfield::StorePose::FromGrid(g.x_ft, g.y_ft, g.z_ft, g.dpsi_deg, g.dtheta_deg, g.dphi_deg);
-    basis.Features(pose, F.row(i).data());
-    const auto c = g.coefficients.ToArray();
-    for (int k = 0; k < 6; ++k) Y(i, k) = c[k];
+    basis.Features(poses[i], F.row(i).data());
     const std::array<double, 6> v = {g.x_ft, g.y_ft, g.z_ft, g.dpsi_deg, g.dtheta_deg, g.dphi_deg};
     for (int d = 0; d < 6; ++d) {
       box.min[d] = std::min(box.min[d], v[d]);
@@ -276,7 +459,15 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   std::array<Eigen::MatrixXd, 6> covs;
   std::array<std::vector<char>, 6> outlier;
   std::array<SingleFit, 6> full;
+  std::array<double, 6> model_error{};
+  // Progress: six full fits, then six per fold (a fold fit is warm-started
+  // and about as costly as a full one without the covariance).
+  const int steps = 6 * (1 + std::max(0, options.cv_folds));
+  auto report = [&](int done, const std::string& stage) {
+    if (options.progress) options.progress(static_cast<double>(done) / steps, stage);
+  };
   for (int c = 0; c < 6; ++c) {
+    report(c, core::kCoefficientNames[c]);
     const Eigen::VectorXd y = Y.col(c);
     SingleFit f = FitOne(F, y, all, w, options, options.compute_covariance);
     params[c] = f.a;
@@ -319,8 +510,14 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
       std::vector<int> train, test;
       for (int i = 0; i < n; ++i) (i % options.cv_folds == k ? test : train).push_back(perm[i]);
       for (int c = 0; c < 6; ++c) {
+        report(6 * (1 + k) + c, fmt::format("cross-validation fold {} of {}, {}", k + 1,
+                                            options.cv_folds, core::kCoefficientNames[c]));
         const Eigen::VectorXd y = Y.col(c);
-        const SingleFit f = FitOne(F, y, train, w, options, false, &full[c]);
+        std::vector<int> kept;
+        kept.reserve(train.size());
+        for (int r : train)
+          if (!outlier[c][r]) kept.push_back(r);
+        const SingleFit f = FitOne(F, y, kept, w, options, false, &full[c]);
         for (int r : test) {
           if (outlier[c][r]) continue;
           const double e = y[r] - F.row(r).dot(f.a);
@@ -330,9 +527,34 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
       }
     }
     for (int c = 0; c < 6; ++c) result.stats[c].cv_rms = std::sqrt(ss[c] / std::max(1, cnt[c]));
+    // Model (bias) error, from the CV error's budget. Without bias a
+    // held-out point i has expected squared error sigma^2 / (1 - h_i), the
+    // leave-one-out identity of least squares, with h_i = f_i' C f_i /
+    // sigma^2 its leverage; a k-fold model has seen (k-1)/k of the data, so
+    // h_i is scaled by k/(k-1). What the CV error has beyond that mean is
+    // bias^2. Without a covariance h_i = p / n (its mean).
+    const double kscale = options.cv_folds / (options.cv_folds - 1.0);
+    for (int c = 0; c < 6; ++c) {
+      auto& st = result.stats[c];
+      const double s2 = st.noise_sigma * st.noise_sigma;
+      Eigen::VectorXd h = Eigen::VectorXd::Constant(n, static_cast<double>(p) / n);
+      if (options.compute_covariance && s2 > 0.0)
+        h = (F * covs[c]).cwiseProduct(F).rowwise().sum() / s2;
+      double expected = 0.0;
+      int count = 0;
+      for (int i = 0; i < n; ++i) {
+        if (outlier[c][i]) continue;
+        expected += s2 / (1.0 - std::min(0.9, kscale * h[i]));
+        ++count;
+      }
+      const double b2 = st.cv_rms * st.cv_rms - expected / std::max(1, count);
+      st.model_error = std::sqrt(std::max(0.0, b2));
+      model_error[c] = st.model_error;
+    }
   }
   result.model = std::make_shared<ExpansionInterference>(basis, std::move(params), std::move(covs),
-                                                         box, set.metadata.mach);
+                                                         box, set.metadata.mach, model_error);
+  report(steps, "done");
   result.fit_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return result;

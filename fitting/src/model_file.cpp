@@ -11,6 +11,7 @@ namespace storesep::fitting {
 namespace {
 
 constexpr const char* kFormat = "storesep-model";
+constexpr const char* kFormatVersion = "2";
 constexpr const char* kFamily = "direct-expansion";
 
 class File {
@@ -84,20 +85,26 @@ class File {
     return v[0];
   }
 
-  void Attribute(const char* name, const std::string& value) {
+  /// A string attribute of the object `on` ("/" the root, or a group that
+  /// exists).
+  void SetAttribute(const char* name, const std::string& value, const char* on = "/") {
     const hid_t type = H5Tcopy(H5T_C_S1);
     H5Tset_size(type, value.size() + 1);
     const hid_t space = H5Screate(H5S_SCALAR);
-    const hid_t a = H5Acreate2(id_, name, type, space, H5P_DEFAULT, H5P_DEFAULT);
+    const hid_t a =
+        H5Acreate_by_name(id_, on, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
     const bool ok = a >= 0 && H5Awrite(a, type, value.c_str()) >= 0;
     if (a >= 0) H5Aclose(a);
     H5Sclose(space);
     H5Tclose(type);
     if (!ok) Fail(std::string("writing attribute ") + name);
   }
-  std::string Attribute(const char* name) const {
-    if (H5Aexists(id_, name) <= 0) Fail(std::string("finding attribute ") + name);
-    const hid_t a = H5Aopen(id_, name, H5P_DEFAULT);
+  std::string Attribute(const char* name, const char* on = "/") const {
+    const std::string where = std::string(on) == "/" ? name : std::string(on) + "@" + name;
+    if ((where != name && H5Lexists(id_, on, H5P_DEFAULT) <= 0) ||
+        H5Aexists_by_name(id_, on, name, H5P_DEFAULT) <= 0)
+      Fail("finding attribute " + where);
+    const hid_t a = H5Aopen_by_name(id_, on, name, H5P_DEFAULT, H5P_DEFAULT);
     const hid_t type = H5Aget_type(a);
     const std::size_t size = H5Tget_size(type);
     std::string s(size, '\0');
@@ -107,7 +114,7 @@ class File {
     H5Tclose(mem);
     H5Tclose(type);
     H5Aclose(a);
-    if (!ok) Fail(std::string("reading attribute ") + name);
+    if (!ok) Fail("reading attribute " + where);
     s.resize(std::strlen(s.c_str()));
     return s;
   }
@@ -117,15 +124,92 @@ class File {
   std::string path_;
 };
 
+/// HDF5's own error printing off while a model file is read (errors are
+/// reported by the exceptions here).
+struct QuietGuard {
+  QuietGuard() { File::Quiet(true); }
+  ~QuietGuard() { File::Quiet(false); }
+  QuietGuard(const QuietGuard&) = delete;
+  QuietGuard& operator=(const QuietGuard&) = delete;
+};
+
+// The embedded free-air set: free_air/points (n x 18, the columns of
+// flowfield::kGridColumns in order; run and ndx as doubles, exact below
+// 2^53), free_air/metadata (aircraft alpha deg, Mach, synthetic),
+// free_air/table_options (axes 0 alpha-beta / 1 cruciform, mach tolerance,
+// unswept-angle tolerance deg, l2/l1, node tolerance), and string attributes
+// of the group free_air (configuration, description).
+constexpr std::size_t kColumns = flowfield::kNumGridColumns;
+
+void WriteFreeAir(File& f, const flowfield::GridSet& set,
+                  const flowfield::FreeStreamTableOptions& o) {
+  std::vector<double> table;
+  table.reserve(set.points.size() * kColumns);
+  for (const auto& p : set.points)
+    for (std::size_t c = 0; c < kColumns; ++c)
+      table.push_back(flowfield::GridValue(p, static_cast<flowfield::GridColumn>(c)));
+  f.Write("free_air/points", table.data(), set.points.size(), kColumns);
+  f.Write("free_air/metadata",
+          {set.metadata.aircraft_alpha_deg, set.metadata.mach, double(set.metadata.synthetic)});
+  f.Write("free_air/table_options",
+          {o.axes == flowfield::FreeStreamAxes::kCruciform ? 1.0 : 0.0, o.mach_tolerance,
+           o.unswept_angle_tolerance_deg, o.l2_over_l1, o.node_tolerance});
+  f.SetAttribute("configuration", set.metadata.aircraft_configuration, "free_air");
+  f.SetAttribute("description", set.metadata.description, "free_air");
+}
+
+flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
+                               flowfield::FreeStreamTableOptions* o) {
+  flowfield::GridSet set;
+  hsize_t rows = 0, cols = 0;
+  const auto v = f.Read("free_air/points", &rows, &cols);
+  if (cols != kColumns) f.Fail(fmt::format("reading free_air/points (not n x {})", kColumns));
+  for (hsize_t i = 0; i < rows; ++i) {
+    const double* r = &v[i * kColumns];
+    flowfield::GridPoint p;
+    p.x_ft = r[0], p.y_ft = r[1], p.z_ft = r[2];
+    p.dpsi_deg = r[3], p.dtheta_deg = r[4], p.dphi_deg = r[5];
+    p.alpha_deg = r[6], p.beta_deg = r[7];
+    p.coefficients = {r[8], r[9], r[10], r[11], r[12], r[13]};
+    p.mach = r[14], p.q_psf = r[15];
+    p.run = static_cast<std::int64_t>(r[16]), p.ndx = static_cast<std::int64_t>(r[17]);
+    set.points.push_back(p);
+  }
+  const auto meta = f.Read("free_air/metadata");
+  if (meta.size() != 3) f.Fail("reading free_air/metadata (wrong size)");
+  set.metadata.aircraft_alpha_deg = meta[0];
+  set.metadata.mach = meta[1];
+  set.metadata.synthetic = meta[2] != 0.0;
+  set.metadata.free_air = true;
+  set.metadata.content = flowfield::GridContent::kCoefficients;
+  set.metadata.aircraft_configuration = f.Attribute("configuration", "free_air");
+  set.metadata.description = f.Attribute("description", "free_air");
+  const auto t = f.Read("free_air/table_options");
+  if (t.size() != 5) f.Fail("reading free_air/table_options (wrong size)");
+  o->axes = t[0] != 0.0 ? flowfield::FreeStreamAxes::kCruciform
+                        : flowfield::FreeStreamAxes::kAlphaBeta;
+  o->mach_tolerance = t[1], o->unswept_angle_tolerance_deg = t[2];
+  o->l2_over_l1 = t[3], o->node_tolerance = t[4];
+  flowfield::ValidateGridSet(&set, path + " (free_air)");
+  return set;
+}
+
 }  // namespace
 
-void WriteModelHdf5(const FitResult& r, const FitOptions& o, const std::string& path) {
-  if (!r.model) throw std::invalid_argument("WriteModelHdf5: the result holds no model");
+void WriteModelFile(const std::string& path, const FitResult& r, const FitOptions& o,
+                    const flowfield::GridSet& free_air,
+                    const flowfield::FreeStreamTableOptions& free_stream_options) {
+  if (!r.model) throw std::invalid_argument("WriteModelFile: the result holds no model");
+  if (!free_air.metadata.free_air)
+    throw flowfield::GridError(path, 0, 0, "free_air",
+                               "the free-stream data to embed is not a free-air set");
+  // A set the reader could not turn into a table is refused before writing.
+  flowfield::FreeStreamTable::FromFreeAir(free_air, free_stream_options, "free-air set");
   File f(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path);
-  f.Attribute("format", kFormat);
-  f.Attribute("format_version", "1");
-  f.Attribute("family", kFamily);
-  f.Attribute("description", r.model->Describe());
+  f.SetAttribute("format", kFormat);
+  f.SetAttribute("format_version", kFormatVersion);
+  f.SetAttribute("family", kFamily);
+  f.SetAttribute("description", r.model->Describe());
   const ExpansionInterference& m = *r.model;
   const ExpansionBasis& b = m.basis();
   f.Scalar("mach", m.mach());
@@ -138,12 +222,13 @@ void WriteModelHdf5(const FitResult& r, const FitOptions& o, const std::string& 
            double(b.quadratic_attitude)});
   f.Write("basis/bump_centres_ft", b.bump_centres_ft);
   f.Write("basis/bump_widths_ft", b.bump_widths_ft);
+  f.Write("basis/wave", {double(b.wave), b.wave_x_ft, b.wave_slope, b.wave_width_ft});
   f.Write("hyper/options",
           {o.decay_length_ft, o.decay_ratio, double(o.z_terms), double(o.max_xy_terms),
            double(o.quadratic_attitude), double(o.z_bumps), o.regularisation,
            double(static_cast<int>(o.loss)), o.huber_delta, o.outlier_threshold_sigma,
            double(o.cv_folds), double(o.cv_seed), double(o.compute_covariance),
-           double(o.max_iterations)});
+           double(o.max_iterations), double(o.oblique_wave)});
   f.Write("coverage/min", std::vector<double>(m.coverage().min.begin(), m.coverage().min.end()));
   f.Write("coverage/max", std::vector<double>(m.coverage().max.begin(), m.coverage().max.end()));
   f.Scalar("coverage/points", double(r.points));
@@ -153,23 +238,27 @@ void WriteModelHdf5(const FitResult& r, const FitOptions& o, const std::string& 
     const Eigen::MatrixXd& C = m.covariance()[c];  // symmetric: storage order is immaterial
     f.Write("covariance/" + name, C.data(), C.rows(), C.cols());
     const auto& s = r.stats[c];
-    f.Write("statistics/" + name, {s.rms_residual, s.cv_rms, s.noise_sigma, double(s.outliers)});
+    f.Write("statistics/" + name, {s.rms_residual, s.cv_rms, s.noise_sigma, double(s.outliers),
+                                   m.model_error()[c]});
   }
   std::vector<double> out;
   for (const auto& x : r.outliers)
     out.insert(out.end(), {double(x.row), double(x.coefficient), x.residual, x.residual_sigmas});
   f.Write("outliers", out.data(), r.outliers.size(), 4);
+  WriteFreeAir(f, free_air, free_stream_options);
 }
 
-FitResult ReadModelHdf5(const std::string& path, FitOptions* options) {
-  struct QuietGuard {
-    QuietGuard() { File::Quiet(true); }
-    ~QuietGuard() { File::Quiet(false); }
-  } quiet;
+ModelFile ReadModelFile(const std::string& path) {
+  const QuietGuard quiet;
   File f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), path);
-  if (f.Attribute("format") != kFormat)
-    f.Fail("checking format (not \"storesep-model\")");
+  if (f.Attribute("format") != kFormat) f.Fail("checking format (not \"storesep-model\")");
+  const std::string version = f.Attribute("format_version");
+  if (version != kFormatVersion)
+    f.Fail(fmt::format("checking format_version ({}; this build reads {}{})", version,
+                       kFormatVersion,
+                       version == "1" ? ": version 1 holds no free-stream data, fit again" : ""));
   if (f.Attribute("family") != kFamily) f.Fail("checking family (not \"direct-expansion\")");
+  ModelFile file;
   ExpansionBasis b;
   auto lat = f.Read("basis/lateral");
   auto z = f.Read("basis/z");
@@ -185,46 +274,75 @@ FitResult ReadModelHdf5(const std::string& path, FitOptions* options) {
   b.quadratic_attitude = att[6] != 0.0;
   b.bump_centres_ft = f.Read("basis/bump_centres_ft");
   b.bump_widths_ft = f.Read("basis/bump_widths_ft");
-  if (options) {
-    const auto h = f.Read("hyper/options");
-    if (h.size() != 14) f.Fail("reading hyper/options (wrong size)");
-    options->decay_length_ft = h[0], options->decay_ratio = h[1], options->z_terms = int(h[2]);
-    options->max_xy_terms = int(h[3]), options->quadratic_attitude = h[4] != 0,
-    options->z_bumps = h[5] != 0, options->regularisation = h[6];
-    options->loss = static_cast<Loss>(int(h[7])), options->huber_delta = h[8];
-    options->outlier_threshold_sigma = h[9], options->cv_folds = int(h[10]);
-    options->cv_seed = static_cast<std::uint64_t>(h[11]);
-    options->compute_covariance = h[12] != 0, options->max_iterations = int(h[13]);
+  const auto wave = f.Read("basis/wave");
+  if (wave.size() != 4) f.Fail("reading basis/wave (wrong size)");
+  b.wave = wave[0] != 0.0, b.wave_x_ft = wave[1], b.wave_slope = wave[2];
+  b.wave_width_ft = wave[3];
+  try {
+    b.Validate();
+  } catch (const std::invalid_argument& e) {
+    f.Fail(std::string("checking basis (") + e.what() + ")");
   }
+  const auto h = f.Read("hyper/options");
+  if (h.size() != 15) f.Fail("reading hyper/options (wrong size)");
+  FitOptions& o = file.options;
+  o.decay_length_ft = h[0], o.decay_ratio = h[1], o.z_terms = int(h[2]);
+  o.max_xy_terms = int(h[3]), o.quadratic_attitude = h[4] != 0, o.z_bumps = h[5] != 0;
+  o.regularisation = h[6], o.loss = static_cast<Loss>(int(h[7])), o.huber_delta = h[8];
+  o.outlier_threshold_sigma = h[9], o.cv_folds = int(h[10]);
+  o.cv_seed = static_cast<std::uint64_t>(h[11]);
+  o.compute_covariance = h[12] != 0, o.max_iterations = int(h[13]);
+  o.oblique_wave = h[14] != 0;
   PoseBox box;
   const auto mn = f.Read("coverage/min"), mx = f.Read("coverage/max");
   if (mn.size() != 6 || mx.size() != 6) f.Fail("reading coverage (wrong sizes)");
   for (int d = 0; d < 6; ++d) box.min[d] = mn[d], box.max[d] = mx[d];
-  FitResult r;
+  FitResult& r = file.fit;
   r.points = static_cast<std::size_t>(f.Scalar("coverage/points"));
   std::array<Eigen::VectorXd, 6> params;
   std::array<Eigen::MatrixXd, 6> covs;
+  std::array<double, 6> model_error{};
+  const Eigen::Index p = b.NumFeatures();
   for (int c = 0; c < 6; ++c) {
     const std::string name = core::kCoefficientNames[c];
-    const auto p = f.Read("parameters/" + name);
-    params[c] = Eigen::Map<const Eigen::VectorXd>(p.data(), p.size());
+    const auto a = f.Read("parameters/" + name);
+    if (static_cast<Eigen::Index>(a.size()) != p)
+      f.Fail(fmt::format("reading parameters/{} ({} values for {} basis functions)", name,
+                         a.size(), p));
+    params[c] = Eigen::Map<const Eigen::VectorXd>(a.data(), p);
     hsize_t rows = 0, cols = 0;
     const auto C = f.Read("covariance/" + name, &rows, &cols);
-    covs[c] = Eigen::Map<const Eigen::MatrixXd>(C.data(), rows, cols == 0 ? 0 : cols);
+    if (!C.empty() && (static_cast<Eigen::Index>(rows) != p || static_cast<Eigen::Index>(cols) != p))
+      f.Fail(fmt::format("reading covariance/{} (not {} x {})", name, p, p));
+    covs[c] = Eigen::Map<const Eigen::MatrixXd>(C.data(), C.empty() ? 0 : p, C.empty() ? 0 : p);
     const auto s = f.Read("statistics/" + name);
-    if (s.size() != 4) f.Fail("reading statistics/" + name);
-    r.stats[c] = {s[0], s[1], s[2], static_cast<std::size_t>(s[3])};
+    if (s.size() != 5) f.Fail("reading statistics/" + name);
+    r.stats[c] = {s[0], s[1], s[2], static_cast<std::size_t>(s[3]), s[4]};
+    model_error[c] = s[4];
   }
   hsize_t rows = 0, cols = 0;
   const auto out = f.Read("outliers", &rows, &cols);
   for (hsize_t i = 0; i < rows && cols == 4; ++i)
     r.outliers.push_back({static_cast<std::size_t>(out[4 * i]), int(out[4 * i + 1]),
                           out[4 * i + 2], out[4 * i + 3]});
-  r.model = std::make_shared<ExpansionInterference>(b, std::move(params), std::move(covs), box,
-                                                    f.Scalar("mach"));
+  try {
+    r.model = std::make_shared<ExpansionInterference>(b, std::move(params), std::move(covs), box,
+                                                      f.Scalar("mach"), model_error);
+  } catch (const std::invalid_argument& e) {
+    f.Fail(std::string("checking statistics (") + e.what() + ")");
+  }
   r.parameters_per_coefficient = b.NumFeatures();
   r.termination = "read from " + path;
-  return r;
+  file.free_air = ReadFreeAir(f, path, &file.free_stream_options);
+  file.free_stream = std::make_shared<flowfield::FreeStreamTable>(flowfield::FreeStreamTable::FromFreeAir(
+      file.free_air, file.free_stream_options, path + " (free_air)"));
+  return file;
+}
+
+std::unique_ptr<flowfield::FlowFieldAeroSource> MakeFittedAeroSource(const ModelFile& file,
+                                                                     std::string label) {
+  return std::make_unique<flowfield::FlowFieldAeroSource>(file.free_stream, file.fit.model,
+                                                          std::move(label));
 }
 
 }  // namespace storesep::fitting

@@ -4,8 +4,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <functional>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <nlopt.hpp>
 #include <stdexcept>
 
@@ -36,6 +37,14 @@ SelectionResult SelectHyperParameters(const flowfield::GridSet& set, const FitOp
   };
   FitOptions trial = base;
   trial.compute_covariance = false;
+  // The search reports its own progress (fraction of the time budget).
+  trial.progress = nullptr;
+  auto report = [&](int evaluations, double best) {
+    if (base.progress)
+      base.progress(std::min(1.0, elapsed() / o.time_budget_s),
+                    fmt::format("selection: {} CV fits, best score {:.3f}", evaluations, best));
+  };
+  report(0, std::numeric_limits<double>::quiet_NaN());
   // Coefficients are weighed by the base fit's noise so that each counts alike.
   const FitResult first = FitInterference(set, trial);
   std::array<double, 6> scale;
@@ -57,8 +66,9 @@ SelectionResult SelectHyperParameters(const flowfield::GridSet& set, const FitOp
     const SelectionOptions* o;
     std::function<double(const FitResult&)> score_of;
     std::function<double()> seconds;
+    std::function<void(int, double)> report;
     bool out_of_time = false;
-  } ctx{&set, trial, &result, &o, score, elapsed};
+  } ctx{&set, trial, &result, &o, score, elapsed, report};
 
   nlopt::opt opt(nlopt::LN_BOBYQA, 2);
   opt.set_lower_bounds({std::log10(o.min_decay_length_ft), std::log10(o.min_regularisation)});
@@ -83,6 +93,7 @@ SelectionResult SelectHyperParameters(const flowfield::GridSet& set, const FitOp
           c->result->best.decay_length_ft = c->trial.decay_length_ft;
           c->result->best.regularisation = c->trial.regularisation;
         }
+        c->report(c->result->evaluations, c->result->best_score);
         return s;
       },
       &ctx);

@@ -57,11 +57,13 @@ std::array<double, 6> SigmaArray(const flowfield::ScatterSigma& s) {
 }
 
 /// Per field, the bounds asserted. wing_pylon: the acceptance
-/// bounds. fuselage_tangent: the acceptance bounds where they are met; where
-/// they are NOT met (Cl's CV error, extrapolation below the grid,
-/// calibration: the shock that crosses the z stations between nodes is
-/// under-resolved by this basis) the measured level plus a margin, as a
-/// regression guard, marked "acceptance not met" in the output.
+/// bounds. fuselage_tangent: the acceptance bounds where they are met (CV
+/// error, since the oblique wave carries its shock); where they are NOT met
+/// (extrapolation below the grid, measured 0.259 of the truth against 0.25;
+/// calibration, 52.1 % against 55-80 %: the model error between z stations
+/// exceeds what cross-validation at the stations sees) the measured level
+/// plus a margin, as a regression guard, marked "acceptance not met" in the
+/// output.
 struct FieldCase {
   std::string name;
   std::uint64_t seed;
@@ -185,10 +187,10 @@ INSTANTIATE_TEST_SUITE_P(BothFields, FitFieldTest,
                          ::testing::Values(
                              FieldCase{"wing_pylon", 11, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3}, 0.25,
                                        0.55, 0.80},
-                             // Measured: Cl cv 1.36 sigma, extrapolation 1.19,
-                             // calibration 41.7 %.
-                             FieldCase{"fuselage_tangent", 12, {1.3, 1.3, 1.3, 1.45, 1.3, 1.3},
-                                       1.4, 0.35, 0.80}),
+                             // Measured: cv <= 1.29 sigma, extrapolation 0.259,
+                             // calibration 52.1 %.
+                             FieldCase{"fuselage_tangent", 12, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3},
+                                       0.30, 0.47, 0.80}),
                          [](const auto& info) { return info.param.name; });
 
 // ---------------------------------------------------------------------------
@@ -260,14 +262,13 @@ TEST(FitTest, RobustLossRejectsGrossOutliersAndLeastSquaresDoesNot) {
 // 0.004 (0.4 sigma) on this store (q A / m ~ 17 ft/s^2 per unit CN at
 // q ~ 475 psf, M 0.95 at 26,000 ft) moves the cg 0.5 a t^2 ~ 0.002 ft in
 // 0.25 s; the bound allows a factor 10 for attitude coupling. Attitude
-// bound: set from measurement, not derived. Measured with the default
-// L = 0.5 ft basis: 0.0066 ft and 0.29 deg. Cause: between the first two
-// z stations (0 and 0.5 ft), where the store spends its ejection stroke,
-// the model's Cm is off by up to 0.035 (0.05 with L = 1 ft), and Sigma()
-// says so (0.03 there against 0.004 at the stations): the basis has as
-// many z functions as the grid has stations, so it interpolates in z with
-// no control between them (q A l / Iyy ~ 4.8 rad/s^2 per unit Cm). With
-// L = 1 ft the run happened to agree to 0.0018 ft and 0.038 deg.
+// bound: set from measurement, not derived. Measured: 0.00133 ft and
+// 0.041 deg (the screening drops the local z functions for this field: 4 z
+// functions for 7 stations). With them (as many z functions as stations,
+// an interpolant in z with no control between the stations) it was 0.0066
+// ft and 0.29 deg: between z = 0 and 0.5 ft, where the store spends its
+// ejection stroke, Cm was off by up to 0.035 (q A l / Iyy ~ 4.8 rad/s^2 per
+// unit Cm).
 TEST(FitTest, TrajectoryAgainstTheFittedModelFollowsTheTruth) {
   const Fitted& f = FitFor("wing_pylon", 11);
   core::RunConfig run = storesep::testing::TwoThousandPoundStore();
@@ -313,14 +314,17 @@ TEST(FitTest, TrajectoryAgainstTheFittedModelFollowsTheTruth) {
 
 // ---------------------------------------------------------------------------
 
-// Parameter draws reproduce the prediction covariance: the spread of the
-// predicted CN at a pose over 400 draws matches Sigma() within 15 % (the
+// Parameter draws reproduce the parameter covariance: the spread of the
+// predicted CN at a pose over 400 draws matches ParameterSigma() within 15 %
+// (Sigma() adds the model error, which draws do not carry) (the
 // sampling error of a standard deviation from 400 draws is 3.5 %; 4 of
 // those), and one seed gives one draw.
 TEST(FitTest, ParameterSamplesReproduceThePredictionSigma) {
   const Fitted& f = FitFor("wing_pylon", 11);
   const StorePose pose = StorePose::FromGrid(0.3, 0.1, 1.2, 2.0, -3.0, 4.0);
-  const double sigma = f.result.model->Sigma(pose).CN;
+  const double sigma = f.result.model->ParameterSigma(pose).CN;
+  EXPECT_NEAR(f.result.model->Sigma(pose).CN, std::hypot(sigma, f.result.model->model_error()[0]),
+              1e-15);
   const double mean = f.result.model->Evaluate(pose, 0.95).coefficients.CN;
   double ss = 0;
   constexpr int kDraws = 400;
@@ -335,6 +339,25 @@ TEST(FitTest, ParameterSamplesReproduceThePredictionSigma) {
             f.result.model->SampleParameters(5).parameters()[0]);
   EXPECT_NE(f.result.model->SampleParameters(5).parameters()[0],
             f.result.model->SampleParameters(6).parameters()[0]);
+}
+
+// The oblique wave: on the fuselage field the screening finds the shock of
+// the truth (data/flowfield/virtual_tunnel.toml: front at x = 1.5 - 0.577 z
+// ft, shock angle 60 deg, so dx/dz = -cot 60 deg; width 0.3 ft): at the
+// grid's mid-depth (z = 2 ft, where the data place it best) within 0.15 ft
+// (15 % of the 1-ft x spacing), slope within 0.1, width within 0.1 ft
+// (measured: 0.235 ft against 0.345, -0.527, 0.248 ft); on the wing/pylon
+// field, which has no shock, no wave is kept.
+TEST(FitTest, TheObliqueWaveFindsTheFuselageShockAndOnlyThere) {
+  const ExpansionBasis& b = FitFor("fuselage_tangent", 12).result.model->basis();
+  std::printf("  fuselage wave: x %.3f ft %+.3f z, width %.3f ft\n", b.wave_x_ft, b.wave_slope,
+              b.wave_width_ft);
+  ASSERT_TRUE(b.wave);
+  const double slope = -1.0 / std::tan(core::DegToRad(60.0));
+  EXPECT_NEAR(b.wave_x_ft + 2.0 * b.wave_slope, 1.5 + 2.0 * slope, 0.15);
+  EXPECT_NEAR(b.wave_slope, slope, 0.1);
+  EXPECT_NEAR(b.wave_width_ft, 0.3, 0.1);
+  EXPECT_FALSE(FitFor("wing_pylon", 11).result.model->basis().wave);
 }
 
 // The analytic Ceres costs against numeric differentiation.

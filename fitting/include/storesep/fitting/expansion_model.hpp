@@ -62,8 +62,21 @@ struct ExpansionBasis {
   /// most kMaxBumps; centres and widths in ft (widths > 0).
   std::vector<double> bump_centres_ft, bump_widths_ft;
   static constexpr int kMaxBumps = 16;
+  /// Oblique wave: a smoothed step W = 0.5 (1 - tanh(xi)),
+  /// xi = (x - wave_x_ft - wave_slope z) / wave_width_ft, whose front lies on
+  /// the line x = wave_x_ft + wave_slope z of the x-z plane (pylon axes, ft;
+  /// wave_slope dimensionless, dx/dz of the front). It carries a shock or
+  /// expansion that crosses the grid obliquely (the fuselage field's, Mach
+  /// 0.95) and so leaves the grid's x range at a depth the data show: the
+  /// features W Z_k(z) Y_j(y) A_l (l over the constant and linear attitude
+  /// terms) extrapolate in z along the front instead of straight down. Their
+  /// geometry is chosen by the fitter (FitOptions::oblique_wave).
+  bool wave = false;
+  double wave_x_ft = 0.0, wave_slope = 0.0, wave_width_ft = 1.0;
 
   int NumAttitudeTerms() const;
+  /// Basis functions of the oblique wave (0 without it).
+  int NumWaveFeatures() const;
   int NumFeatures() const;
   /// Writes the NumFeatures() basis values at `pose` into f. Does not allocate.
   void Features(const flowfield::StorePose& pose, double* f) const;
@@ -81,9 +94,12 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
  public:
   /// `parameters[c]` has basis.NumFeatures() entries; `covariance[c]` is its
   /// covariance (square, same size) or empty (no uncertainty).
+  /// `model_error[c]` (>= 0) is the standard deviation of the model's own
+  /// (bias) error estimated by cross-validation, added to the parameter
+  /// uncertainty in Sigma().
   ExpansionInterference(ExpansionBasis basis, std::array<Eigen::VectorXd, 6> parameters,
                         std::array<Eigen::MatrixXd, 6> covariance, PoseBox coverage,
-                        double mach);
+                        double mach, std::array<double, 6> model_error = {});
 
   /// Interference at `pose`; extrapolated if the pose is outside the training
   /// box or Mach differs from the grid's by more than 0.005. Does not allocate.
@@ -91,9 +107,13 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
                                          double mach) const override;
   std::string Describe() const override;
 
-  /// Prediction standard deviation of each coefficient at `pose` from the
-  /// parameter covariance: sqrt(f^T C f). Zero where there is no covariance.
+  /// Prediction standard deviation of each coefficient at `pose`: the
+  /// parameter uncertainty and the model error, sqrt(f^T C f + b^2)
+  /// (docs/fitting.md, "Uncertainty"). b alone where there is no covariance.
   core::Coefficients Sigma(const flowfield::StorePose& pose) const;
+  /// The parameter part alone, sqrt(f^T C f): the spread of SampleParameters
+  /// draws at `pose`.
+  core::Coefficients ParameterSigma(const flowfield::StorePose& pose) const;
   /// A model whose parameters are one draw from N(parameters, covariance)
   /// (Cholesky factor of the covariance, flowfield::GaussianNoise(seed)).
   ExpansionInterference SampleParameters(std::uint64_t seed) const;
@@ -106,6 +126,8 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
   const std::array<Eigen::MatrixXd, 6>& covariance() const { return covariance_; }
   const PoseBox& coverage() const { return coverage_; }
   double mach() const { return mach_; }
+  /// Model-error standard deviation b per coefficient (CN..Cn).
+  const std::array<double, 6>& model_error() const { return model_error_; }
 
  private:
   ExpansionBasis basis_;
@@ -113,6 +135,7 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
   std::array<Eigen::MatrixXd, 6> covariance_;
   PoseBox coverage_;
   double mach_ = 0.0;
+  std::array<double, 6> model_error_{};
 };
 
 }  // namespace storesep::fitting

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -32,6 +33,13 @@ struct FitOptions {
   bool quadratic_attitude = true;
   /// Local Gaussian z functions at the grid's z stations (ExpansionBasis).
   bool z_bumps = true;
+  /// Try an oblique wave (ExpansionBasis::wave): its front position, slope
+  /// and width are chosen by minimising the generalised cross-validation
+  /// error of a least-squares screening fit of all six coefficients
+  /// (NLopt LN_BOBYQA from the best of a coarse scan), and it is kept only
+  /// if it lowers that error below the basis without it. Needs x at >= 2
+  /// and z at >= 3 nodes.
+  bool oblique_wave = true;
   /// Smoothness regularisation: lambda sum_m (w_m a_m)^2 added to the
   /// objective sum_i rho((r_i / s)^2), s the noise scale, w_m
   /// ExpansionBasis::SmoothnessWeights(). Dimensionless, >= 0.
@@ -47,6 +55,10 @@ struct FitOptions {
   std::uint64_t cv_seed = 1;
   bool compute_covariance = true;
   int max_iterations = 50;  ///< Ceres max_num_iterations per solve
+  /// Called (if set) as the fit goes: the fraction of the work done, in
+  /// [0, 1], and what it is doing ("CN", "cross-validation fold 2 of 5", ...).
+  /// Not written to model files.
+  std::function<void(double fraction, const std::string& stage)> progress;
 
   /// False (with the reason in *why) for an impossible value.
   bool IsValid(std::string* why) const;
@@ -57,6 +69,11 @@ struct CoefficientStats {
   double cv_rms = 0.0;        ///< k-fold cross-validated RMS over inliers (NaN: no CV)
   double noise_sigma = 0.0;   ///< estimated noise: inlier residuals with dof correction
   std::size_t outliers = 0;
+  /// Model (bias) error: sqrt(max(0, cv_rms^2 - mean_i noise_sigma^2 /
+  /// (1 - h_i k/(k-1)))), h_i the leverage of point i (docs/fitting.md,
+  /// "Uncertainty"); 0 without CV. Added to the prediction sigma
+  /// (ExpansionInterference::Sigma).
+  double model_error = 0.0;
 };
 
 struct Outlier {

@@ -1,22 +1,52 @@
 #pragma once
 // The model file (HDF5, root attribute format = "storesep-model",
-// format_version = 1; docs/fitting.md, "Model file"): family, basis
+// format_version = 2; docs/fitting.md, "Model file"): family, basis
 // (hyper-parameters), parameters and covariance per coefficient, training
-// grid coverage, residual statistics and outliers.
+// grid coverage, residual statistics and outliers, and the free-air
+// (free-stream) data the interference was reduced with. The file alone is
+// enough to evaluate total coefficients: it is an aero source
+// (MakeFittedAeroSource; a deck names it with [aero.flowfield] model =
+// "fitted", model_file = "MODEL.h5").
+#include <memory>
 #include <string>
 
 #include "storesep/fitting/fit.hpp"
+#include "storesep/flowfield/flow_field_source.hpp"
+#include "storesep/flowfield/free_stream.hpp"
+#include "storesep/flowfield/grid_set.hpp"
 
 namespace storesep::fitting {
 
-/// Writes `result` (with the options it was fitted with). Throws
-/// std::runtime_error naming the file on any HDF5 failure.
-void WriteModelHdf5(const FitResult& result, const FitOptions& options, const std::string& path);
+/// What a model file holds, read back.
+struct ModelFile {
+  FitResult fit;       ///< the model (fit.model), its statistics and outliers
+  FitOptions options;  ///< the options it was fitted with
+  /// The free-stream table built from the embedded free-air set (never null).
+  std::shared_ptr<const flowfield::FreeStreamModel> free_stream;
+  /// The embedded free-air set and the table options it is read with (what
+  /// free_stream was built from; enough to write the file again).
+  flowfield::GridSet free_air;
+  flowfield::FreeStreamTableOptions free_stream_options;
+};
 
-/// Reads a model file back into the same model (bit for bit) and its
-/// statistics; *options (if given) receives the fit's options. Throws
-/// std::runtime_error naming the file and the dataset for a missing or
-/// malformed file, or one whose format is not "storesep-model".
-FitResult ReadModelHdf5(const std::string& path, FitOptions* options = nullptr);
+/// Writes `fit` (fitted with `options`) and the free-air set its grid was
+/// reduced with. The free-air set must give a flowfield::FreeStreamTable with
+/// `free_stream_options` (checked before anything is written: GridError
+/// otherwise). Throws std::invalid_argument if `fit` holds no model and
+/// std::runtime_error naming the file on any HDF5 failure.
+void WriteModelFile(const std::string& path, const FitResult& fit, const FitOptions& options,
+                    const flowfield::GridSet& free_air,
+                    const flowfield::FreeStreamTableOptions& free_stream_options = {});
+
+/// Reads a model file: the same model bit for bit, its statistics, options
+/// and free stream. Throws std::runtime_error naming the file and the
+/// dataset or attribute for a missing, malformed or foreign file (format not
+/// "storesep-model", an unknown family or format_version).
+ModelFile ReadModelFile(const std::string& path);
+
+/// The total-coefficient aero source of a model file: its free stream plus
+/// its fitted interference (flowfield::FlowFieldAeroSource).
+std::unique_ptr<flowfield::FlowFieldAeroSource> MakeFittedAeroSource(const ModelFile& file,
+                                                                     std::string label = "model");
 
 }  // namespace storesep::fitting

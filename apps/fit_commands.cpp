@@ -1,0 +1,237 @@
+#include "fit_commands.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
+#include <fmt/core.h>
+
+#include "storesep/core/json.hpp"
+#include "storesep/fitting/fit.hpp"
+#include "storesep/fitting/model_file.hpp"
+#include "storesep/fitting/selection.hpp"
+#include "storesep/flowfield/free_stream.hpp"
+#include "storesep/flowfield/grid_set.hpp"
+
+namespace storesep::apps {
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailed = 1;
+constexpr int kExitBadInput = 2;
+
+/// One progress line on stderr, only on a terminal, at most ten a second.
+class FitProgress {
+ public:
+  FitProgress() : tty_(isatty(STDERR_FILENO) == 1) {}
+  void operator()(double fraction, const std::string& stage) {
+    if (!tty_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (shown_ && now - last_ < std::chrono::milliseconds(100) && fraction < 1.0) return;
+    last_ = now;
+    shown_ = true;
+    std::fprintf(stderr, "\r  %s: %3.0f %%  %-60s", phase_.c_str(), 100.0 * fraction,
+                 stage.c_str());
+  }
+  void Phase(std::string phase) { phase_ = std::move(phase); }
+  /// Ends the line (before anything else is printed).
+  void Done() {
+    if (shown_) std::fputc('\n', stderr);
+    shown_ = false;
+  }
+  ~FitProgress() { Done(); }
+
+ private:
+  bool tty_;
+  bool shown_ = false;
+  std::string phase_ = "fit";
+  std::chrono::steady_clock::time_point last_{};
+};
+
+std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a,
+                 const fitting::SelectionResult* selection) {
+  std::string s = "{\"model\":";
+  core::AppendJsonString(s, a.output);
+  s += ",\"family\":";
+  core::AppendJsonString(s, a.family);
+  s += fmt::format(",\"points\":{},\"parameters_per_coefficient\":{},\"fit_seconds\":", r.points,
+                   r.parameters_per_coefficient);
+  core::AppendJsonNumber(s, r.fit_seconds);
+  s += ",\"decay_length_ft\":";
+  core::AppendJsonNumber(s, o.decay_length_ft);
+  s += ",\"regularisation\":";
+  core::AppendJsonNumber(s, o.regularisation);
+  s += fmt::format(",\"cv_folds\":{},\"selection\":", o.cv_folds);
+  if (selection == nullptr) {
+    s += "null";
+  } else {
+    s += fmt::format("{{\"evaluations\":{},\"seconds\":", selection->evaluations);
+    core::AppendJsonNumber(s, selection->seconds);
+    s += ",\"score\":";
+    core::AppendJsonNumber(s, selection->best_score);
+    s += ",\"termination\":";
+    core::AppendJsonString(s, selection->termination);
+    s += "}";
+  }
+  s += ",\"coefficients\":{";
+  for (int c = 0; c < 6; ++c) {
+    const auto& st = r.stats[c];
+    if (c) s += ",";
+    s += fmt::format("\"{}\":{{\"rms_residual\":", core::kCoefficientNames[c]);
+    core::AppendJsonNumber(s, st.rms_residual);
+    s += ",\"cv_rms\":";
+    core::AppendJsonNumber(s, st.cv_rms);  // null without cross-validation
+    s += ",\"noise_sigma\":";
+    core::AppendJsonNumber(s, st.noise_sigma);
+    s += ",\"outliers\":[";
+    bool first = true;
+    for (const auto& out : r.outliers) {
+      if (out.coefficient != c) continue;
+      s += fmt::format("{}{{\"row\":{},\"residual\":", first ? "" : ",", out.row);
+      core::AppendJsonNumber(s, out.residual);
+      s += ",\"residual_sigmas\":";
+      core::AppendJsonNumber(s, out.residual_sigmas);
+      s += "}";
+      first = false;
+    }
+    s += "]}";
+  }
+  s += "}}\n";
+  return s;
+}
+
+std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a,
+                 const fitting::SelectionResult* selection) {
+  std::string s = fmt::format(
+      "{} model -> {}\n  {} points, {} parameters per coefficient, fit {:.2f} s; decay length "
+      "{:.3g} ft, regularisation {:.3g}, {}-fold cross-validation\n",
+      a.family, a.output, r.points, r.parameters_per_coefficient, r.fit_seconds,
+      o.decay_length_ft, o.regularisation, o.cv_folds);
+  if (selection != nullptr)
+    s += fmt::format("  selection: {} CV fits in {:.1f} s ({}), score {:.3f}\n",
+                     selection->evaluations, selection->seconds, selection->termination,
+                     selection->best_score);
+  s += "  coefficient   rms residual   cv rms     noise sigma   outliers\n";
+  for (int c = 0; c < 6; ++c) {
+    const auto& st = r.stats[c];
+    s += fmt::format("  {:<11} {:>12.5f} {:>10.5f} {:>13.5f} {:>10}\n", core::kCoefficientNames[c],
+                     st.rms_residual, st.cv_rms, st.noise_sigma, st.outliers);
+  }
+  for (const auto& out : r.outliers)
+    s += fmt::format("  outlier: row {} {} residual {:+.5f} ({:+.1f} sigma)\n", out.row,
+                     core::kCoefficientNames[out.coefficient], out.residual, out.residual_sigmas);
+  return s;
+}
+
+int BadInput(const std::string& message) {
+  std::fprintf(stderr, "storesep: fit: %s\n", message.c_str());
+  return kExitBadInput;
+}
+
+}  // namespace
+
+int FitCommand(const FitArgs& a) {
+  if (a.family != "direct-expansion")
+    return BadInput(fmt::format("unknown --family '{}'; this build fits: direct-expansion",
+                                a.family));
+  fitting::FitOptions options;
+  options.cv_folds = a.folds;
+  if (a.loss == "huber") {
+    options.loss = fitting::Loss::kHuber;
+  } else if (a.loss == "cauchy") {
+    options.loss = fitting::Loss::kCauchy;
+  } else if (a.loss == "least_squares") {
+    options.loss = fitting::Loss::kLeastSquares;
+  } else {
+    return BadInput(fmt::format("--loss '{}': expected huber, cauchy or least_squares", a.loss));
+  }
+  if (a.time_budget_s > 0.0 && a.folds < 2)
+    return BadInput("--time-budget selects by cross-validation: it needs --folds >= 2");
+  std::string why;
+  if (!options.IsValid(&why)) return BadInput(why);
+  flowfield::FreeStreamTableOptions table_options;
+  if (a.free_stream_axes == "cruciform") {
+    table_options.axes = flowfield::FreeStreamAxes::kCruciform;
+  } else if (a.free_stream_axes != "alpha_beta") {
+    return BadInput(fmt::format("--free-stream-axes '{}': expected alpha_beta or cruciform",
+                                a.free_stream_axes));
+  }
+
+  // Inputs: every failure here is bad input, named by file (exit 2), and
+  // nothing is written.
+  flowfield::GridSet free_air, grid, interference;
+  std::shared_ptr<const flowfield::FreeStreamTable> table;
+  try {
+    free_air = flowfield::ReadGridSet(a.free_stream);
+    if (!free_air.metadata.free_air)
+      throw flowfield::GridError(a.free_stream, 0, 0, "free_air",
+                                 "is not a free-air set (--freestream needs free-stream data)");
+    table = std::make_shared<flowfield::FreeStreamTable>(
+        flowfield::FreeStreamTable::FromFreeAir(free_air, table_options, a.free_stream));
+    grid = flowfield::ReadGridSet(a.grid);
+    if (grid.metadata.free_air)
+      throw flowfield::GridError(a.grid, 0, 0, "free_air",
+                                 "is a free-air set: a model is fitted to grid data with the "
+                                 "aircraft present");
+    if (grid.metadata.axis_system != flowfield::GridAxisSystem::kPylon)
+      throw flowfield::GridError(
+          a.grid, 0, 0, "axis_system",
+          fmt::format("is in {} axes; the model is fitted in pylon axes",
+                      flowfield::GridAxisSystemName(grid.metadata.axis_system)));
+    if (grid.metadata.content == flowfield::GridContent::kInterference) {
+      interference = std::move(grid);
+    } else {
+      flowfield::InterferenceReduction reduction = flowfield::ComputeInterference(grid, *table);
+      if (!reduction.extrapolated_rows.empty()) {
+        const std::size_t row = reduction.extrapolated_rows.front();
+        throw flowfield::GridError(
+            a.grid, row, 0, "alpha_deg",
+            fmt::format("{} rows lie outside the free-air set '{}' (alpha, beta or Mach): the "
+                        "interference cannot be reduced there",
+                        reduction.extrapolated_rows.size(), a.free_stream));
+      }
+      interference = std::move(reduction.interference);
+    }
+  } catch (const std::runtime_error& e) {  // GridError, HDF5 and CSV failures
+    return BadInput(e.what());
+  }
+
+  FitProgress progress;
+  options.progress = [&](double f, const std::string& stage) { progress(f, stage); };
+  fitting::SelectionResult selection;
+  fitting::FitResult result;
+  try {
+    if (a.time_budget_s > 0.0) {
+      progress.Phase("selection");
+      fitting::SelectionOptions so;
+      so.time_budget_s = a.time_budget_s;
+      selection = fitting::SelectHyperParameters(interference, options, so);
+      options.decay_length_ft = selection.best.decay_length_ft;
+      options.regularisation = selection.best.regularisation;
+      progress.Phase("fit");
+    }
+    result = fitting::FitInterference(interference, options);
+    progress.Done();
+  } catch (const std::invalid_argument& e) {  // e.g. fewer points than parameters
+    return BadInput(fmt::format("'{}': {}", a.grid, e.what()));
+  } catch (const std::runtime_error& e) {
+    std::fprintf(stderr, "storesep: fit: %s\n", e.what());
+    return kExitFailed;
+  }
+  try {
+    fitting::WriteModelFile(a.output, result, options, free_air, table_options);
+  } catch (const std::runtime_error& e) {
+    return BadInput(e.what());  // an output path that cannot be written
+  }
+  const fitting::SelectionResult* sel = a.time_budget_s > 0.0 ? &selection : nullptr;
+  std::fputs((a.json ? Json(result, options, a, sel) : Text(result, options, a, sel)).c_str(),
+             stdout);
+  return kExitOk;
+}
+
+}  // namespace storesep::apps

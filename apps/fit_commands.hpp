@@ -1,0 +1,26 @@
+#pragma once
+// `storesep fit` (issue 6; docs/fitting.md, "storesep fit"): an interference
+// model fitted to a grid set, written as a self-contained model file. Exit
+// codes of DESIGN.md section 4: 0 success, 1 the fit failed, 2 bad input or
+// usage.
+#include <string>
+
+namespace storesep::apps {
+
+struct FitArgs {
+  std::string grid;         ///< grid set (.h5 or .csv): total or interference coefficients
+  std::string free_stream;  ///< free-air grid set the grid is reduced with (embedded in the model)
+  std::string output;       ///< model file to write
+  std::string family = "direct-expansion";
+  std::string free_stream_axes = "alpha_beta";  ///< or "cruciform" (FreeStreamAxes)
+  std::string loss = "huber";                   ///< huber, cauchy or least_squares
+  int folds = 5;                                ///< k-fold cross-validation (0: none)
+  /// > 0: choose the decay length and regularisation by cross-validation
+  /// with NLopt within this many seconds (SelectHyperParameters) first.
+  double time_budget_s = 0.0;
+  bool json = false;
+};
+
+int FitCommand(const FitArgs& args);
+
+}  // namespace storesep::apps
