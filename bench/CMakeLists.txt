@@ -15,3 +15,8 @@ target_compile_definitions(storesep_bench_cvode PRIVATE STORESEP_DATA_DIR="${CMA
 add_executable(storesep_bench_fitting bench_fitting.cpp)
 target_link_libraries(storesep_bench_fitting PRIVATE storesep::fitting storesep::flowfield storesep::core benchmark::benchmark)
 target_compile_definitions(storesep_bench_fitting PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+
+# Sweeps (issue 9): trajectories per second per core, 1 -> 2 threads, integrator overhead.
+add_executable(storesep_bench_sweep bench_sweep.cpp)
+target_link_libraries(storesep_bench_sweep PRIVATE storesep::flowfield storesep::core benchmark::benchmark)
+target_compile_definitions(storesep_bench_sweep PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")

@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libsundials-dev libnlopt-cxx-dev libceres-dev libhdf5-dev
   libgtest-dev libgmock-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
   libfmt-dev libbenchmark-dev hdf5-tools
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

@@ -1,0 +1,434 @@
+// The sweep result file (HDF5): the study, the case table, the envelope and
+// the kept trajectories. Layout in docs/sweep.md ("Result file"); keep the
+// two in agreement.
+#include <fmt/format.h>
+#include <hdf5.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+
+#include "storesep/core/sweep.hpp"
+#include "storesep/core/version.hpp"
+
+namespace storesep::core {
+
+namespace {
+
+constexpr const char* kFormatName = "storesep-sweep";
+constexpr std::int64_t kFormatVersion = 1;
+
+/// HDF5's error printing off for the guard's lifetime, restored after.
+class QuietErrors {
+ public:
+  QuietErrors() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietErrors(const QuietErrors&) = delete;
+  QuietErrors& operator=(const QuietErrors&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+/// One HDF5 identifier, closed with its H5*close; every id is checked when made.
+class Id {
+ public:
+  Id(hid_t id, herr_t (*close)(hid_t), const std::string& path, std::string_view what)
+      : id_(id), close_(close) {
+    if (id_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': {} failed", path, what));
+  }
+  ~Id() {
+    if (id_ >= 0) close_(id_);
+  }
+  Id(const Id&) = delete;
+  Id& operator=(const Id&) = delete;
+  hid_t get() const { return id_; }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+void Check(herr_t status, const std::string& path, std::string_view what) {
+  if (status < 0) throw std::runtime_error(fmt::format("sweep file '{}': {} failed", path, what));
+}
+
+class FileWriter {
+ public:
+  explicit FileWriter(std::string path) : path_(std::move(path)) {
+    // No object modification times: a file depends on its content only, so a
+    // resumed sweep writes the same bytes as an uninterrupted one.
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, path_, "creating file properties");
+    file_ = H5Fcreate(path_.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT);
+    if (file_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': cannot create", path_));
+    gcpl_ = H5Pcreate(H5P_GROUP_CREATE);
+    dcpl_ = H5Pcreate(H5P_DATASET_CREATE);
+    Check(H5Pset_obj_track_times(gcpl_, false), path_, "group properties");
+    Check(H5Pset_obj_track_times(dcpl_, false), path_, "dataset properties");
+    Check(H5Pset_link_creation_order(gcpl_, H5P_CRT_ORDER_TRACKED), path_, "group properties");
+  }
+  ~FileWriter() {
+    H5Pclose(dcpl_);
+    H5Pclose(gcpl_);
+    if (file_ >= 0) H5Fclose(file_);
+  }
+  FileWriter(const FileWriter&) = delete;
+  FileWriter& operator=(const FileWriter&) = delete;
+
+  hid_t root() const { return file_; }
+  void Close() {
+    groups_.clear();
+    Check(H5Fclose(file_), path_, "closing");
+    file_ = -1;
+  }
+
+  hid_t Group(hid_t parent, const std::string& name) {
+    const hid_t g = H5Gcreate2(parent, name.c_str(), H5P_DEFAULT, gcpl_, H5P_DEFAULT);
+    if (g < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating group {} failed", path_, name));
+    groups_.push_back(std::make_unique<Id>(g, H5Gclose, path_, name));
+    return g;
+  }
+
+  void Doubles(hid_t parent, const std::string& name, const std::vector<double>& v,
+               const std::string& units, const std::string& description = "") {
+    const hid_t d = Dataset(parent, name, H5T_IEEE_F64LE, v.size());
+    Check(H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+    StringAttribute(d, "units", units);
+    if (!description.empty()) StringAttribute(d, "description", description);
+    H5Dclose(d);
+  }
+  /// A rows x `columns` float64 dataset from row-major values.
+  void Matrix(hid_t parent, const std::string& name, const std::vector<double>& v,
+              std::size_t columns) {
+    const hsize_t dims[2] = {v.size() / columns, columns};
+    Id space(H5Screate_simple(2, dims, nullptr), H5Sclose, path_, name);
+    Id d(H5Dcreate2(parent, name.c_str(), H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, dcpl_,
+                    H5P_DEFAULT),
+         H5Dclose, path_, "creating " + name);
+    Check(H5Dwrite(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+  }
+  void Integers(hid_t parent, const std::string& name, const std::vector<std::int64_t>& v,
+                const std::string& description) {
+    const hid_t d = Dataset(parent, name, H5T_STD_I64LE, v.size());
+    Check(H5Dwrite(d, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+    StringAttribute(d, "description", description);
+    H5Dclose(d);
+  }
+  void Strings(hid_t parent, const std::string& name, const std::vector<std::string>& v,
+               const std::string& description = "") {
+    Id type(StringType(), H5Tclose, path_, "string type");
+    const hsize_t n = v.size();
+    Id space(H5Screate_simple(1, &n, nullptr), H5Sclose, path_, name);
+    const hid_t d = H5Dcreate2(parent, name.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl_,
+                               H5P_DEFAULT);
+    if (d < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating {} failed", path_, name));
+    std::vector<const char*> ptrs;
+    for (const std::string& s : v) ptrs.push_back(s.c_str());
+    Check(H5Dwrite(d, type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), path_, name);
+    if (!description.empty()) StringAttribute(d, "description", description);
+    H5Dclose(d);
+  }
+  void Text(hid_t parent, const std::string& name, const std::string& text) {
+    Id type(StringType(), H5Tclose, path_, "string type");
+    Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
+    const hid_t d = H5Dcreate2(parent, name.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl_,
+                               H5P_DEFAULT);
+    if (d < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating {} failed", path_, name));
+    const char* p = text.c_str();
+    Check(H5Dwrite(d, type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p), path_, name);
+    H5Dclose(d);
+  }
+  void StringAttribute(hid_t object, const std::string& name, const std::string& value) {
+    Id type(StringType(), H5Tclose, path_, "string type");
+    Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
+    Id a(H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT),
+         H5Aclose, path_, "attribute " + name);
+    const char* p = value.c_str();
+    Check(H5Awrite(a.get(), type.get(), &p), path_, "attribute " + name);
+  }
+  void IntegerAttribute(hid_t object, const std::string& name, std::int64_t value) {
+    Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
+    Id a(H5Acreate2(object, name.c_str(), H5T_STD_I64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+         H5Aclose, path_, "attribute " + name);
+    Check(H5Awrite(a.get(), H5T_NATIVE_INT64, &value), path_, "attribute " + name);
+  }
+
+ private:
+  static hid_t StringType() {
+    const hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, H5T_VARIABLE);
+    H5Tset_cset(t, H5T_CSET_UTF8);
+    return t;
+  }
+  hid_t Dataset(hid_t parent, const std::string& name, hid_t type, std::size_t n) {
+    const hsize_t dims = n;
+    Id space(H5Screate_simple(1, &dims, nullptr), H5Sclose, path_, name);
+    const hid_t d =
+        H5Dcreate2(parent, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl_, H5P_DEFAULT);
+    if (d < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating {} failed", path_, name));
+    return d;
+  }
+
+  std::string path_;
+  hid_t file_ = -1;
+  hid_t gcpl_ = -1, dcpl_ = -1;
+  std::vector<std::unique_ptr<Id>> groups_;
+};
+
+std::string TrajectoryName(std::int64_t case_index) { return fmt::format("case_{:06d}", case_index); }
+
+}  // namespace
+
+std::map<std::string, std::int64_t> WriteSweepFile(const Study& study,
+                                                   const std::string& journal_dir,
+                                                   const std::string& output_h5,
+                                                   const std::string& aero_source) {
+  const std::vector<CaseResult> cases = CollectJournal(study, journal_dir);
+  std::map<std::string, std::int64_t> by_status;
+  for (const CaseResult& r : cases) ++by_status[CaseStatusName(r.failed)];
+  // Written under a temporary name and renamed: a kill while merging leaves
+  // the journal and no half-written result.
+  const std::string tmp = output_h5 + ".tmp";
+  {
+    QuietErrors quiet;
+    FileWriter w(tmp);
+    w.StringAttribute(w.root(), "format", kFormatName);
+    w.IntegerAttribute(w.root(), "format_version", kFormatVersion);
+    w.StringAttribute(w.root(), "build_version", BuildVersion());
+    w.StringAttribute(w.root(), "title", study.name);
+
+    const hid_t s = w.Group(w.root(), "study");
+    w.Text(s, "study_toml", study.text);
+    w.Text(s, "base_deck_toml", study.base.merged_toml);
+    w.StringAttribute(s, "aero_source", aero_source);
+    w.IntegerAttribute(s, "seed", static_cast<std::int64_t>(study.seed));
+    w.IntegerAttribute(s, "samples", study.samples);
+    w.IntegerAttribute(s, "grid_points", study.grid_points);
+    w.IntegerAttribute(s, "case_count", study.case_count);
+    std::vector<std::string> keys, kinds;
+    for (const SweepParameter& p : study.parameters) {
+      keys.push_back(p.key);
+      kinds.push_back(p.distribution ? (p.distribution->kind == Distribution::Kind::kUniform
+                                            ? "uniform"
+                                            : "normal")
+                                     : "grid");
+      if (p.relative) kinds.back() += " relative";
+    }
+    w.Strings(s, "parameter_keys", keys, "varied deck keys, in study order");
+    w.Strings(s, "parameter_kinds", kinds, "grid, uniform or normal; relative: times the base value");
+
+    const hid_t c = w.Group(w.root(), "cases");
+    const hid_t in = w.Group(c, "inputs");
+    for (std::size_t j = 0; j < keys.size(); ++j) {
+      std::vector<double> v;
+      for (const CaseResult& r : cases) v.push_back(r.inputs[j]);
+      w.Doubles(in, keys[j], v, "deck key", "the value of the deck key in this case");
+    }
+    std::vector<std::int64_t> index, safe, failed, points;
+    std::vector<std::string> status, reason, termination;
+    std::map<std::string, std::vector<double>> metric;
+    for (const CaseResult& r : cases) {
+      index.push_back(r.case_index);
+      safe.push_back(r.safe() ? 1 : 0);
+      failed.push_back(r.failed);
+      points.push_back(r.points);
+      status.push_back(CaseStatusName(r.failed));
+      reason.push_back(r.reason);
+      termination.push_back(r.termination);
+      metric["miss_distance_ft"].push_back(r.miss_distance_ft);
+      metric["t_closest_approach_s"].push_back(r.t_closest_approach_s);
+      metric["final_separation_ft"].push_back(r.final_separation_ft);
+      metric["peak_pitch_deg"].push_back(r.peak_pitch_deg);
+      metric["peak_yaw_deg"].push_back(r.peak_yaw_deg);
+      metric["peak_roll_deg"].push_back(r.peak_roll_deg);
+      metric["t_end_s"].push_back(r.t_end_s);
+    }
+    w.Integers(c, "case", index, "case number");
+    w.Integers(c, "safe", safe, "1 safe, 0 unsafe");
+    w.Integers(c, "failed", failed,
+               "failed criteria: 1 invalid, 2 abnormal, 4 clearance, 8 attitude, 16 return");
+    w.Strings(c, "status", status, "safe, or the first failed criterion");
+    w.Strings(c, "reason", reason, "every failed criterion with its value and time");
+    w.Strings(c, "termination", termination, "how the run ended (none: invalid case)");
+    w.Integers(c, "points", points, "recorded points");
+    const std::pair<const char*, const char*> units[] = {
+        {"miss_distance_ft", "ft"},      {"t_closest_approach_s", "s"},
+        {"final_separation_ft", "ft"},   {"peak_pitch_deg", "deg"},
+        {"peak_yaw_deg", "deg"},         {"peak_roll_deg", "deg"},
+        {"t_end_s", "s"}};
+    for (const auto& [name, unit] : units) w.Doubles(c, name, metric[name], unit);
+
+    const hid_t e = w.Group(w.root(), "envelope");
+    w.StringAttribute(e, "x_parameter", study.output.envelope[0]);
+    w.StringAttribute(e, "y_parameter", study.output.envelope[1]);
+    for (int axis = 0; axis < 2; ++axis) {
+      const auto it = std::find(keys.begin(), keys.end(), study.output.envelope[axis]);
+      if (it == keys.end()) continue;
+      const std::size_t j = static_cast<std::size_t>(it - keys.begin());
+      std::vector<double> v;
+      for (const CaseResult& r : cases) v.push_back(r.inputs[j]);
+      w.Doubles(e, axis == 0 ? "x" : "y", v, "deck key", keys[j]);
+    }
+    w.Integers(e, "safe", safe, "1 safe, 0 unsafe");
+
+    // One 2-D dataset per kept case (rows of the trajectory point columns):
+    // thousands of kept cases stay thousands of datasets, not hundreds of thousands.
+    const hid_t t = w.Group(w.root(), "trajectories");
+    std::vector<std::string> names, column_units;
+    for (const ColumnInfo& col : kColumns) {
+      names.emplace_back(col.name);
+      column_units.emplace_back(col.unit);
+    }
+    w.Strings(t, "columns", names, "the columns of every points dataset, in order");
+    w.Strings(t, "units", column_units, "the unit of each column");
+    for (const CaseResult& r : cases) {
+      if (r.trajectory.empty()) continue;
+      const hid_t g = w.Group(t, TrajectoryName(r.case_index));
+      w.IntegerAttribute(g, "case", r.case_index);
+      w.StringAttribute(g, "status", CaseStatusName(r.failed));
+      w.StringAttribute(g, "reason", r.reason);
+      w.Matrix(g, "points", r.trajectory, kNumColumns);
+    }
+    w.Close();
+  }
+  std::filesystem::rename(tmp, output_h5);
+  std::filesystem::remove_all(journal_dir);
+  return by_status;
+}
+
+// ---------------------------------------------------------------------------
+// Reading back.
+
+namespace {
+
+class FileReader {
+ public:
+  explicit FileReader(std::string path) : path_(std::move(path)) {
+    file_ = H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (file_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': cannot open as HDF5", path_));
+  }
+  ~FileReader() { H5Fclose(file_); }
+  FileReader(const FileReader&) = delete;
+  FileReader& operator=(const FileReader&) = delete;
+  hid_t root() const { return file_; }
+
+  bool Exists(hid_t parent, const std::string& name) const {
+    return H5Lexists(parent, name.c_str(), H5P_DEFAULT) > 0;
+  }
+  std::string StringAttribute(hid_t object, const std::string& name) const {
+    if (H5Aexists(object, name.c_str()) <= 0) {
+      throw std::runtime_error(fmt::format("sweep file '{}': no attribute '{}'", path_, name));
+    }
+    Id a(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, path_, name);
+    Id type(H5Aget_type(a.get()), H5Tclose, path_, name);
+    char* p = nullptr;
+    Check(H5Aread(a.get(), type.get(), &p), path_, name);
+    std::string s = p ? p : "";
+    H5free_memory(p);
+    return s;
+  }
+  std::vector<double> Doubles(hid_t parent, const std::string& name) const {
+    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
+    std::vector<double> v(Size(d.get()));
+    Check(H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+    return v;
+  }
+  std::vector<std::int64_t> Integers(hid_t parent, const std::string& name) const {
+    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
+    std::vector<std::int64_t> v(Size(d.get()));
+    Check(H5Dread(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+    return v;
+  }
+  std::vector<std::string> Strings(hid_t parent, const std::string& name) const {
+    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
+    Id type(H5Dget_type(d.get()), H5Tclose, path_, name);
+    std::vector<char*> ptrs(Size(d.get()), nullptr);
+    Check(H5Dread(d.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), path_, name);
+    std::vector<std::string> v;
+    for (char* p : ptrs) {
+      v.emplace_back(p ? p : "");
+      H5free_memory(p);
+    }
+    return v;
+  }
+  std::string Text(hid_t parent, const std::string& name) const {
+    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
+    Id type(H5Dget_type(d.get()), H5Tclose, path_, name);
+    char* p = nullptr;
+    Check(H5Dread(d.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p), path_, name);
+    std::string s = p ? p : "";
+    H5free_memory(p);
+    return s;
+  }
+
+ private:
+  std::size_t Size(hid_t dataset) const {
+    Id space(H5Dget_space(dataset), H5Sclose, path_, "dataspace");
+    const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+    if (n < 0) throw std::runtime_error(fmt::format("sweep file '{}': bad dataspace", path_));
+    return static_cast<std::size_t>(n);
+  }
+
+  std::string path_;
+  hid_t file_ = -1;
+};
+
+}  // namespace
+
+SweepTable ReadSweepFile(const std::string& path) {
+  QuietErrors quiet;
+  FileReader f(path);
+  if (H5Aexists(f.root(), "format") <= 0 || f.StringAttribute(f.root(), "format") != kFormatName) {
+    throw std::runtime_error(fmt::format("sweep file '{}': not a storesep sweep result", path));
+  }
+  SweepTable table;
+  Id study(H5Gopen2(f.root(), "study", H5P_DEFAULT), H5Gclose, path, "opening /study");
+  table.study_toml = f.Text(study.get(), "study_toml");
+  table.parameter_keys = f.Strings(study.get(), "parameter_keys");
+  Id env(H5Gopen2(f.root(), "envelope", H5P_DEFAULT), H5Gclose, path, "opening /envelope");
+  table.envelope = {f.StringAttribute(env.get(), "x_parameter"),
+                    f.StringAttribute(env.get(), "y_parameter")};
+  Id c(H5Gopen2(f.root(), "cases", H5P_DEFAULT), H5Gclose, path, "opening /cases");
+  Id in(H5Gopen2(c.get(), "inputs", H5P_DEFAULT), H5Gclose, path, "opening /cases/inputs");
+  const std::vector<std::int64_t> index = f.Integers(c.get(), "case");
+  const std::vector<std::int64_t> failed = f.Integers(c.get(), "failed");
+  const std::vector<std::int64_t> points = f.Integers(c.get(), "points");
+  const std::vector<std::string> reason = f.Strings(c.get(), "reason");
+  const std::vector<std::string> termination = f.Strings(c.get(), "termination");
+  std::vector<std::vector<double>> inputs;
+  for (const std::string& k : table.parameter_keys) inputs.push_back(f.Doubles(in.get(), k));
+  const auto metric = [&](const char* name) { return f.Doubles(c.get(), name); };
+  const auto miss = metric("miss_distance_ft"), tca = metric("t_closest_approach_s"),
+             sep = metric("final_separation_ft"), pitch = metric("peak_pitch_deg"),
+             yaw = metric("peak_yaw_deg"), roll = metric("peak_roll_deg"), tend = metric("t_end_s");
+  Id traj(H5Gopen2(f.root(), "trajectories", H5P_DEFAULT), H5Gclose, path, "opening /trajectories");
+  for (std::size_t i = 0; i < index.size(); ++i) {
+    CaseResult r;
+    r.case_index = index[i];
+    for (const auto& column : inputs) r.inputs.push_back(column.at(i));
+    r.failed = static_cast<std::uint32_t>(failed.at(i));
+    r.reason = reason.at(i);
+    r.termination = termination.at(i);
+    r.points = points.at(i);
+    r.miss_distance_ft = miss.at(i);
+    r.t_closest_approach_s = tca.at(i);
+    r.final_separation_ft = sep.at(i);
+    r.peak_pitch_deg = pitch.at(i);
+    r.peak_yaw_deg = yaw.at(i);
+    r.peak_roll_deg = roll.at(i);
+    r.t_end_s = tend.at(i);
+    const std::string name = TrajectoryName(r.case_index);
+    if (f.Exists(traj.get(), name)) {
+      Id g(H5Gopen2(traj.get(), name.c_str(), H5P_DEFAULT), H5Gclose, path, name);
+      r.trajectory = f.Doubles(g.get(), "points");
+    }
+    table.cases.push_back(std::move(r));
+  }
+  return table;
+}
+
+}  // namespace storesep::core
