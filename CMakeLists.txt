@@ -41,6 +41,7 @@ add_subdirectory(core)
 add_subdirectory(flowfield)
 add_subdirectory(fitting)
 add_subdirectory(rig)
+add_subdirectory(plot)
 add_subdirectory(apps)
 
 enable_testing()

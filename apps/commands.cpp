@@ -13,7 +13,6 @@
 
 #include <fmt/core.h>
 
-#include "sample_decks.hpp"
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
@@ -22,6 +21,7 @@
 #include "storesep/core/record_compare.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/version.hpp"
+#include "storesep/fitting/model_file.hpp"
 #include "storesep/flowfield/flow_field_source.hpp"
 
 namespace storesep::apps {
@@ -34,16 +34,24 @@ constexpr int kExitOk = 0;
 constexpr int kExitAbnormal = 1;
 constexpr int kExitBadInput = 2;
 
+}  // namespace
+
 /// The aero source a deck names. Later aero sources (flow-field models, rigs)
 /// are wired here too.
-/// Throws DeckError for an unknown source, flowfield::GridError or
-/// flowfield::FieldConfigError for a bad model file: all bad input.
+/// Throws DeckError for an unknown source, flowfield::GridError,
+/// flowfield::FieldConfigError or (fitted models) std::runtime_error for a
+/// bad model file: all bad input.
 std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) {
   if (config.aero.source == "closed_form") {
     return std::make_unique<core::ClosedFormAero>(config.aero.closed_form);
   }
   if (config.aero.source == "flowfield") {
     const core::FlowFieldAeroConfig& ff = config.aero.flowfield;
+    if (ff.model == "fitted") {
+      // A model file of `storesep fit`: fitted interference plus the free-air
+      // data it was reduced with (docs/fitting.md, "Model file").
+      return fitting::MakeFittedAeroSource(fitting::ReadModelFile(ff.model_file), "fitted");
+    }
     flowfield::FlowFieldSourceSpec spec;
     spec.kind = ff.model == "tabulated" ? flowfield::FlowFieldSourceSpec::Kind::kTabulated
                                         : flowfield::FlowFieldSourceSpec::Kind::kAnalytic;
@@ -66,6 +74,8 @@ std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) 
         fmt::format("unknown aero source '{}'; this build knows: closed_form, flowfield",
                     config.aero.source)}});
 }
+
+namespace {
 
 /// A progress line on a terminal for runs longer than a second.
 class Progress {
@@ -280,25 +290,6 @@ int CrosscheckCommand(const CrosscheckArgs& args) {
     std::fputs(core::FormatCrosscheckText(report).c_str(), stdout);
   }
   return report.within_budget ? kExitOk : kExitAbnormal;
-}
-
-int DemoCommand(const DemoArgs& args) {
-  std::filesystem::create_directories(args.out_dir);
-  const core::Deck deck =
-      core::ParseDeckString(kSampleDeckFinnedStore, "built-in finned_store_2000lb.toml");
-  const std::string h5 = (std::filesystem::path(args.out_dir) / "sample.h5").string();
-  const std::string csv = (std::filesystem::path(args.out_dir) / "sample.csv").string();
-  const std::unique_ptr<core::AeroSource> aero = MakeAeroSource(deck.config);
-  const RunResult r = RunDeck(deck, *aero, h5, csv);
-  if (args.json) {
-    std::fputs(SummaryJson(r, h5).c_str(), stdout);
-  } else {
-    std::printf("storesep demo: %s\n", deck.config.title.c_str());
-    std::fputs(SummaryText(r, h5).c_str(), stdout);
-    std::printf("  CSV export: %s\n  tabulated summary: storesep show %s\n", csv.c_str(),
-                h5.c_str());
-  }
-  return core::IsNormalTermination(r.summary.termination.kind) ? kExitOk : kExitAbnormal;
 }
 
 }  // namespace storesep::apps

@@ -3,8 +3,12 @@
 // main.cpp (the only translation unit that includes CLI11); everything here is
 // wiring of the libraries. Each returns the process exit code of DESIGN.md
 // section 4: 0 success, 1 the run ended abnormally, 2 bad input or usage.
+#include <memory>
 #include <string>
 #include <vector>
+
+#include "storesep/core/aero_source.hpp"
+#include "storesep/core/config.hpp"
 
 namespace storesep::apps {
 
@@ -29,10 +33,11 @@ struct CrosscheckArgs {
   double rtol = 1e-10;    ///< CVODE reference relative tolerance
 };
 
-struct DemoArgs {
-  std::string out_dir = "demo-out";
-  bool json = false;
-};
+
+/// The aero source a deck names (closed_form, flowfield analytic, tabulated or
+/// fitted). Throws DeckError, a flow-field or model-file error (all
+/// std::runtime_error): bad input.
+std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config);
 
 int RunCommand(const RunArgs& args);
 int DeckCommand(const std::vector<std::string>& decks);
@@ -40,6 +45,5 @@ int CompareCommand(const CompareArgs& args);
 int ShowCommand(const std::string& record);
 /// Exit 0 within budget, 1 budget exceeded (or an integration failed), 2 bad input.
 int CrosscheckCommand(const CrosscheckArgs& args);
-int DemoCommand(const DemoArgs& args);
 
 }  // namespace storesep::apps

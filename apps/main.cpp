@@ -5,7 +5,10 @@
 #include <exception>
 
 #include "commands.hpp"
+#include "extension_commands.hpp"
+#include "fit_commands.hpp"
 #include "rig_commands.hpp"
+#include "sweep_commands.hpp"
 #include "storesep/core/version.hpp"
 
 int main(int argc, char** argv) {
@@ -48,7 +51,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(1e-14, 1e-3));
 
   DemoArgs demo;
-  auto* demo_cmd = app.add_subcommand("demo", "the main job end to end on the built-in sample case");
+  auto* demo_cmd = app.add_subcommand("demo", "the main job end to end on the built-in virtual tunnel");
   demo_cmd->add_option("--out", demo.out_dir, "output folder")->capture_default_str();
   demo_cmd->add_flag("--json", demo.json, "machine-readable summary on stdout");
 
@@ -80,7 +83,58 @@ int main(int argc, char** argv) {
   grid_cmd->add_option("--rig", grid.rig, "sim:CONFIG.toml or tcp://HOST:PORT[?timeout_s=T]")->required();
   grid_cmd->add_option("-o,--output", grid.output, "grid set to write (.h5 or .csv)")->required();
   grid_cmd->add_option("--setup", grid.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
+  grid_cmd->add_option("--record", grid.record, "HDF5 record of every rig point (default: OUTPUT with .rig.h5)");
   grid_cmd->add_flag("--json", grid.json, "machine-readable summary on stdout");
+
+  FitArgs fit;
+  auto* fit_cmd = app.add_subcommand("fit", "fit an interference flow-field model to a grid set");
+  fit_cmd->add_option("grid", fit.grid, "grid set (.h5 or .csv), total or interference coefficients")->required();
+  fit_cmd->add_option("--freestream", fit.free_stream, "free-air grid set (embedded in the model file)")->required();
+  fit_cmd->add_option("-o,--output", fit.output, "model file to write")->required();
+  fit_cmd->add_option("--family", fit.family, "model family")->capture_default_str();
+  fit_cmd->add_option("--free-stream-axes", fit.free_stream_axes, "alpha_beta or cruciform")->capture_default_str();
+  fit_cmd->add_option("--loss", fit.loss, "huber, cauchy or least_squares")->capture_default_str();
+  fit_cmd->add_option("--folds", fit.folds, "k of k-fold cross-validation (0: none)")->capture_default_str()
+      ->check(CLI::Range(0, 50));
+  fit_cmd->add_option("--time-budget", fit.time_budget_s, "seconds for the NLopt selection of decay length "
+                      "and regularisation by cross-validation (0: none)")->check(CLI::NonNegativeNumber);
+  fit_cmd->add_flag("--json", fit.json, "machine-readable summary on stdout");
+
+  ExtendArgs extend;
+  auto* extend_cmd = app.add_subcommand("extend", "continue a foreshortened captive trajectory with a fitted model");
+  extend_cmd->add_option("captive", extend.captive, "captive record (storesep captive)")->required()->check(CLI::ExistingFile);
+  extend_cmd->add_option("--model", extend.model, "model file (storesep fit)")->check(CLI::ExistingFile);
+  extend_cmd->add_option("--aero", extend.aero_decks, "instead of --model: decks whose aero source to fly "
+                         "(tabulated model, analytic field); the trajectory stays the captive's")->check(CLI::ExistingFile);
+  extend_cmd->add_option("--until", extend.until_s, "end time, s (default: the deck's t_final_s)")->check(CLI::PositiveNumber);
+  extend_cmd->add_option("-o,--output", extend.output_h5, "combined HDF5 record to write")->required();
+  extend_cmd->add_option("--csv", extend.output_csv, "also write a CSV export");
+  extend_cmd->add_option("--ensemble", extend.ensemble, "members of the uncertainty ensemble (0: no band)")
+      ->capture_default_str()->check(CLI::Range(0, 100000));
+  extend_cmd->add_option("--seed", extend.seed, "seed of the ensemble's draws")->capture_default_str();
+  extend_cmd->add_option("--handoff-points", extend.handoff_points, "measured points the hand-off bias is estimated from")
+      ->capture_default_str()->check(CLI::Range(2, 1000));
+  extend_cmd->add_option("--fade-length", extend.fade_length_ft, "L_fade of the bias, ft (default: the store length)")
+      ->check(CLI::PositiveNumber);
+  extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
+  extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");
+  extend_cmd->add_option("--threads", extend.threads, "threads for the ensemble (0: all cores)")->capture_default_str()
+      ->check(CLI::Range(0, 1024));
+  extend_cmd->add_flag("--json", extend.json, "machine-readable summary on stdout");
+
+  PlotArgs plot;
+  auto* plot_cmd = app.add_subcommand("plot", "trajectory figure (SVG) of one or more records");
+  plot_cmd->add_option("records", plot.records, "trajectory records, overlaid")->required()->check(CLI::ExistingFile);
+  plot_cmd->add_option("-o,--output", plot.output, "figure to write (.svg)")->required();
+  plot_cmd->add_option("--title", plot.title, "figure title");
+
+  SweepArgs sweep;
+  auto* sweep_cmd = app.add_subcommand("sweep", "release-envelope or Monte Carlo study (threads; ranks under mpirun)");
+  sweep_cmd->add_option("study", sweep.study, "study file (docs/sweep.md)")->required()->check(CLI::ExistingFile);
+  sweep_cmd->add_option("-o,--output", sweep.output, "result file (HDF5); resumes from OUTPUT.journal")->required();
+  sweep_cmd->add_option("--threads", sweep.threads, "threads per rank (0: the node's cores shared among its ranks)")
+      ->capture_default_str()->check(CLI::Range(0, 1024));
+  sweep_cmd->add_flag("--json", sweep.json, "machine-readable summary on stdout");
 
   try {
     app.parse(argc, argv);
@@ -98,6 +152,10 @@ int main(int argc, char** argv) {
     if (*rigd_cmd) return RigdCommand(rigd);
     if (*captive_cmd) return CaptiveCommand(captive);
     if (*grid_cmd) return GridCommand(grid);
+    if (*sweep_cmd) return SweepCommand(sweep);
+    if (*fit_cmd) return FitCommand(fit);
+    if (*extend_cmd) return ExtendCommand(extend);
+    if (*plot_cmd) return PlotCommand(plot);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "storesep: %s\n", e.what());
     return 1;

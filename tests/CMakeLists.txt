@@ -57,4 +57,22 @@ target_include_directories(storesep_fitting_tests PRIVATE ${CMAKE_CURRENT_SOURCE
 target_compile_definitions(storesep_fitting_tests PRIVATE
   STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_precompile_headers(storesep_fitting_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
-gtest_discover_tests(storesep_fitting_tests DISCOVERY_TIMEOUT 120)
+# One ctest entry for the whole program (not one per test): its tests share
+# the expensive fits through a static cache within the process, which
+# gtest_discover_tests's process per test would repeat (~3 min).
+add_test(NAME storesep_fitting_tests COMMAND storesep_fitting_tests)
+set_tests_properties(storesep_fitting_tests PROPERTIES TIMEOUT 600)
+
+# storesep sweep under mpirun (issue 9): tests/e2e/sweep_cli_test.cpp launches MPIEXEC_EXECUTABLE.
+if(TARGET storesep_e2e_tests)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  target_compile_definitions(storesep_e2e_tests PRIVATE STORESEP_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
+
+# Extension of foreshortened trajectories (issue 8): fitting/extension.hpp.
+file(GLOB STORESEP_EXTENSION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/extension/*.cpp)
+add_executable(storesep_extension_tests ${STORESEP_EXTENSION_TESTS})
+target_link_libraries(storesep_extension_tests PRIVATE storesep::fitting storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_extension_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_extension_tests PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60)

@@ -1,6 +1,7 @@
 // End-to-end tests of the storesep program: a run writes a readable record, and
 // every class of bad input ends with exit code 2 and a message naming the file
 // and the key, before anything is written.
+#include <fmt/core.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -10,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include "storesep/core/record.hpp"
@@ -123,10 +125,32 @@ TEST_F(CliTest, UsageErrorsExitWithCode2) {
   EXPECT_EQ(Storesep("show " + Write("not.h5", "not hdf5")).exit_code, 2);
 }
 
-TEST_F(CliTest, DemoRunsTheBuiltInCase) {
-  const Result r = Storesep("demo --out " + Path("demo"));
+// The main job end to end (issue 8): free-air and grid tests on the built-in
+// virtual tunnel, fit, a captive run cut short by the 4T vertical travel, its
+// extension to 1 s, the reference in the true field, the figure. The summary
+// must say what the records say, and the figure must show it.
+TEST_F(CliTest, DemoRunsTheMainJobOnTheBuiltInVirtualTunnel) {
+  const Result r = Storesep("demo --json --out " + Path("demo"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_TRUE(fs::exists(Path("demo/sample.h5")));
+  for (const char* f : {"free_air.h5", "grid.h5", "model.h5", "captive.h5", "extension.h5",
+                        "extension_free_stream.h5", "reference.h5", "reference_from_handoff.h5",
+                        "trajectory.svg", "inputs/rig/vt_demo.toml"}) {
+    EXPECT_TRUE(fs::exists(Path("demo/") + f)) << f;
+  }
+  EXPECT_THAT(r.output, HasSubstr("\"reason\":\"vertical travel limit"));
+  const storesep::core::TrajectoryRecord ext =
+      storesep::core::ReadTrajectoryRecord(Path("demo/extension.h5"));
+  const storesep::core::TrajectoryRecord cap =
+      storesep::core::ReadTrajectoryRecord(Path("demo/captive.h5"));
+  EXPECT_NEAR(ext.column("t_s").back(), 1.0, 1e-9);
+  EXPECT_EQ(ext.sources.front(), "rig");
+  EXPECT_EQ(ext.sources.back(), "extension");
+  EXPECT_THAT(r.output, HasSubstr(fmt::format("\"t_stop_s\":{:.17g}", cap.column("t_s").back())));
+  std::ifstream svg(Path("demo/trajectory.svg"));
+  const std::string figure((std::istreambuf_iterator<char>(svg)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(figure, HasSubstr("<polygon"));            // the band
+  EXPECT_THAT(figure, HasSubstr("stroke-dasharray"));    // the extended segment
+  EXPECT_THAT(figure, HasSubstr("extension: extension"));  // legend of extension.h5's dashed part
 }
 
 }  // namespace

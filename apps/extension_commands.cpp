@@ -1,0 +1,201 @@
+// storesep extend and plot: wiring of fitting::ExtendCaptive and storesep::plot
+// (docs/extension.md, docs/plot.md).
+#include "extension_commands.hpp"
+
+#include <fmt/core.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <stdexcept>
+
+#include "commands.hpp"
+#include "progress.hpp"
+#include "storesep/core/deck.hpp"
+#include "storesep/core/json.hpp"
+#include "storesep/core/record.hpp"
+#include "storesep/fitting/extension.hpp"
+#include "storesep/fitting/model_file.hpp"
+#include "storesep/plot/svg.hpp"
+
+namespace storesep::apps {
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitAbnormal = 1;
+constexpr int kExitBadInput = 2;
+
+int BadInput(const std::string& what) {
+  std::fprintf(stderr, "storesep: %s\n", what.c_str());
+  return kExitBadInput;
+}
+
+std::string Number(double v) {
+  std::string s;
+  core::AppendJsonNumber(s, v);
+  return s;
+}
+
+std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& output) {
+  std::string bias = "{";
+  const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray();
+  for (std::size_t c = 0; c < 6; ++c) {
+    bias += fmt::format("{}\"{}\":{{\"bias\":{},\"sigma\":{}}}", c ? "," : "",
+                        core::kCoefficientNames[c], Number(b[c]), Number(s[c]));
+  }
+  bias += "}";
+  std::string spread = "{";
+  const fitting::ExtensionBand& band = r.band;
+  for (std::size_t q = 0; q < 6; ++q) {
+    const double width = band.t_s.empty() ? std::nan("") : band.hi[q].back() - band.lo[q].back();
+    spread += fmt::format("{}\"{}\":{}", q ? "," : "", fitting::kBandQuantities[q], Number(width));
+  }
+  spread += "}";
+  auto termination = [](const core::Termination& t) {
+    return fmt::format("{{\"kind\":{},\"reason\":{},\"t_s\":{}}}",
+                       core::JsonQuoted(core::TerminationKindName(t.kind)),
+                       core::JsonQuoted(t.reason), Number(t.t_s));
+  };
+  return fmt::format(
+      "{{\"record\":{},\"handoff_t_s\":{},\"captive\":{},\"extension\":{},"
+      "\"captive_points\":{},\"extended_points\":{},\"handoff_bias\":{},\"bias_points\":{},"
+      "\"fade_length_ft\":{},\"extrapolated_from_s\":{},\"band\":{{\"members\":{},\"t_s\":{},"
+      "\"width_95\":{}}}}}\n",
+      core::JsonQuoted(output), Number(r.handoff_t_s), termination(r.captive_termination),
+      termination(r.termination), r.captive_points, r.extended_points, bias, r.bias.points,
+      Number(r.fade_length_ft), Number(r.first_extrapolated_t_s), band.members,
+      Number(band.t_s.empty() ? std::nan("") : band.t_s.back()), spread);
+}
+
+std::string ExtensionText(const fitting::ExtensionResult& r, const std::string& output) {
+  std::string text = fmt::format(
+      "captive segment: {} points to t = {:.4f} s: {}\n"
+      "extension: {} points: {}\n",
+      r.captive_points, r.handoff_t_s, r.captive_termination.reason, r.extended_points,
+      r.termination.reason);
+  if (r.bias.points > 0) {
+    text += fmt::format("  hand-off bias from {} measured points (t = {:.4f} .. {:.4f} s), faded "
+                        "over {:.2f} ft:\n   ",
+                        r.bias.points, r.bias.t_first_s, r.bias.t_last_s, r.fade_length_ft);
+    const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray();
+    for (std::size_t c = 0; c < 6; ++c) {
+      text += fmt::format(" {} {:+.4f} +- {:.4f}", core::kCoefficientNames[c], b[c], s[c]);
+    }
+    text += "\n";
+  } else {
+    text += "  no hand-off correction\n";
+  }
+  if (!std::isnan(r.first_extrapolated_t_s)) {
+    text += fmt::format("  the model extrapolates beyond its grid from t = {:.4f} s (points "
+                        "flagged `extrapolated`)\n",
+                        r.first_extrapolated_t_s);
+  }
+  if (!r.band.t_s.empty()) {
+    text += fmt::format("  95 % band at t = {:.4f} s ({} members):", r.band.t_s.back(),
+                        r.band.members);
+    for (std::size_t q = 0; q < 6; ++q) {
+      text += fmt::format(" {} {:.3f}", fitting::kBandQuantities[q],
+                          r.band.hi[q].back() - r.band.lo[q].back());
+    }
+    text += "\n";
+  }
+  text += fmt::format("  combined record -> {}\n", output);
+  return text;
+}
+
+}  // namespace
+
+int ExtendCommand(const ExtendArgs& args) {
+  core::TrajectoryRecord captive;
+  fitting::ExtensionModel model;
+  if (args.model.empty() == args.aero_decks.empty()) {
+    return BadInput("extend: give either --model MODEL.h5 or --aero DECK...");
+  }
+  try {
+    captive = core::ReadTrajectoryRecord(args.captive);
+    if (!args.aero_decks.empty()) {
+      // Only the decks' aero source is used; the trajectory is the captive's.
+      model.source = MakeAeroSource(core::LoadDecks(args.aero_decks).config);
+      model.description = model.source->Describe();
+    } else {
+      const fitting::ModelFile file = fitting::ReadModelFile(args.model);
+      model.free_stream = file.free_stream;
+      model.description = args.model;
+      if (args.free_stream_only) {
+        model.description += " (free stream only)";
+      } else {
+        model.interference = file.fit.model;
+        if (args.ensemble > 0) {
+          for (fitting::ExpansionInterference& m :
+               file.fit.model->SampleParameters(args.seed, args.ensemble)) {
+            model.samples.push_back(
+                std::make_shared<const fitting::ExpansionInterference>(std::move(m)));
+          }
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    return BadInput(e.what());
+  }
+  fitting::ExtensionOptions options;
+  options.until_s = args.until_s;
+  options.handoff_points = args.handoff_points;
+  options.correct_bias = !args.no_bias;
+  options.fade_length_ft = args.fade_length_ft;
+  options.ensemble = args.ensemble;
+  options.seed = args.seed;
+  options.threads = args.threads;
+  Progress run_progress;
+  Progress ensemble_progress("ensemble {:.0f} of {:.0f}");
+  options.progress = [&](double t, double tf) { run_progress(t, tf); };
+  options.ensemble_progress = [&](double done, double n) { ensemble_progress(done, n); };
+
+  fitting::ExtensionResult result;
+  try {
+    core::MultiSink sinks;
+    const auto h5 = core::MakeHdf5RecordWriter(args.output_h5, 0.1);
+    sinks.Add(h5.get());
+    std::unique_ptr<core::RecordSink> csv;
+    if (!args.output_csv.empty()) {
+      csv = core::MakeCsvRecordWriter(args.output_csv);
+      sinks.Add(csv.get());
+    }
+    result = fitting::ExtendCaptive(captive, model, &sinks, options);
+  } catch (const std::invalid_argument& e) {
+    return BadInput(fmt::format("{}: {}", args.captive, e.what()));
+  } catch (const core::DeckError& e) {
+    return BadInput(fmt::format("{}: the stored deck: {}", args.captive, e.what()));
+  }
+  std::fputs((args.json ? ExtensionJson(result, args.output_h5)
+                        : ExtensionText(result, args.output_h5))
+                 .c_str(),
+             stdout);
+  return core::IsNormalTermination(result.termination.kind) ? kExitOk : kExitAbnormal;
+}
+
+int PlotCommand(const PlotArgs& args) {
+  std::vector<plot::LabelledRecord> records;
+  try {
+    for (const std::string& path : args.records) {
+      records.push_back({std::filesystem::path(path).stem().string(),
+                         core::ReadTrajectoryRecord(path)});
+    }
+  } catch (const std::exception& e) {
+    return BadInput(e.what());
+  }
+  const std::string ext = std::filesystem::path(args.output).extension().string();
+  if (ext != ".svg") {
+    return BadInput(fmt::format("{}: the figure is written as SVG; name it *.svg", args.output));
+  }
+  const plot::Figure figure = plot::TrajectoryFigure(records, args.title);
+  std::ofstream out(args.output);
+  out << plot::RenderSvg(figure);
+  if (!out) return BadInput(fmt::format("{}: cannot write the figure", args.output));
+  std::printf("%zu record(s) -> %s\n", records.size(), args.output.c_str());
+  return kExitOk;
+}
+
+}  // namespace storesep::apps

@@ -1,0 +1,163 @@
+#pragma once
+// Extension of a foreshortened captive trajectory with a flow-field model
+// (issue 8; Vol. I Section 3.4 item 7 and Fig. 28; docs/extension.md): the
+// run resumes from the captive record's snapshot exactly (integrator state
+// and derivative history, extrapolator stacks, module flags and timers) and
+// integrates on against the model, with
+//   * a hand-off correction: the bias of the last measured coefficients
+//     against the model at the same states, carried across the hand-off and
+//     faded out with the distance the store travels from the hand-off point;
+//   * an uncertainty band: an ensemble over the model's parameter samples and
+//     the bias's standard error, reduced to percentile bands of position and
+//     attitude over time;
+//   * one combined record: the captive points (source "rig"), then the
+//     extended points (source "extension") on one time axis.
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "storesep/core/aero_source.hpp"
+#include "storesep/core/config.hpp"
+#include "storesep/core/record.hpp"
+#include "storesep/flowfield/free_stream.hpp"
+#include "storesep/flowfield/interference.hpp"
+
+namespace storesep::fitting {
+
+/// The captive measurements' bias against the model at the hand-off.
+struct HandOffBias {
+  core::Coefficients bias;   ///< mean of (measured - model) over the points
+  core::Coefficients sigma;  ///< standard error of that mean
+  int points = 0;            ///< measured (data) points used
+  double t_first_s = 0.0;    ///< time of the first and last of them
+  double t_last_s = 0.0;
+};
+
+/// The model's coefficients at a recorded point (row of `record`), from its
+/// recorded pose relative to the pylon (x_p_ft .. phi_p_deg), alpha, beta and
+/// dynamic pressure, at flight Mach `mach`.
+core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::size_t row,
+                                     double mach);
+
+/// The bias from the last `points` measured points of `captive` (rows with
+/// data_point = 1, the rig's readings): measured C_x minus the model's at the
+/// same states. Throws std::invalid_argument if the record has fewer than two
+/// measured points.
+HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
+                                const core::AeroSource& model, int points);
+
+/// The model plus the hand-off bias faded with the distance d the cg has
+/// travelled from the hand-off point (flight axes):
+///   C = C_model + w(d) b,   w(d) = exp(-d / L_fade)
+/// (L_fade <= 0 or infinite: no fade). The measured-minus-model bias belongs
+/// to where it was measured; as the store leaves, the model is what is known.
+class HandOffCorrectedSource final : public core::AeroSource {
+ public:
+  /// `model` must outlive this source.
+  HandOffCorrectedSource(const core::AeroSource& model, core::Coefficients bias,
+                         core::Vec3 handoff_p_cg_F_ft, double fade_length_ft,
+                         std::string label = "extension");
+  core::AeroSample Evaluate(const core::AeroQuery& query) const override;
+  std::string Label() const override { return label_; }
+  std::string Describe() const override;
+  /// The fade weight w at `query`.
+  double Weight(const core::AeroQuery& query) const;
+
+ private:
+  const core::AeroSource& model_;
+  core::Coefficients bias_;
+  core::Vec3 handoff_p_cg_F_ft_;
+  double fade_length_ft_;
+  std::string label_;
+};
+
+struct ExtensionOptions {
+  /// End time, s; NaN: the deck's t_final.
+  double until_s = std::numeric_limits<double>::quiet_NaN();
+  int handoff_points = 5;  ///< measured points the bias is estimated from
+  bool correct_bias = true;
+  /// L_fade, ft; NaN: the store length (deck store.length_ft, else 10 ft).
+  double fade_length_ft = std::numeric_limits<double>::quiet_NaN();
+  /// Ensemble members for the band (0: no band). Each draws the model's
+  /// parameters (if it has samples) and the bias from N(b, sigma_b).
+  int ensemble = 100;
+  std::uint64_t seed = 1;
+  int threads = 0;  ///< 0: all cores
+  /// Progress of the nominal run (t, t_final) and of the ensemble (members
+  /// done, members); the latter is called from worker threads, one at a time.
+  std::function<void(double, double)> progress;
+  std::function<void(double, double)> ensemble_progress;
+};
+
+/// One band of the ensemble: percentiles at the nominal run's recorded times.
+struct ExtensionBand {
+  std::vector<double> t_s;
+  /// [quantity][time] for x, y, z (ft, flight axes) and psi, theta, phi (deg).
+  std::array<std::vector<double>, 6> lo, median, hi;  ///< 2.5 %, 50 %, 97.5 %
+  int members = 0;
+};
+
+/// Quantity names of the band (record column names), in band order.
+inline constexpr std::array<const char*, 6> kBandQuantities = {"x_ft", "y_ft", "z_ft",
+                                                              "psi_deg", "theta_deg", "phi_deg"};
+
+struct ExtensionResult {
+  HandOffBias bias;
+  double fade_length_ft = 0.0;
+  double handoff_t_s = 0.0;
+  core::Termination captive_termination;
+  core::Termination termination;  ///< of the extension
+  std::size_t captive_points = 0;
+  std::size_t extended_points = 0;
+  /// First extended time at which the model left its data (NaN: never).
+  double first_extrapolated_t_s = std::numeric_limits<double>::quiet_NaN();
+  ExtensionBand band;
+};
+
+/// What the extension flies against: the free stream plus an interference
+/// model (null: the free stream alone), and optional parameter samples of that
+/// model for the band (empty: the band reflects the bias uncertainty only);
+/// or, if `source` is set, that aero source as it is (a tabulated model, an
+/// analytic field: anything a deck names), with the bias uncertainty only.
+struct ExtensionModel {
+  std::shared_ptr<const flowfield::FreeStreamModel> free_stream;
+  std::shared_ptr<const flowfield::InterferenceModel> interference;
+  std::vector<std::shared_ptr<const flowfield::InterferenceModel>> samples;
+  std::string description;  ///< e.g. the model file's path
+  std::shared_ptr<const core::AeroSource> source;
+};
+
+/// An extended record against a reference trajectory (e.g. the true field's).
+struct ExtensionAccuracy {
+  int compared = 0;                  ///< common times at or after t_from
+  double t_end_s = 0.0;              ///< the last common time
+  double position_error_ft = 0.0;    ///< |r - r_ref| of the cg at t_end (x, y, z)
+  double peak_attitude_error_deg = 0.0;  ///< max over t >= t_from of |d psi|, |d theta|, |d phi|
+  double peak_attitude_t_s = 0.0;
+  /// Fraction of the band's times after t_from at which the reference lies
+  /// inside the 95 % band, per quantity (kBandQuantities order) and for all
+  /// six at once; NaN without a band.
+  std::array<double, 6> band_coverage{};
+  double band_coverage_all = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Compares `extended` with `reference` at their common times (within 1e-9 s).
+/// Throws std::invalid_argument if they have no common time after t_from.
+ExtensionAccuracy CompareWithReference(const core::TrajectoryRecord& extended,
+                                       const core::TrajectoryRecord& reference, double t_from_s);
+
+/// Continues `captive` (a record with a snapshot) with `model`. `sink` gets
+/// the combined record: the captive header (deck, integrator) with the
+/// captive's auxiliary tables plus /handoff, /band and /segments, the captive
+/// points and aux rows, the extended points as they are integrated, the band
+/// rows, and Finish with the extension's snapshot; the termination's reason
+/// names both segments. Throws std::invalid_argument for a record that cannot
+/// be extended (no snapshot, no points, end time not after the hand-off).
+ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const ExtensionModel& model,
+                              core::RecordSink* sink, const ExtensionOptions& options = {});
+
+}  // namespace storesep::fitting

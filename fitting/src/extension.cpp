@@ -1,0 +1,481 @@
+// Extension of a foreshortened captive trajectory (extension.hpp, docs/extension.md).
+#include "storesep/fitting/extension.hpp"
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+#include <utility>
+
+#include "storesep/core/deck.hpp"
+#include "storesep/core/frames.hpp"
+#include "storesep/core/simulation.hpp"
+#include "storesep/core/units.hpp"
+#include "storesep/flowfield/flow_field_source.hpp"
+#include "storesep/flowfield/synthetic.hpp"
+
+namespace storesep::fitting {
+
+namespace {
+
+double At(const core::TrajectoryRecord& record, const char* column, std::size_t row) {
+  return record.column(column).at(row);
+}
+
+/// Feeds a run's points on to a sink that has already begun (the combined
+/// record), keeping the run's own Begin and Finish.
+class ContinuationSink final : public core::RecordSink {
+ public:
+  explicit ContinuationSink(core::RecordSink* out) : out_(out) {}
+  void Begin(const core::RecordHeader&) override {}
+  void Append(const core::TrajectoryPoint& point) override {
+    if (out_) out_->Append(point);
+    ++points_;
+  }
+  void Finish(const core::Termination& termination, const core::StateSnapshot& snapshot) override {
+    termination_ = termination;
+    snapshot_ = snapshot;
+  }
+  std::size_t points_ = 0;
+  core::Termination termination_;
+  core::StateSnapshot snapshot_;
+
+ private:
+  core::RecordSink* out_;
+};
+
+/// Collects an ensemble member's time series of the band quantities.
+class SeriesSink final : public core::RecordSink {
+ public:
+  void Begin(const core::RecordHeader&) override {}
+  void Append(const core::TrajectoryPoint& p) override {
+    using C = core::Column;
+    t.push_back(p[C::kT]);
+    const std::array<double, 6> v = {p[C::kX],   p[C::kY],     p[C::kZ],
+                                     p[C::kPsi], p[C::kTheta], p[C::kPhi]};
+    for (std::size_t k = 0; k < v.size(); ++k) values[k].push_back(v[k]);
+  }
+  void Finish(const core::Termination&, const core::StateSnapshot&) override {}
+  std::vector<double> t;
+  std::array<std::vector<double>, 6> values;
+};
+
+/// Linear interpolation of (t, y) at time s (held at the ends; t ascending).
+double Interpolate(const std::vector<double>& t, const std::vector<double>& y, double s) {
+  if (t.empty()) return std::numeric_limits<double>::quiet_NaN();
+  if (s <= t.front()) return y.front();
+  if (s >= t.back()) return y.back();
+  const auto it = std::upper_bound(t.begin(), t.end(), s);
+  const std::size_t j = static_cast<std::size_t>(it - t.begin());
+  const double f = (s - t[j - 1]) / (t[j] - t[j - 1]);
+  return y[j - 1] + f * (y[j] - y[j - 1]);
+}
+
+/// Percentile p in [0, 1] of sorted values, linear between order statistics.
+double Percentile(const std::vector<double>& sorted, double p) {
+  const double pos = p * static_cast<double>(sorted.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(std::floor(pos));
+  if (i + 1 >= sorted.size()) return sorted.back();
+  const double f = pos - static_cast<double>(i);
+  return sorted[i] + f * (sorted[i + 1] - sorted[i]);
+}
+
+/// A member's own noise stream: SplitMix64 of (seed, member) so that the band
+/// does not depend on the number of threads.
+std::uint64_t MemberSeed(std::uint64_t seed, int member) {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (static_cast<std::uint64_t>(member) + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+core::TrajectoryPoint PointOf(const core::TrajectoryRecord& record, std::size_t row) {
+  core::TrajectoryPoint p;
+  for (std::size_t c = 0; c < core::kNumColumns; ++c) {
+    const auto it = record.columns.find(std::string(core::kColumns[c].name));
+    p.values[c] = it == record.columns.end() ? std::numeric_limits<double>::quiet_NaN()
+                                             : it->second.at(row);
+  }
+  p.source = record.sources.at(row);
+  return p;
+}
+
+std::vector<core::AuxColumn> Columns(std::initializer_list<std::array<const char*, 3>> list) {
+  std::vector<core::AuxColumn> out;
+  for (const auto& c : list) out.push_back({c[0], c[1], c[2]});
+  return out;
+}
+
+}  // namespace
+
+core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::size_t row,
+                                     double mach) {
+  core::AeroQuery q;
+  q.t_s = At(record, "t_s", row);
+  q.mach = mach;
+  q.q_psf = At(record, "q_psf", row);
+  q.U_R_fps = At(record, "U_R_fps", row);
+  q.alpha_rad = core::DegToRad(At(record, "alpha_deg", row));
+  q.beta_rad = core::DegToRad(At(record, "beta_deg", row));
+  q.w_B_radps = core::Vec3(core::DegToRad(At(record, "p_degps", row)),
+                           core::DegToRad(At(record, "q_degps", row)),
+                           core::DegToRad(At(record, "r_degps", row)));
+  q.p_cg_P_ft = core::Vec3(At(record, "x_p_ft", row), At(record, "y_p_ft", row),
+                           At(record, "z_p_ft", row));
+  q.p_cg_F_ft =
+      core::Vec3(At(record, "x_ft", row), At(record, "y_ft", row), At(record, "z_ft", row));
+  // Euler yaw-pitch-roll relative to the pylon and flight axes (App. M, TME seq 2).
+  q.R_BP = core::Tme(core::DegToRad(At(record, "psi_p_deg", row)),
+                     core::DegToRad(At(record, "theta_p_deg", row)),
+                     core::DegToRad(At(record, "phi_p_deg", row)), core::Sequence::kEuler);
+  q.R_BF = core::Tme(core::DegToRad(At(record, "psi_deg", row)),
+                     core::DegToRad(At(record, "theta_deg", row)),
+                     core::DegToRad(At(record, "phi_deg", row)), core::Sequence::kEuler);
+  return q;
+}
+
+HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
+                                const core::AeroSource& model, int points) {
+  if (points < 2) throw std::invalid_argument("hand-off bias: at least 2 points are needed");
+  const std::vector<double>& data = captive.column("data_point");
+  std::vector<std::size_t> rows;
+  for (std::size_t i = captive.size(); i-- > 0 && static_cast<int>(rows.size()) < points;) {
+    if (data[i] == 1.0) rows.push_back(i);
+  }
+  if (rows.size() < 2) {
+    throw std::invalid_argument(fmt::format(
+        "hand-off bias: the captive record has {} measured point(s); at least 2 are needed",
+        rows.size()));
+  }
+  std::reverse(rows.begin(), rows.end());
+  std::array<std::vector<double>, 6> d;
+  for (const std::size_t row : rows) {
+    const std::array<double, 6> measured = {
+        At(captive, "CN_x", row), At(captive, "CY_x", row), At(captive, "CA_x", row),
+        At(captive, "Cl_x", row), At(captive, "Cm_x", row), At(captive, "Cn_x", row)};
+    const std::array<double, 6> m =
+        model.Evaluate(QueryAtRecordedPoint(captive, row, mach)).coefficients.ToArray();
+    for (std::size_t c = 0; c < 6; ++c) d[c].push_back(measured[c] - m[c]);
+  }
+  HandOffBias out;
+  out.points = static_cast<int>(rows.size());
+  out.t_first_s = At(captive, "t_s", rows.front());
+  out.t_last_s = At(captive, "t_s", rows.back());
+  std::array<double, 6> mean{}, sem{};
+  const double n = static_cast<double>(rows.size());
+  for (std::size_t c = 0; c < 6; ++c) {
+    for (const double v : d[c]) mean[c] += v / n;
+    double ss = 0.0;
+    for (const double v : d[c]) ss += (v - mean[c]) * (v - mean[c]);
+    sem[c] = std::sqrt(ss / (n - 1.0) / n);
+  }
+  out.bias = core::Coefficients::FromArray(mean);
+  out.sigma = core::Coefficients::FromArray(sem);
+  return out;
+}
+
+HandOffCorrectedSource::HandOffCorrectedSource(const core::AeroSource& model,
+                                               core::Coefficients bias,
+                                               core::Vec3 handoff_p_cg_F_ft, double fade_length_ft,
+                                               std::string label)
+    : model_(model),
+      bias_(bias),
+      handoff_p_cg_F_ft_(handoff_p_cg_F_ft),
+      fade_length_ft_(fade_length_ft),
+      label_(std::move(label)) {}
+
+double HandOffCorrectedSource::Weight(const core::AeroQuery& query) const {
+  if (!(fade_length_ft_ > 0.0) || std::isinf(fade_length_ft_)) return 1.0;
+  return std::exp(-(query.p_cg_F_ft - handoff_p_cg_F_ft_).norm() / fade_length_ft_);
+}
+
+core::AeroSample HandOffCorrectedSource::Evaluate(const core::AeroQuery& query) const {
+  core::AeroSample s = model_.Evaluate(query);
+  s.coefficients = s.coefficients + Weight(query) * bias_;
+  return s;
+}
+
+std::string HandOffCorrectedSource::Describe() const {
+  return fmt::format("{} + hand-off bias faded over {:.3g} ft", model_.Describe(),
+                     fade_length_ft_);
+}
+
+ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const ExtensionModel& model,
+                              core::RecordSink* sink, const ExtensionOptions& options) {
+  if (captive.size() == 0) throw std::invalid_argument("the captive record has no points");
+  if (captive.snapshot.reals.empty() && captive.snapshot.integers.empty()) {
+    throw std::invalid_argument(
+        "the captive record has no snapshot (was the run killed before it finished?)");
+  }
+  if (!model.free_stream && !model.source) {
+    throw std::invalid_argument("extension: no free-stream model and no aero source");
+  }
+  core::RunConfig config = core::ParseDeckString(captive.header.deck_text, "captive deck").config;
+  const std::size_t last = captive.size() - 1;
+  const double t_handoff = At(captive, "t_s", last);
+  const double until = std::isnan(options.until_s) ? config.termination.t_final_s : options.until_s;
+  if (!(until > t_handoff)) {
+    throw std::invalid_argument(fmt::format(
+        "extension: end time {:.4f} s is not after the hand-off at {:.4f} s", until, t_handoff));
+  }
+  config.termination.t_final_s = until;
+
+  ExtensionResult result;
+  result.handoff_t_s = t_handoff;
+  result.captive_termination = captive.termination;
+  result.captive_points = captive.size();
+  result.fade_length_ft = !std::isnan(options.fade_length_ft) ? options.fade_length_ft
+                          : config.store.length_ft > 0.0      ? config.store.length_ft
+                                                              : 10.0;
+  const double mach = config.flight.mach;
+  std::unique_ptr<flowfield::FlowFieldAeroSource> flow_field;
+  if (!model.source) {
+    flow_field = std::make_unique<flowfield::FlowFieldAeroSource>(model.free_stream,
+                                                                  model.interference, "model");
+  }
+  const core::AeroSource& nominal = model.source ? *model.source : *flow_field;
+  if (options.correct_bias) {
+    result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points);
+  }
+  const core::Vec3 handoff_F = QueryAtRecordedPoint(captive, last, mach).p_cg_F_ft;
+  const HandOffCorrectedSource corrected(nominal, result.bias.bias, handoff_F,
+                                         result.fade_length_ft);
+
+  // The combined record's header: the captive's deck and integrator, its
+  // auxiliary tables and the extension's.
+  core::RecordHeader header = captive.header;
+  header.title = captive.header.title + " + extension";
+  header.aero_source = fmt::format("until t = {:.4f} s: {}; then: {} ({})", t_handoff,
+                                   captive.header.aero_source, corrected.Describe(),
+                                   model.description);
+  header.aux_tables.clear();
+  std::vector<std::string> captive_aux;
+  for (const auto& [name, table] : captive.aux) {
+    core::AuxTableSpec spec{name, table.description, {}};
+    for (const std::string& c : table.column_names) {
+      const auto u = table.units.find(c);
+      spec.columns.push_back({c, u == table.units.end() ? "1" : u->second, ""});
+    }
+    header.aux_tables.push_back(spec);
+    captive_aux.push_back(name);
+  }
+  std::vector<core::AuxColumn> handoff_columns =
+      Columns({{"t_s", "s", "hand-off time (last captive point)"},
+               {"points", "1", "measured points the bias is estimated from"},
+               {"t_first_s", "s", "time of the first of them"},
+               {"fade_length_ft", "ft", "L_fade: bias weight exp(-d / L_fade)"}});
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back({fmt::format("bias_{}", c), "1", "measured minus model"});
+  }
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back({fmt::format("sigma_{}", c), "1", "standard error of the bias"});
+  }
+  const std::size_t handoff_table = header.aux_tables.size();
+  header.aux_tables.push_back(
+      {"handoff", "hand-off correction of the extension (docs/extension.md)", handoff_columns});
+  const std::size_t segments_table = header.aux_tables.size();
+  header.aux_tables.push_back(
+      {"segments", "segments of the combined record: 0 captive, 1 extension",
+       Columns({{"segment", "1", "0 captive (rig), 1 extension"},
+                {"t_start_s", "s", "first point"},
+                {"t_end_s", "s", "last point"},
+                {"termination", "1", "TerminationKind of the segment (docs/file-formats.md)"},
+                {"points", "1", "points of the segment"}})});
+  std::vector<core::AuxColumn> band_columns = Columns({{"t_s", "s", "time"}});
+  for (const char* q : kBandQuantities) {
+    const std::string name(q);
+    const std::string stem = name.substr(0, name.rfind('_'));
+    const std::string unit = name.substr(name.rfind('_') + 1);
+    band_columns.push_back({stem + "_p025_" + unit, unit, "2.5 % percentile of the ensemble"});
+    band_columns.push_back({stem + "_p50_" + unit, unit, "median of the ensemble"});
+    band_columns.push_back({stem + "_p975_" + unit, unit, "97.5 % percentile of the ensemble"});
+  }
+  const std::size_t band_table = header.aux_tables.size();
+  header.aux_tables.push_back(
+      {"band", "uncertainty band of the extension (95 %), ensemble percentiles", band_columns});
+
+  if (sink) {
+    sink->Begin(header);
+    for (std::size_t a = 0; a < captive_aux.size(); ++a) {
+      const core::AuxTable& table = captive.aux.at(captive_aux[a]);
+      for (std::size_t r = 0; r < table.rows; ++r) {
+        std::vector<double> row;
+        for (const std::string& c : table.column_names) row.push_back(table.columns.at(c).at(r));
+        sink->AppendAux(a, row);
+      }
+    }
+    for (std::size_t r = 0; r < captive.size(); ++r) sink->Append(PointOf(captive, r));
+    std::vector<double> row = {t_handoff, static_cast<double>(result.bias.points),
+                               result.bias.t_first_s, result.fade_length_ft};
+    for (const double b : result.bias.bias.ToArray()) row.push_back(b);
+    for (const double s : result.bias.sigma.ToArray()) row.push_back(s);
+    sink->AppendAux(handoff_table, row);
+  }
+
+  // The nominal extension, written as it goes.
+  ContinuationSink forward(sink);
+  SeriesSink nominal_series;
+  core::MultiSink both;
+  both.Add(&forward);
+  both.Add(&nominal_series);
+  core::Simulation nominal_run(config, corrected, captive.snapshot);
+  if (options.progress) nominal_run.SetProgress(options.progress);
+  const core::RunSummary summary = nominal_run.Run(&both, header, false);
+  result.termination = summary.termination;
+  result.extended_points = forward.points_;
+  result.first_extrapolated_t_s = summary.first_extrapolated_t_s;
+
+  // The ensemble: member i flies sample i of the model (cycled if there are
+  // fewer) with the bias drawn from N(b, sigma_b), from the same snapshot.
+  if (options.ensemble > 0) {
+    const int members = options.ensemble;
+    std::vector<SeriesSink> series(static_cast<std::size_t>(members));
+    std::atomic<int> next{0};
+    int done = 0;
+    std::mutex progress_mutex;
+    auto work = [&] {
+      for (int i = next++; i < members; i = next++) {
+        flowfield::GaussianNoise noise(MemberSeed(options.seed, i));
+        std::array<double, 6> b = result.bias.bias.ToArray();
+        const std::array<double, 6> s = result.bias.sigma.ToArray();
+        for (std::size_t c = 0; c < 6; ++c) b[c] += s[c] * noise.Next();
+        std::unique_ptr<flowfield::FlowFieldAeroSource> sample;
+        if (!model.samples.empty()) {
+          sample = std::make_unique<flowfield::FlowFieldAeroSource>(
+              model.free_stream,
+              model.samples[static_cast<std::size_t>(i) % model.samples.size()]);
+        }
+        const HandOffCorrectedSource member(sample ? *sample : nominal,
+                                            core::Coefficients::FromArray(b), handoff_F,
+                                            result.fade_length_ft);
+        core::Simulation run(config, member, captive.snapshot);
+        run.Run(&series[static_cast<std::size_t>(i)], header, true);
+        if (options.ensemble_progress) {
+          const std::lock_guard<std::mutex> lock(progress_mutex);
+          options.ensemble_progress(++done, members);
+        }
+      }
+    };
+    const int threads =
+        std::max(1, std::min(members, options.threads > 0
+                                          ? options.threads
+                                          : static_cast<int>(std::thread::hardware_concurrency())));
+    std::vector<std::thread> pool;
+    for (int k = 1; k < threads; ++k) pool.emplace_back(work);
+    work();
+    for (std::thread& th : pool) th.join();
+
+    ExtensionBand& band = result.band;
+    band.members = members;
+    band.t_s = nominal_series.t;
+    for (std::size_t q = 0; q < 6; ++q) {
+      band.lo[q].resize(band.t_s.size());
+      band.median[q].resize(band.t_s.size());
+      band.hi[q].resize(band.t_s.size());
+    }
+    std::vector<double> values(static_cast<std::size_t>(members));
+    for (std::size_t j = 0; j < band.t_s.size(); ++j) {
+      for (std::size_t q = 0; q < 6; ++q) {
+        for (std::size_t i = 0; i < values.size(); ++i) {
+          values[i] = Interpolate(series[i].t, series[i].values[q], band.t_s[j]);
+        }
+        std::sort(values.begin(), values.end());
+        band.lo[q][j] = Percentile(values, 0.025);
+        band.median[q][j] = Percentile(values, 0.5);
+        band.hi[q][j] = Percentile(values, 0.975);
+      }
+      if (sink) {
+        std::vector<double> row = {band.t_s[j]};
+        for (std::size_t q = 0; q < 6; ++q) {
+          row.push_back(band.lo[q][j]);
+          row.push_back(band.median[q][j]);
+          row.push_back(band.hi[q][j]);
+        }
+        sink->AppendAux(band_table, row);
+      }
+    }
+  }
+
+  if (sink) {
+    sink->AppendAux(segments_table,
+                    {0.0, At(captive, "t_s", 0), t_handoff,
+                     static_cast<double>(captive.termination.kind),
+                     static_cast<double>(captive.size())});
+    sink->AppendAux(segments_table,
+                    {1.0, t_handoff, result.termination.t_s,
+                     static_cast<double>(result.termination.kind),
+                     static_cast<double>(result.extended_points)});
+    core::Termination combined = result.termination;
+    combined.reason = fmt::format("captive: {}; extension: {}", captive.termination.reason,
+                                  result.termination.reason);
+    sink->Finish(combined, forward.snapshot_);
+  }
+  return result;
+}
+
+ExtensionAccuracy CompareWithReference(const core::TrajectoryRecord& extended,
+                                       const core::TrajectoryRecord& reference, double t_from_s) {
+  constexpr double kSameTime = 1e-9;  // s: both records on the deck's step schedule
+  const std::vector<double>& te = extended.column("t_s");
+  const std::vector<double>& tr = reference.column("t_s");
+  ExtensionAccuracy out;
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < te.size(); ++i) {
+    if (te[i] < t_from_s - kSameTime) continue;
+    while (j < tr.size() && tr[j] < te[i] - kSameTime) ++j;
+    if (j == tr.size()) break;
+    if (std::abs(tr[j] - te[i]) > kSameTime) continue;
+    ++out.compared;
+    out.t_end_s = te[i];
+    const core::Vec3 d(At(extended, "x_ft", i) - At(reference, "x_ft", j),
+                       At(extended, "y_ft", i) - At(reference, "y_ft", j),
+                       At(extended, "z_ft", i) - At(reference, "z_ft", j));
+    out.position_error_ft = d.norm();
+    for (const char* c : {"psi_deg", "theta_deg", "phi_deg"}) {
+      const double e = std::abs(At(extended, c, i) - At(reference, c, j));
+      if (e > out.peak_attitude_error_deg) {
+        out.peak_attitude_error_deg = e;
+        out.peak_attitude_t_s = te[i];
+      }
+    }
+  }
+  if (out.compared == 0) {
+    throw std::invalid_argument(
+        fmt::format("no common times of the two records at or after t = {:.4f} s", t_from_s));
+  }
+  const auto band = extended.aux.find("band");
+  out.band_coverage.fill(std::numeric_limits<double>::quiet_NaN());
+  if (band != extended.aux.end() && band->second.rows > 0) {
+    const core::AuxTable& b = band->second;
+    const std::vector<double>& tb = b.column("t_s");
+    std::array<int, 6> inside{};
+    int all = 0, n = 0;
+    for (std::size_t k = 0; k < b.rows; ++k) {
+      if (tb[k] < t_from_s - kSameTime || tb[k] > tr.back() + kSameTime) continue;
+      ++n;
+      bool every = true;
+      for (std::size_t q = 0; q < 6; ++q) {
+        const std::string name(kBandQuantities[q]);
+        const std::string stem = name.substr(0, name.rfind('_'));
+        const std::string unit = name.substr(name.rfind('_') + 1);
+        const double v = Interpolate(tr, reference.column(name), tb[k]);
+        const bool in = v >= b.column(stem + "_p025_" + unit)[k] &&
+                        v <= b.column(stem + "_p975_" + unit)[k];
+        inside[q] += in ? 1 : 0;
+        every = every && in;
+      }
+      all += every ? 1 : 0;
+    }
+    if (n > 0) {
+      for (std::size_t q = 0; q < 6; ++q) out.band_coverage[q] = static_cast<double>(inside[q]) / n;
+      out.band_coverage_all = static_cast<double>(all) / n;
+    }
+  }
+  return out;
+}
+
+}  // namespace storesep::fitting

@@ -1,0 +1,280 @@
+// Extension of a foreshortened trajectory (fitting/extension.hpp): exact
+// resumption, the hand-off bias and its fade, the combined record and the
+// ensemble band, on the virtual tunnel's analytic wing/pylon field. The
+// "captive" segments here are model-driven runs whose source calls itself
+// "rig" (with a known offset: core::OffsetAeroSource), so every expectation is
+// exact; the
+// rig proper and fitted models are exercised end to end in
+// tests/e2e/extension_cli_test.cpp.
+#include "storesep/fitting/extension.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "storesep/core/crosscheck.hpp"
+#include "storesep/core/deck.hpp"
+#include "storesep/core/simulation.hpp"
+#include "storesep/flowfield/analytic.hpp"
+#include "storesep/flowfield/flow_field_source.hpp"
+
+namespace storesep::fitting {
+namespace {
+
+using ::testing::HasSubstr;
+
+const std::string kData = STORESEP_DATA_DIR;
+
+/// The field's free stream and interference as shared models.
+struct Field {
+  std::shared_ptr<const flowfield::FreeStreamModel> free_stream;
+  std::shared_ptr<const flowfield::InterferenceModel> interference;
+};
+
+/// What the extension flies: the field itself (no parameter samples).
+ExtensionModel ModelOf(const Field& f) {
+  ExtensionModel m;
+  m.free_stream = f.free_stream;
+  m.interference = f.interference;
+  m.description = "field";
+  return m;
+}
+
+Field WingPylon() {
+  const flowfield::AnalyticFieldConfig config =
+      flowfield::LoadAnalyticFieldConfig(kData + "/flowfield/virtual_tunnel.toml");
+  return {std::make_shared<flowfield::FinnedStoreFreeStream>(config.free_stream),
+          std::shared_ptr<const flowfield::InterferenceModel>(
+              flowfield::MakeAnalyticField(config, "wing_pylon"))};
+}
+
+class ExtensionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("storesep_extension_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+    deck_ = core::LoadDecks({kData + "/decks/finned_store_2000lb.toml",
+                             kData + "/decks/wing_pylon_field.toml"});
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+
+  /// A run to t_final_s against `aero`, recorded to `name`.
+  core::TrajectoryRecord Record(const core::AeroSource& aero, double t_final_s,
+                                const std::string& name) {
+    core::Deck deck = deck_;
+    deck.config.termination.t_final_s = t_final_s;
+    // The stored deck keeps t_final = 1 s: the extension's default end time.
+    core::Simulation sim(deck.config, aero);
+    const auto writer = core::MakeHdf5RecordWriter(Path(name));
+    core::RecordHeader header;
+    header.title = name;
+    header.deck_text = deck.merged_toml;
+    sim.Run(writer.get(), header);
+    return core::ReadTrajectoryRecord(Path(name));
+  }
+
+  std::filesystem::path dir_;
+  core::Deck deck_;
+};
+
+double MaxDeviation(const core::TrajectoryRecord& a, const core::TrajectoryRecord& b,
+                    const std::string& column, double t_from) {
+  const auto& ta = a.column("t_s");
+  const auto& tb = b.column("t_s");
+  double worst = 0.0;
+  std::size_t j = 0;
+  int matched = 0;
+  for (std::size_t i = 0; i < ta.size(); ++i) {
+    if (ta[i] < t_from) continue;
+    while (j < tb.size() && tb[j] < ta[i] - 1e-12) ++j;
+    if (j == tb.size() || std::abs(tb[j] - ta[i]) > 1e-12) continue;
+    worst = std::max(worst, std::abs(a.column(column)[i] - b.column(column)[j]));
+    ++matched;
+  }
+  EXPECT_GT(matched, 10) << column;
+  return worst;
+}
+
+TEST_F(ExtensionTest, ExtendedFromItsOwnSnapshotItReproducesTheUninterruptedRun) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference, "rig");
+  const core::TrajectoryRecord full = Record(field, 1.0, "full.h5");
+  const core::TrajectoryRecord part = Record(field, 0.3, "part.h5");
+
+  ExtensionOptions options;
+  options.ensemble = 0;
+  const auto writer = core::MakeHdf5RecordWriter(Path("ext.h5"));
+  const ExtensionResult r = ExtendCaptive(part, ModelOf(f),
+                                          writer.get(), options);
+  const core::TrajectoryRecord ext = core::ReadTrajectoryRecord(Path("ext.h5"));
+  // The bias of a source against itself is nearly zero: a data point's C_x
+  // was sampled at the predicted state, the recorded state is the corrected
+  // one (Section 3.5), about 1e-11 apart in the coefficients here.
+  for (const double b : r.bias.bias.ToArray()) EXPECT_LT(std::abs(b), 1e-9);
+  for (const char* c : {"x_ft", "y_ft", "z_ft", "u_fps", "v_fps", "w_fps"}) {
+    EXPECT_LT(MaxDeviation(full, ext, c, 0.0), 1e-9) << c;
+  }
+  for (const char* c : {"psi_deg", "theta_deg", "phi_deg", "p_degps", "q_degps", "r_degps"}) {
+    EXPECT_LT(MaxDeviation(full, ext, c, 0.0), 1e-8) << c;
+  }
+  EXPECT_EQ(ext.size(), full.size());
+  EXPECT_DOUBLE_EQ(ext.column("t_s").back(), 1.0);
+}
+
+TEST_F(ExtensionTest, TheCombinedRecordIsOneTrajectoryWithBothSegments) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource rig_field(f.free_stream, f.interference, "rig");
+  const core::OffsetAeroSource rig(rig_field, {0.02, 0.0, 0.0, 0.0, -0.01, 0.0});
+  const core::TrajectoryRecord captive = Record(rig, 0.25, "captive.h5");
+  ExtensionOptions options;
+  options.ensemble = 8;
+  const auto writer = core::MakeHdf5RecordWriter(Path("ext.h5"));
+  const ExtensionResult r = ExtendCaptive(captive, ModelOf(f),
+                                          writer.get(), options);
+  const core::TrajectoryRecord ext = core::ReadTrajectoryRecord(Path("ext.h5"));
+
+  ASSERT_TRUE(ext.finished);
+  ASSERT_EQ(ext.size(), captive.size() + r.extended_points);
+  const auto& t = ext.column("t_s");
+  for (std::size_t i = 0; i < ext.size(); ++i) {
+    EXPECT_EQ(ext.sources[i], i < captive.size() ? "rig" : "extension") << i;
+    if (i > 0) {
+      EXPECT_GT(t[i], t[i - 1]) << i;
+    }
+  }
+  // The captive points are copied bit for bit: position and velocity at the
+  // hand-off are the snapshot's, continuous to round-off (exactly here).
+  for (const char* c : {"x_ft", "y_ft", "z_ft", "u_fps", "v_fps", "w_fps", "theta_deg"}) {
+    EXPECT_EQ(ext.column(c)[captive.size() - 1], captive.column(c).back()) << c;
+  }
+  EXPECT_THAT(ext.termination.reason, HasSubstr("captive: "));
+  EXPECT_THAT(ext.termination.reason, HasSubstr("; extension: "));
+  const core::AuxTable& segments = ext.aux.at("segments");
+  ASSERT_EQ(segments.rows, 2u);
+  EXPECT_EQ(segments.column("t_end_s")[0], captive.column("t_s").back());
+  EXPECT_EQ(segments.column("t_end_s")[1], t.back());
+  EXPECT_EQ(ext.aux.at("handoff").column("bias_CN")[0], r.bias.bias.CN);
+  EXPECT_EQ(ext.aux.at("band").rows, r.band.t_s.size());
+  EXPECT_EQ(ext.header.deck_text, captive.header.deck_text);
+
+  // The Hermite/CVODE cross-check of the record treats it as one trajectory.
+  const core::CrosscheckReport check = core::CrosscheckRecord(ext, Path("ext.h5"), {});
+  EXPECT_TRUE(check.within_budget) << core::FormatCrosscheckText(check);
+}
+
+TEST_F(ExtensionTest, TheHandOffBiasIsTheOffsetAndFadesWithDistance) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
+  const core::Coefficients offset{0.02, -0.01, 0.005, 0.001, -0.01, 0.004};
+  const flowfield::FlowFieldAeroSource rig_field(f.free_stream, f.interference, "rig");
+  const core::OffsetAeroSource rig(rig_field, offset);
+  const core::TrajectoryRecord captive = Record(rig, 0.25, "captive.h5");
+  const HandOffBias b = EstimateHandOffBias(captive, deck_.config.flight.mach, field, 5);
+  EXPECT_EQ(b.points, 5);
+  const auto got = b.bias.ToArray(), want = offset.ToArray();
+  for (std::size_t c = 0; c < 6; ++c) {
+    // Exact but for the predictor-corrector difference of the sampled state
+    // (see the first test).
+    EXPECT_NEAR(got[c], want[c], 1e-9) << c;
+    EXPECT_LT(b.sigma.ToArray()[c], 1e-9) << c;
+  }
+
+  // Fade: w(d) = exp(-d / L) with d the distance from the hand-off point.
+  const core::Vec3 p0(0.1, 0.2, 3.0);
+  const HandOffCorrectedSource corrected(field, offset, p0, 10.0);
+  core::AeroQuery q = QueryAtRecordedPoint(captive, captive.size() - 1, deck_.config.flight.mach);
+  q.p_cg_F_ft = p0 + core::Vec3(3.0, 0.0, 4.0);  // 5 ft away
+  const double w = std::exp(-0.5);
+  EXPECT_DOUBLE_EQ(corrected.Weight(q), w);
+  const auto c1 = corrected.Evaluate(q).coefficients.ToArray();
+  const auto c0 = field.Evaluate(q).coefficients.ToArray();
+  for (std::size_t c = 0; c < 6; ++c) EXPECT_NEAR(c1[c] - c0[c], w * want[c], 1e-15) << c;
+
+  // At the hand-off the corrected model continues the measured coefficients:
+  // the first extended data point differs from the last captive one only by
+  // the motion over one data cycle (checked against the rig source there).
+  ExtensionOptions options;
+  options.ensemble = 0;
+  const auto writer = core::MakeHdf5RecordWriter(Path("ext.h5"));
+  ExtendCaptive(captive, ModelOf(f), writer.get(), options);
+  const core::TrajectoryRecord ext = core::ReadTrajectoryRecord(Path("ext.h5"));
+  const std::size_t k = captive.size();  // first extended point
+  const core::AeroQuery qk = QueryAtRecordedPoint(ext, k, deck_.config.flight.mach);
+  const double fade = corrected.Weight(qk);  // ~1 so close to the hand-off
+  EXPECT_GT(fade, 0.95);
+  EXPECT_NEAR(ext.column("CN_x")[k], rig.Evaluate(qk).coefficients.CN, (1.0 - fade) * 0.02 + 1e-9);
+}
+
+TEST_F(ExtensionTest, TheBandWidensWithTheBiasUncertaintyAndHoldsTheNominal) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
+  // A rig whose readings scatter: the bias has a standard error.
+  class ScatteringRig final : public core::AeroSource {
+   public:
+    explicit ScatteringRig(const core::AeroSource& inner) : inner_(inner) {}
+    core::AeroSample Evaluate(const core::AeroQuery& q) const override {
+      core::AeroSample s = inner_.Evaluate(q);
+      // Deterministic "scatter" of +-0.01 in CN and Cm alternating with time.
+      const double sign = std::fmod(std::floor(q.t_s / 0.01 + 0.5), 2.0) == 0.0 ? 1.0 : -1.0;
+      s.coefficients.CN += 0.01 * sign;
+      s.coefficients.Cm += 0.01 * sign;
+      return s;
+    }
+    std::string Label() const override { return "rig"; }
+    std::string Describe() const override { return "scattering test rig"; }
+
+   private:
+    const core::AeroSource& inner_;
+  } rig(field);
+  const core::TrajectoryRecord captive = Record(rig, 0.25, "captive.h5");
+  ExtensionOptions options;
+  options.ensemble = 40;
+  options.threads = 2;
+  const ExtensionResult r =
+      ExtendCaptive(captive, ModelOf(f), nullptr, options);
+  EXPECT_GT(r.bias.sigma.CN, 1e-3);
+  const ExtensionBand& band = r.band;
+  ASSERT_FALSE(band.t_s.empty());
+  EXPECT_EQ(band.members, 40);
+  for (std::size_t q = 0; q < 6; ++q) {
+    for (std::size_t j = 0; j < band.t_s.size(); ++j) {
+      ASSERT_LE(band.lo[q][j], band.median[q][j]);
+      ASSERT_LE(band.median[q][j], band.hi[q][j]);
+    }
+  }
+  // The pitch band opens from zero width at the hand-off.
+  const std::size_t theta = 4;
+  EXPECT_LT(band.hi[theta].front() - band.lo[theta].front(),
+            0.1 * (band.hi[theta].back() - band.lo[theta].back()));
+  EXPECT_GT(band.hi[theta].back() - band.lo[theta].back(), 1e-3);
+
+  // The same seed gives the same band whatever the thread count.
+  options.threads = 1;
+  const ExtensionResult again =
+      ExtendCaptive(captive, ModelOf(f), nullptr, options);
+  EXPECT_EQ(again.band.hi[theta], band.hi[theta]);
+  EXPECT_EQ(again.band.lo[2], band.lo[2]);
+}
+
+TEST_F(ExtensionTest, ARecordThatCannotBeExtendedIsRefused) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference, "rig");
+  const core::TrajectoryRecord part = Record(field, 0.3, "part.h5");
+  ExtensionOptions options;
+  options.until_s = 0.2;
+  EXPECT_THROW(ExtendCaptive(part, ModelOf(f), nullptr, options),
+               std::invalid_argument);
+  core::TrajectoryRecord no_snapshot = part;
+  no_snapshot.snapshot = {};
+  EXPECT_THROW(ExtendCaptive(no_snapshot, ModelOf(f), nullptr, {}),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace storesep::fitting
