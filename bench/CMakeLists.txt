@@ -18,5 +18,10 @@ target_compile_definitions(storesep_bench_fitting PRIVATE STORESEP_DATA_DIR="${C
 
 # Sweeps (issue 9): trajectories per second per core, 1 -> 2 threads, integrator overhead.
 add_executable(storesep_bench_sweep bench_sweep.cpp)
-target_link_libraries(storesep_bench_sweep PRIVATE storesep::flowfield storesep::core benchmark::benchmark)
+target_link_libraries(storesep_bench_sweep PRIVATE storesep::fitting storesep::flowfield storesep::core benchmark::benchmark)
 target_compile_definitions(storesep_bench_sweep PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+
+# Integrator overhead as callgrind instruction counts (scripts/integrator-overhead.sh).
+add_executable(storesep_integrator_overhead integrator_overhead.cpp)
+target_link_libraries(storesep_integrator_overhead PRIVATE storesep::flowfield storesep::core)
+target_compile_definitions(storesep_integrator_overhead PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")

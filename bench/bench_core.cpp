@@ -1,7 +1,8 @@
 // Trajectory core throughput: 1-s trajectories of the sample finned store at
 // dt = 1 ms against the closed-form source, and the cost of one evaluation of
-// the trajectory equations (App. C-I), so that integrator overhead can be
-// stated as a ratio: trajectory time / (evaluations x cost of one evaluation).
+// the trajectory equations (App. C-I) and of the source. The integrator
+// overhead is reported in one place only, bench_sweep (its definition in
+// bench/overhead.hpp, docs/integration.md "Integrator overhead").
 #include <benchmark/benchmark.h>
 
 #include <string>

@@ -10,7 +10,11 @@ namespace storesep::core {
 
 namespace {
 
-bool AllFinite(const StateVector& v) { return v.allFinite(); }
+// x - x is 0 for a finite x and NaN for an infinite or NaN one, so the sum is
+// 0 exactly when every element is finite: one vectorised pass, where Eigen's
+// allFinite compares element by element (a fifth of the integrator's own
+// instructions per step, measured with callgrind).
+bool AllFinite(const StateVector& v) { return (v - v).sum() == 0.0; }
 
 std::vector<double> ToVector(const Coefficients& c) {
   const auto a = c.ToArray();
@@ -127,10 +131,15 @@ StepStatus AdamsMoultonIntegrator::RungeKutta(std::int64_t h_ticks) {
 
 StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
   const double h = dt();
-  const StateVector* f0 = FindDerivative(tick_);
-  const StateVector* f1 = FindDerivative(tick_ - step_ticks_);
-  const StateVector* f2 = FindDerivative(tick_ - 2 * step_ticks_);
-  const StateVector* f3 = FindDerivative(tick_ - 3 * step_ticks_);
+  // f at t, t - dt, t - 2 dt, t - 3 dt: the newest four entries, except just
+  // after STEP doubled dt (then the history holds them further apart).
+  const StateVector* f[4];
+  for (int k = 0; k < 4; ++k) {
+    const std::int64_t tick = tick_ - k * step_ticks_;
+    const Derivative& d = history_[head(history_count_, k)];
+    f[k] = k < history_count_ && d.tick == tick ? &d.f : FindDerivative(tick);
+  }
+  const StateVector *f0 = f[0], *f1 = f[1], *f2 = f[2], *f3 = f[3];
   // Broken invariant, not a user error: the start and STEP keep this history.
   if (!f0 || !f1 || !f2 || !f3) {
     throw std::logic_error("Adams-Moulton derivative history incomplete at t = " +
@@ -150,31 +159,39 @@ StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& 
   if (!AllFinite(P_integrated)) return StepStatus::kNonFinite;
   const double t = TickTime(tick);
   const bool data = tick == next_data_tick_;
-  StateVector P = P_integrated;
+  // The integrated state, or its corrected copy if a sample corrects it.
+  const StateVector* P = &P_integrated;
+  StateVector corrected;
   Coefficients C;
   bool extrapolated = extrapolated_;
   if (data || sampling_ == Sampling::kContinuous) {
-    const AeroSample s = system_->Sample(t, P);
+    const AeroSample s = system_->Sample(t, P_integrated);
     C = s.coefficients;
     extrapolated = s.extrapolated;
     // A data point's state correction (App. L: the simulated roll set to the
     // model's, "just after input processing"), before the derivative at this
     // point, so that the derivative is the corrected state's. This point is
     // pass npass_ + 1; none during the start.
-    if (data && npass_ >= kStartPasses) Correct(t, s, &P);
+    if (data && npass_ >= kStartPasses && s.roll_override_rad) {
+      corrected = P_integrated;
+      Correct(t, s, &corrected);
+      P = &corrected;
+    }
   } else {
     C = Extrapolate(tunnel_, tunnel_count_, t);  // pseudo data, Fig. 13
   }
   if (!C.AllFinite()) return StepStatus::kNonFinite;
   StateVector f;
-  system_->Derivative(t, P, C, &f);
+  system_->Derivative(t, *P, C, &f);
   if (!AllFinite(f)) return StepStatus::kNonFinite;
 
   tick_ = tick;
-  P_ = P;
+  P_ = *P;
   C_ = C;
   extrapolated_ = extrapolated;
-  history_[history_count_ % kHistory] = {tick, f};
+  Derivative& newest = history_[history_count_ % kHistory];
+  newest.tick = tick;
+  newest.f = f;
   ++history_count_;
   Push(&extrapolator_, &extrapolator_count_, tick, C);
   if (data) {

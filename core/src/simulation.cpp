@@ -200,9 +200,13 @@ bool Simulation::CheckTermination(Termination* out) const {
 }
 
 RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_first) {
-  if (header.integrator.empty()) header.integrator = IntegratorSettings(model_.config());
-  if (header.aero_source.empty()) header.aero_source = aero_.Describe();
-  if (sink) sink->Begin(header);
+  if (sink) {
+    // Only a sink reads the header: a run without one (a benchmark, a sweep's
+    // probe) formats nothing.
+    if (header.integrator.empty()) header.integrator = IntegratorSettings(model_.config());
+    if (header.aero_source.empty()) header.aero_source = aero_.Describe();
+    sink->Begin(header);
+  }
   const bool every = model_.config().integration.record_every_step;
   auto record = [&] {
     if (!sink) return;

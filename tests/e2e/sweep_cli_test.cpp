@@ -1,7 +1,8 @@
 // End-to-end tests of `storesep sweep` (issue 9): a Monte Carlo study against
-// the analytic wing/pylon field gives the same per-case results with 1
-// thread, 2 threads and 2 MPI ranks; a killed sweep resumes to the file of an
-// uninterrupted run; a malformed study fails before any case runs.
+// the analytic wing/pylon field, and one against a model fitted by `storesep
+// fit`, give the same per-case results with 1 thread, 2 threads and 2 MPI
+// ranks; a killed sweep resumes to the file of an uninterrupted run; a
+// malformed study fails before any case runs.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -19,6 +20,7 @@
 #include <thread>
 
 #include "storesep/core/sweep.hpp"
+#include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
 
 namespace {
@@ -47,10 +49,12 @@ class SweepCliTest : public ::testing::Test {
   fs::path dir_;
 };
 
-/// A Monte Carlo study in the analytic field; `extra` adds parameters.
-std::string Study(int samples, const std::string& extra = "") {
-  return "[study]\nname = \"mc\"\ndecks = [\"" + kDecks + "finned_store_2000lb.toml\", \"" + kDecks +
-         "wing_pylon_field.toml\"]\nseed = 11\nsamples = " + std::to_string(samples) + "\n" + extra +
+/// A Monte Carlo study in the analytic field (or the aero deck `aero`);
+/// `extra` adds parameters.
+std::string Study(int samples, const std::string& extra = "",
+                  const std::string& aero = kDecks + "wing_pylon_field.toml") {
+  return "[study]\nname = \"mc\"\ndecks = [\"" + kDecks + "finned_store_2000lb.toml\", \"" + aero +
+         "\"]\nseed = 11\nsamples = " + std::to_string(samples) + "\n" + extra +
          "[[parameter]]\nkey = \"ejector.forward.poly1_lb[0]\"\ndistribution = \"normal\"\n"
          "mean = 2400.0\nsd = 800.0\nmin = 0.0\n"
          "[[parameter]]\nkey = \"store.cmq_per_rad\"\ndistribution = \"uniform\"\n"
@@ -95,28 +99,52 @@ void ExpectSameCases(const std::string& a_path, const std::string& b_path) {
   }
 }
 
-TEST_F(SweepCliTest, OneThreadTwoThreadsAndTwoRanksAgree) {
-  const std::string study = Write("mc.toml", Study(200));
-  const auto one = Storesep("sweep " + study + " -o " + Path("one.h5") + " --threads 1 --json");
+/// Runs `study` with 1 thread, 2 threads and 2 MPI ranks and checks that the
+/// three result files hold the same cases (the MPI one byte for byte) and
+/// that both outcomes occur, so that agreement covers the judgment too.
+void ExpectThreadsAndRanksAgree(const std::string& study, const std::string& dir) {
+  const auto path = [&](const char* name) { return (fs::path(dir) / name).string(); };
+  const auto one = Storesep("sweep " + study + " -o " + path("one.h5") + " --threads 1 --json");
   ASSERT_EQ(one.exit_code, 0) << one.output;
   EXPECT_THAT(one.output, HasSubstr("\"cases\":200,\"run\":200,\"resumed\":0"));
-  const auto two = Storesep("sweep " + study + " -o " + Path("two.h5") + " --threads 2");
+  const auto two = Storesep("sweep " + study + " -o " + path("two.h5") + " --threads 2");
   ASSERT_EQ(two.exit_code, 0) << two.output;
   // Two ranks on loopback, one thread each (a fresh CI box runs as root).
   const auto mpi = Shell(
       std::string(STORESEP_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 2 " +
-      STORESEP_EXE + " sweep " + study + " -o " + Path("mpi.h5") + " --threads 1 --json");
+      STORESEP_EXE + " sweep " + study + " -o " + path("mpi.h5") + " --threads 1 --json");
   ASSERT_EQ(mpi.exit_code, 0) << mpi.output;
   EXPECT_THAT(mpi.output, HasSubstr("\"ranks\":2"));
-  ExpectSameCases(Path("one.h5"), Path("two.h5"));
-  ExpectSameCases(Path("one.h5"), Path("mpi.h5"));
-  EXPECT_EQ(Bytes(Path("one.h5")), Bytes(Path("mpi.h5")));
-  // Both outcomes occur, so agreement covers the judgment too.
-  const auto table = storesep::core::ReadSweepFile(Path("one.h5"));
+  ExpectSameCases(path("one.h5"), path("two.h5"));
+  ExpectSameCases(path("one.h5"), path("mpi.h5"));
+  EXPECT_EQ(Bytes(path("one.h5")), Bytes(path("mpi.h5")));
+  const auto table = storesep::core::ReadSweepFile(path("one.h5"));
   int unsafe = 0;
   for (const auto& c : table.cases) unsafe += c.safe() ? 0 : 1;
   EXPECT_GT(unsafe, 0);
   EXPECT_LT(unsafe, 200);
+}
+
+TEST_F(SweepCliTest, FittedModelOneThreadTwoThreadsAndTwoRanksAgree) {
+  // The shipped wing/pylon grid cut to zero yaw and roll and z <= 4 ft (315
+  // points, a fit of about a second), fitted without cross-validation.
+  storesep::flowfield::GridSet grid =
+      storesep::flowfield::ReadGridSet(STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5");
+  std::erase_if(grid.points, [](const storesep::flowfield::GridPoint& p) {
+    return p.dpsi_deg != 0.0 || p.dphi_deg != 0.0 || p.z_ft > 4.0;
+  });
+  storesep::flowfield::WriteGridSet(grid, Path("grid.h5"));
+  const auto fit = Storesep("fit " + Path("grid.h5") + " --freestream " STORESEP_DATA_DIR
+                            "/grids/finned_store_free_air.h5 -o " + Path("model.h5") + " --folds 0");
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  const std::string aero = Write("fitted.toml",
+                                 "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\n"
+                                 "model = \"fitted\"\nmodel_file = \"model.h5\"\n");
+  ExpectThreadsAndRanksAgree(Write("mc.toml", Study(200, "", aero)), dir_.string());
+}
+
+TEST_F(SweepCliTest, OneThreadTwoThreadsAndTwoRanksAgree) {
+  ExpectThreadsAndRanksAgree(Write("mc.toml", Study(200)), dir_.string());
 }
 
 TEST_F(SweepCliTest, KilledSweepRerunCompletesOnlyTheRest) {

@@ -95,7 +95,10 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
     Coefficients c;
   };
 
-  static int head(int count, int back) { return (count - 1 - back) % kHistory; }
+  static_assert((kHistory & (kHistory - 1)) == 0, "head() masks by kHistory - 1");
+  /// Slot of the entry `back` places before the newest (0 <= back < count):
+  /// a mask, not a signed %, since this runs several times a step.
+  static int head(int count, int back) { return (count - 1 - back) & (kHistory - 1); }
   /// IntegratedSystem::CorrectState with the whole derivative history; true if P changed.
   bool Correct(double t, const AeroSample& sample, StateVector* P);
   const StateVector* FindDerivative(std::int64_t tick) const;
