@@ -1,6 +1,7 @@
 #pragma once
-// A progress line on a terminal (stderr, only if it is one) for work longer
-// than a second (DESIGN.md section 4): "\r  <label> 0.412 of 1.000 s".
+// What every subcommand shares (DESIGN.md section 4): the exit codes, the
+// bad-input message, and a progress line on a terminal (stderr, only if it is
+// one) for work longer than a second: "\r  t = 0.412 of 1.000 s".
 #include <fmt/core.h>
 #include <unistd.h>
 
@@ -9,6 +10,16 @@
 #include <string>
 
 namespace storesep::apps {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitAbnormal = 1;  ///< the run ended abnormally (diverged, rig fault, aborted)
+inline constexpr int kExitBadInput = 2;  ///< bad input or usage
+
+/// Prints "storesep: WHAT" to stderr; returns kExitBadInput.
+inline int BadInput(const std::string& what) {
+  std::fprintf(stderr, "storesep: %s\n", what.c_str());
+  return kExitBadInput;
+}
 
 class Progress {
  public:

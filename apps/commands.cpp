@@ -13,6 +13,7 @@
 
 #include <fmt/core.h>
 
+#include "cli_support.hpp"
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
@@ -29,10 +30,6 @@ namespace storesep::apps {
 namespace {
 
 using core::Column;
-
-constexpr int kExitOk = 0;
-constexpr int kExitAbnormal = 1;
-constexpr int kExitBadInput = 2;
 
 }  // namespace
 
@@ -76,30 +73,6 @@ std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) 
 }
 
 namespace {
-
-/// A progress line on a terminal for runs longer than a second.
-class Progress {
- public:
-  Progress() : start_(std::chrono::steady_clock::now()), tty_(isatty(STDERR_FILENO) == 1) {}
-  void operator()(double t, double t_final) {
-    if (!tty_) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100)) {
-      return;
-    }
-    last_ = now;
-    shown_ = true;
-    std::fprintf(stderr, "\r  t = %.3f of %.3f s", t, t_final);
-  }
-  ~Progress() {
-    if (shown_) std::fputc('\n', stderr);
-  }
-
- private:
-  std::chrono::steady_clock::time_point start_, last_{};
-  bool tty_;
-  bool shown_ = false;
-};
 
 
 struct RunResult {
@@ -179,10 +152,7 @@ std::string SummaryJson(const RunResult& r, const std::string& h5) {
       JsonTime(r.summary.first_extrapolated_t_s), last);
 }
 
-int BadInput(const std::exception& e) {
-  std::fprintf(stderr, "storesep: %s\n", e.what());
-  return kExitBadInput;
-}
+int BadInput(const std::exception& e) { return apps::BadInput(std::string(e.what())); }
 
 }  // namespace
 

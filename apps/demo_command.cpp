@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 
+#include "cli_support.hpp"
 #include "commands.hpp"
 #include "demo_inputs.hpp"
 #include "extension_commands.hpp"

@@ -1,5 +1,6 @@
 // storesep extend and plot: wiring of fitting::ExtendCaptive and storesep::plot
 // (docs/extension.md, docs/plot.md).
+#include "cli_support.hpp"
 #include "extension_commands.hpp"
 
 #include <fmt/core.h>
@@ -12,7 +13,6 @@
 #include <stdexcept>
 
 #include "commands.hpp"
-#include "progress.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
@@ -23,15 +23,6 @@
 namespace storesep::apps {
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitAbnormal = 1;
-constexpr int kExitBadInput = 2;
-
-int BadInput(const std::string& what) {
-  std::fprintf(stderr, "storesep: %s\n", what.c_str());
-  return kExitBadInput;
-}
 
 std::string Number(double v) {
   std::string s;
@@ -128,6 +119,12 @@ int ExtendCommand(const ExtendArgs& args) {
         model.description += " (free stream only)";
       } else {
         model.interference = file.fit.model;
+        model.model_error = file.fit.model->model_error();
+        // The free-air set was read on the same balance at the same dynamic
+        // pressure as the grid: its readings scatter as the grid's do.
+        for (std::size_t c = 0; c < 6; ++c) {
+          model.free_stream_error[c] = file.fit.stats[c].noise_sigma;
+        }
         if (args.ensemble > 0) {
           for (fitting::ExpansionInterference& m :
                file.fit.model->SampleParameters(args.seed, args.ensemble)) {

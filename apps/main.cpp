@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
   extend_cmd->add_option("--seed", extend.seed, "seed of the ensemble's draws")->capture_default_str();
   extend_cmd->add_option("--handoff-points", extend.handoff_points, "measured points the hand-off bias is estimated from")
       ->capture_default_str()->check(CLI::Range(2, 1000));
-  extend_cmd->add_option("--fade-length", extend.fade_length_ft, "L_fade of the bias, ft (default: the store length)")
+  extend_cmd->add_option("--fade-length", extend.fade_length_ft, "L_fade of the bias, ft (default: the store reference length l1)")
       ->check(CLI::PositiveNumber);
   extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
   extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");

@@ -1,4 +1,5 @@
 // storesep rigd, captive and grid: wiring of storesep::rig (docs/rig.md).
+#include "cli_support.hpp"
 #include "rig_commands.hpp"
 
 #include <fmt/core.h>
@@ -13,6 +14,7 @@
 #include <stdexcept>
 
 #include "storesep/core/deck.hpp"
+#include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/rig/captive.hpp"
@@ -25,31 +27,6 @@ namespace storesep::apps {
 
 namespace {
 
-constexpr int kExitOk = 0;
-constexpr int kExitAbnormal = 1;
-constexpr int kExitBadInput = 2;
-
-int BadInput(const std::string& what) {
-  std::fprintf(stderr, "storesep: %s\n", what.c_str());
-  return kExitBadInput;
-}
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (c == '\n') {
-      out += "\\n";
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      out += fmt::format("\\u{:04x}", static_cast<unsigned>(c));
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
 
 // Signals: rigd stops its server; captive and grid ask the operator control
 // to terminate before the next move (a clean end, exit code 1).
@@ -104,29 +81,6 @@ Connection Connect(const std::string& url_text, const std::string& setup_path) {
   c.client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s));
   return c;
 }
-
-/// A progress line on a terminal for runs longer than a second.
-class Progress {
- public:
-  Progress() : start_(std::chrono::steady_clock::now()), tty_(isatty(STDERR_FILENO) == 1) {}
-  void operator()(double t, double t_final) {
-    if (!tty_) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100))
-      return;
-    last_ = now;
-    shown_ = true;
-    std::fprintf(stderr, "\r  t = %.3f of %.3f s", t, t_final);
-  }
-  ~Progress() {
-    if (shown_) std::fputc('\n', stderr);
-  }
-
- private:
-  std::chrono::steady_clock::time_point start_, last_{};
-  bool tty_;
-  bool shown_ = false;
-};
 
 }  // namespace
 
@@ -263,7 +217,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
           "{\"termination\":{\"kind\":\"aborted\",\"reason\":%s,\"t_s\":0,\"normal\":false},"
           "\"points\":0,"
           "\"record\":%s}\n",
-          JsonString(t.reason).c_str(), JsonString(args.output_h5).c_str());
+          core::JsonQuoted(t.reason).c_str(), core::JsonQuoted(args.output_h5).c_str());
     }
     return kExitAbnormal;
   }
@@ -297,14 +251,14 @@ int CaptiveCommand(const CaptiveArgs& args) {
         "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"prediction\":{\"mode\":%s,\"hits\":%lld,"
         "\"misses\":%lld},"
         "\"record\":%s,\"last\":%s}\n",
-        JsonString(core::TerminationKindName(r.termination.kind)).c_str(),
-        JsonString(r.termination.reason).c_str(), r.termination.t_s, normal ? "true" : "false",
-        r.points, static_cast<long long>(r.passes), JsonString(r.rig_name).c_str(),
+        core::JsonQuoted(core::TerminationKindName(r.termination.kind)).c_str(),
+        core::JsonQuoted(r.termination.reason).c_str(), r.termination.t_s, normal ? "true" : "false",
+        r.points, static_cast<long long>(r.passes), core::JsonQuoted(r.rig_name).c_str(),
         static_cast<long long>(r.rig_points), static_cast<long long>(r.moves),
         static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
-        JsonString(rig::PredictionModeName(conn.setup.loop.prediction.mode)).c_str(),
+        core::JsonQuoted(rig::PredictionModeName(conn.setup.loop.prediction.mode)).c_str(),
         static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
-        JsonString(args.output_h5).c_str(), last.c_str());
+        core::JsonQuoted(args.output_h5).c_str(), last.c_str());
   } else {
     std::printf(
         "%s\n  %zu trajectory points, %lld rig points (%lld moves, %lld repositions), %.1f min of "
@@ -370,10 +324,10 @@ int GridCommand(const GridArgs& args) {
     std::printf(
         "{\"complete\":%s,\"reason\":%s,\"points\":%zu,\"rig_points\":%lld,\"moves\":%lld,"
         "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"output\":%s,\"record\":%s}\n",
-        r.complete ? "true" : "false", JsonString(r.reason).c_str(), r.set.points.size(),
+        r.complete ? "true" : "false", core::JsonQuoted(r.reason).c_str(), r.set.points.size(),
         static_cast<long long>(r.rig_points), static_cast<long long>(r.moves), r.rig_time_s,
-        r.rig_time_s / 60.0, JsonString(r.set.points.empty() ? "" : args.output).c_str(),
-        JsonString(record_path).c_str());
+        r.rig_time_s / 60.0, core::JsonQuoted(r.set.points.empty() ? "" : args.output).c_str(),
+        core::JsonQuoted(record_path).c_str());
   } else {
     std::printf(
         "%s\n  %zu grid points, %lld rig points, %.1f min of tunnel time -> %s (rig "

@@ -2,6 +2,7 @@
 // sources of commands.cpp and, under mpirun, to MPI. Rank r runs every r-th
 // case not yet in the journal into its own journal file; rank 0 merges them
 // into the one result file (docs/sweep.md, "MPI").
+#include "cli_support.hpp"
 #include "sweep_commands.hpp"
 
 #include <mpi.h>
@@ -26,10 +27,6 @@
 namespace storesep::apps {
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitAbnormal = 1;
-constexpr int kExitBadInput = 2;
 
 /// The integer environment variable `name`, if set.
 int EnvInt(const char* name, int fallback) {

@@ -11,6 +11,7 @@
 #include <thread>
 #include <utility>
 
+#include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/frames.hpp"
 #include "storesep/core/simulation.hpp"
@@ -228,9 +229,12 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
   result.handoff_t_s = t_handoff;
   result.captive_termination = captive.termination;
   result.captive_points = captive.size();
+  // Default: the store's reference length l_1 (its diameter for a bomb or a
+  // tank), the scale over which the store leaves the local flow it was
+  // measured in.
   result.fade_length_ft = !std::isnan(options.fade_length_ft) ? options.fade_length_ft
-                          : config.store.length_ft > 0.0      ? config.store.length_ft
-                                                              : 10.0;
+                          : config.store.l1_ft > 0.0          ? config.store.l1_ft
+                                                              : 2.0;
   const double mach = config.flight.mach;
   std::unique_ptr<flowfield::FlowFieldAeroSource> flow_field;
   if (!model.source) {
@@ -340,17 +344,29 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     auto work = [&] {
       for (int i = next++; i < members; i = next++) {
         flowfield::GaussianNoise noise(MemberSeed(options.seed, i));
+        // How much of the hand-off difference is the model's error (to be
+        // carried) and how much the captive segment's own (the CTS's attitude
+        // to the wind, deflections: not to be carried) is unknown: each
+        // member carries a fraction lambda ~ U(0, 1) of it, plus the
+        // estimate's own scatter (docs/extension.md, "Uncertainty band").
+        const double lambda = 0.5 * (1.0 + std::erf(noise.Next() / std::sqrt(2.0)));
         std::array<double, 6> b = result.bias.bias.ToArray();
         const std::array<double, 6> s = result.bias.sigma.ToArray();
-        for (std::size_t c = 0; c < 6; ++c) b[c] += s[c] * noise.Next();
+        std::array<double, 6> model_error{};
+        for (std::size_t c = 0; c < 6; ++c) {
+          b[c] = lambda * b[c] + s[c] * noise.Next();
+          model_error[c] = std::hypot(model.model_error[c], model.free_stream_error[c]) *
+                           noise.Next();
+        }
         std::unique_ptr<flowfield::FlowFieldAeroSource> sample;
         if (!model.samples.empty()) {
           sample = std::make_unique<flowfield::FlowFieldAeroSource>(
               model.free_stream,
               model.samples[static_cast<std::size_t>(i) % model.samples.size()]);
         }
-        const HandOffCorrectedSource member(sample ? *sample : nominal,
-                                            core::Coefficients::FromArray(b), handoff_F,
+        const core::OffsetAeroSource erring(sample ? *sample : nominal,
+                                            core::Coefficients::FromArray(model_error));
+        const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
                                             result.fade_length_ft);
         core::Simulation run(config, member, captive.snapshot);
         run.Run(&series[static_cast<std::size_t>(i)], header, true);

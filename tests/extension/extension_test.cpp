@@ -201,6 +201,7 @@ TEST_F(ExtensionTest, TheHandOffBiasIsTheOffsetAndFadesWithDistance) {
   // the motion over one data cycle (checked against the rig source there).
   ExtensionOptions options;
   options.ensemble = 0;
+  options.fade_length_ft = 10.0;  // as `corrected` above
   const auto writer = core::MakeHdf5RecordWriter(Path("ext.h5"));
   ExtendCaptive(captive, ModelOf(f), writer.get(), options);
   const core::TrajectoryRecord ext = core::ReadTrajectoryRecord(Path("ext.h5"));

@@ -80,10 +80,11 @@ struct ExtensionOptions {
   double until_s = std::numeric_limits<double>::quiet_NaN();
   int handoff_points = 5;  ///< measured points the bias is estimated from
   bool correct_bias = true;
-  /// L_fade, ft; NaN: the store length (deck store.length_ft, else 10 ft).
+  /// L_fade, ft; NaN: the store's reference length (deck store.l1_ft, else 2 ft).
   double fade_length_ft = std::numeric_limits<double>::quiet_NaN();
   /// Ensemble members for the band (0: no band). Each draws the model's
-  /// parameters (if it has samples) and the bias from N(b, sigma_b).
+  /// parameters (if it has samples), carries a fraction lambda ~ U(0, 1) of
+  /// the bias and adds N(0, sigma_b).
   int ensemble = 100;
   std::uint64_t seed = 1;
   int threads = 0;  ///< 0: all cores
@@ -129,6 +130,14 @@ struct ExtensionModel {
   std::vector<std::shared_ptr<const flowfield::InterferenceModel>> samples;
   std::string description;  ///< e.g. the model file's path
   std::shared_ptr<const core::AeroSource> source;
+  /// The model's own error per coefficient (CN .. Cn), a standard deviation
+  /// beyond its parameter uncertainty (ExpansionInterference::model_error):
+  /// each member adds one draw of it, constant along its path.
+  std::array<double, 6> model_error{};
+  /// The free-stream data's own error per coefficient (a standard deviation:
+  /// a free-stream table interpolates scattered free-air readings): each
+  /// member adds one draw of it, constant along its path.
+  std::array<double, 6> free_stream_error{};
 };
 
 /// An extended record against a reference trajectory (e.g. the true field's).
