@@ -174,24 +174,37 @@ int ExtendCommand(const ExtendArgs& args) {
 }
 
 int PlotCommand(const PlotArgs& args) {
-  std::vector<plot::LabelledRecord> records;
-  try {
-    for (const std::string& path : args.records) {
-      records.push_back({std::filesystem::path(path).stem().string(),
-                         core::ReadTrajectoryRecord(path)});
-    }
-  } catch (const std::exception& e) {
-    return BadInput(e.what());
-  }
   const std::string ext = std::filesystem::path(args.output).extension().string();
   if (ext != ".svg") {
     return BadInput(fmt::format("{}: the figure is written as SVG; name it *.svg", args.output));
   }
-  const plot::Figure figure = plot::TrajectoryFigure(records, args.title);
+  // Trajectory records overlaid, or one sweep result's envelope.
+  std::vector<plot::LabelledRecord> records;
+  plot::Figure figure;
+  try {
+    for (const std::string& path : args.records) {
+      try {
+        records.push_back({std::filesystem::path(path).stem().string(),
+                           core::ReadTrajectoryRecord(path)});
+      } catch (const std::runtime_error& not_a_record) {
+        if (args.records.size() != 1) throw;
+        core::SweepTable table;
+        try {
+          table = core::ReadSweepFile(path);
+        } catch (const std::runtime_error&) {
+          throw not_a_record;
+        }
+        figure = plot::EnvelopeFigure(table, args.title);
+      }
+    }
+    if (!records.empty()) figure = plot::TrajectoryFigure(records, args.title);
+  } catch (const std::exception& e) {
+    return BadInput(e.what());
+  }
   std::ofstream out(args.output);
   out << plot::RenderSvg(figure);
   if (!out) return BadInput(fmt::format("{}: cannot write the figure", args.output));
-  std::printf("%zu record(s) -> %s\n", records.size(), args.output.c_str());
+  std::printf("%zu file(s) -> %s\n", args.records.size(), args.output.c_str());
   return kExitOk;
 }
 

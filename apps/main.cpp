@@ -124,7 +124,7 @@ int main(int argc, char** argv) {
 
   PlotArgs plot;
   auto* plot_cmd = app.add_subcommand("plot", "trajectory figure (SVG) of one or more records");
-  plot_cmd->add_option("records", plot.records, "trajectory records, overlaid")->required()->check(CLI::ExistingFile);
+  plot_cmd->add_option("records", plot.records, "trajectory records, overlaid (or one sweep result: its envelope)")->required()->check(CLI::ExistingFile);
   plot_cmd->add_option("-o,--output", plot.output, "figure to write (.svg)")->required();
   plot_cmd->add_option("--title", plot.title, "figure title");
 

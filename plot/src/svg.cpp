@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace storesep::plot {
 
@@ -85,6 +86,13 @@ void RenderPanel(const Panel& panel, double ox, double oy, double width, double 
   }
   xr.Widen();
   yr.Widen();
+  if (!panel.markers.empty()) {  // markers whole inside the frame
+    const double px = 0.05 * (xr.hi - xr.lo), py = 0.05 * (yr.hi - yr.lo);
+    xr.lo -= px;
+    xr.hi += px;
+    yr.lo -= py;
+    yr.hi += py;
+  }
   const std::vector<double> xt = NiceTicks(xr.lo, xr.hi);
   const std::vector<double> yt = NiceTicks(yr.lo, yr.hi);
   // Axes span the ticks so that the frame ends on a labelled value.
@@ -215,6 +223,10 @@ std::string RenderSvg(const Figure& figure) {
       svg += fmt::format("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"28\" height=\"10\" fill=\"{}\" "
                          "fill-opacity=\"0.25\"/>\n",
                          x, y - 5.0, e.colour);
+    } else if (e.marker == 'x') {
+      svg += fmt::format(
+          "<path d=\"M{0:.1f},{1:.1f} l6,6 m0,-6 l-6,6\" stroke=\"{2}\" stroke-width=\"1.5\"/>\n",
+          x + 11.0, y - 3.0, e.colour);
     } else if (e.marker != 0) {
       svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"3\" fill=\"{}\"/>\n", x + 14.0,
                          y, e.colour);
@@ -301,6 +313,39 @@ Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string 
       fig.legend.push_back({label + ": 95 % band", colour, false, true});
     }
   }
+  return fig;
+}
+
+Figure EnvelopeFigure(const core::SweepTable& table, std::string title) {
+  std::array<std::size_t, 2> axis{};
+  for (std::size_t k = 0; k < 2; ++k) {
+    const auto it = std::find(table.parameter_keys.begin(), table.parameter_keys.end(),
+                              table.envelope[k]);
+    if (it == table.parameter_keys.end()) {
+      throw std::invalid_argument(fmt::format("envelope key '{}' is not a parameter of the study",
+                                              table.envelope[k]));
+    }
+    axis[k] = static_cast<std::size_t>(it - table.parameter_keys.begin());
+  }
+  Markers safe{{}, {}, "#2ca02c", 'o'}, unsafe{{}, {}, "#d62728", 'x'};
+  for (const core::CaseResult& c : table.cases) {
+    Markers& m = c.safe() ? safe : unsafe;
+    m.x.push_back(c.inputs.at(axis[0]));
+    m.y.push_back(c.inputs.at(axis[1]));
+  }
+  Figure fig;
+  fig.title = title.empty() ? "release envelope" : std::move(title);
+  fig.columns = 1;
+  fig.panel_width = 640.0;
+  fig.panel_height = 440.0;
+  Panel panel;
+  panel.title = fmt::format("{} safe, {} unsafe of {} cases", safe.x.size(), unsafe.x.size(),
+                            table.cases.size());
+  panel.x_label = table.envelope[0];
+  panel.y_label = table.envelope[1];
+  panel.markers = {safe, unsafe};
+  fig.panels.push_back(std::move(panel));
+  fig.legend = {{"safe", safe.colour, false, false, 'o'}, {"unsafe", unsafe.colour, false, false, 'x'}};
   return fig;
 }
 

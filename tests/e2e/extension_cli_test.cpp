@@ -8,6 +8,7 @@
 // reference trajectories in the tunnel's true field: from release
 // (`storesep run`) and from the hand-off state (`storesep extend --aero`,
 // which isolates the extension's own error from the captive segment's).
+#include <fmt/core.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -274,6 +275,38 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     const CliResult check = Storesep("crosscheck " + ext);
     EXPECT_EQ(check.exit_code, 0) << check.output;
   }
+}
+
+// `storesep plot STUDY.h5` draws a sweep's envelope: one marker per case,
+// safe as circles, unsafe as crosses, counts in the panel title.
+TEST(PlotCli, DrawsTheReleaseEnvelopeOfASweep) {
+  const std::string dir = (std::filesystem::temp_directory_path() /
+                           ("storesep_plot_cli_" + std::to_string(::getpid())))
+                              .string();
+  std::filesystem::create_directories(dir);
+  const CliResult sweep = Storesep("sweep " + Data("studies/envelope_mach_altitude.toml") +
+                                   " --threads 2 -o " + dir + "/study.h5");
+  ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+  const CliResult plot = Storesep("plot " + dir + "/study.h5 -o " + dir + "/envelope.svg");
+  ASSERT_EQ(plot.exit_code, 0) << plot.output;
+  const std::string svg = ReadFile(dir + "/envelope.svg");
+  std::size_t circles = 0, crosses = 0;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos; at = svg.find("<circle", at + 1)) {
+    ++circles;
+  }
+  for (std::size_t at = svg.find("l6,6 m0,-6"); at != std::string::npos;
+       at = svg.find("l6,6 m0,-6", at + 1)) {
+    ++crosses;
+  }
+  // 60 cases, plus one swatch of each kind in the legend.
+  EXPECT_EQ(circles + crosses, 60u + 2u);
+  EXPECT_THAT(svg, ::testing::HasSubstr(fmt::format("{} safe, {} unsafe of 60 cases",
+                                                    circles - 1, crosses - 1)));
+  EXPECT_THAT(svg, ::testing::HasSubstr(">flight.mach<"));
+  // A file that is neither a record nor a sweep result is bad input.
+  std::ofstream(dir + "/junk.h5") << "not hdf5";
+  EXPECT_EQ(Storesep("plot " + dir + "/junk.h5 -o " + dir + "/x.svg").exit_code, 2);
+  std::filesystem::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(BothFields, ExtensionCli,

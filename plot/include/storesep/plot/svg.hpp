@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "storesep/core/record.hpp"
+#include "storesep/core/sweep.hpp"
 
 namespace storesep::plot {
 
@@ -79,5 +80,11 @@ struct LabelledRecord {
 /// where the source changes is in both parts so that the line is unbroken.
 /// A record with a /band table gets its 95 % band shaded.
 Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string title = "");
+
+/// The release-envelope figure of a sweep result (docs/sweep.md): one panel
+/// over the study's two envelope parameters, each case a marker, safe green
+/// circles, unsafe red crosses. Throws std::invalid_argument if an envelope
+/// key is not one of the study's parameters.
+Figure EnvelopeFigure(const core::SweepTable& table, std::string title = "");
 
 }  // namespace storesep::plot
