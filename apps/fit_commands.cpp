@@ -10,20 +10,16 @@
 
 #include <fmt/core.h>
 
+#include "cli_support.hpp"
 #include "storesep/core/json.hpp"
 #include "storesep/fitting/fit.hpp"
 #include "storesep/fitting/model_file.hpp"
-#include "storesep/fitting/selection.hpp"
 #include "storesep/flowfield/free_stream.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 
 namespace storesep::apps {
 
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitFailed = 1;
-constexpr int kExitBadInput = 2;
 
 /// One progress line on stderr, only on a terminal, at most ten a second.
 class FitProgress {
@@ -53,8 +49,7 @@ class FitProgress {
   std::chrono::steady_clock::time_point last_{};
 };
 
-std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a,
-                 const fitting::SelectionResult* selection) {
+std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {
   std::string s = "{\"model\":";
   core::AppendJsonString(s, a.output);
   s += ",\"family\":";
@@ -63,19 +58,23 @@ std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, cons
                    r.parameters_per_coefficient);
   core::AppendJsonNumber(s, r.fit_seconds);
   s += ",\"decay_length_ft\":";
-  core::AppendJsonNumber(s, o.decay_length_ft);
+  core::AppendJsonNumber(s, r.model->basis().decay_length_ft);
   s += ",\"regularisation\":";
-  core::AppendJsonNumber(s, o.regularisation);
-  s += fmt::format(",\"cv_folds\":{},\"selection\":", o.cv_folds);
-  if (selection == nullptr) {
+  core::AppendJsonNumber(s, r.regularisation);
+  s += fmt::format(",\"cv_folds\":{},\"basis\":", o.cv_folds);
+  core::AppendJsonString(s, r.model->Describe());
+  s += ",\"selection\":";
+  if (!r.selection.done) {
     s += "null";
   } else {
-    s += fmt::format("{{\"evaluations\":{},\"seconds\":", selection->evaluations);
-    core::AppendJsonNumber(s, selection->seconds);
+    s += fmt::format("{{\"candidates\":{},\"seconds\":", r.selection.candidates);
+    core::AppendJsonNumber(s, r.selection.seconds);
     s += ",\"score\":";
-    core::AppendJsonNumber(s, selection->best_score);
+    core::AppendJsonNumber(s, r.selection.score);
     s += ",\"termination\":";
-    core::AppendJsonString(s, selection->termination);
+    core::AppendJsonString(s, r.selection.termination);
+    s += ",\"chosen\":";
+    core::AppendJsonString(s, r.selection.chosen);
     s += "}";
   }
   s += ",\"coefficients\":{";
@@ -105,17 +104,16 @@ std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, cons
   return s;
 }
 
-std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a,
-                 const fitting::SelectionResult* selection) {
+std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {
   std::string s = fmt::format(
       "{} model -> {}\n  {} points, {} parameters per coefficient, fit {:.2f} s; decay length "
       "{:.3g} ft, regularisation {:.3g}, {}-fold cross-validation\n",
       a.family, a.output, r.points, r.parameters_per_coefficient, r.fit_seconds,
-      o.decay_length_ft, o.regularisation, o.cv_folds);
-  if (selection != nullptr)
-    s += fmt::format("  selection: {} CV fits in {:.1f} s ({}), score {:.3f}\n",
-                     selection->evaluations, selection->seconds, selection->termination,
-                     selection->best_score);
+      r.model->basis().decay_length_ft, r.regularisation, o.cv_folds);
+  if (r.selection.done)
+    s += fmt::format("  basis selection: {} candidates in {:.1f} s ({}), score {:.3f}: {}\n",
+                     r.selection.candidates, r.selection.seconds, r.selection.termination,
+                     r.selection.score, r.selection.chosen);
   s += "  coefficient   rms residual   cv rms     noise sigma   outliers\n";
   for (int c = 0; c < 6; ++c) {
     const auto& st = r.stats[c];
@@ -128,16 +126,13 @@ std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, cons
   return s;
 }
 
-int BadInput(const std::string& message) {
-  std::fprintf(stderr, "storesep: fit: %s\n", message.c_str());
-  return kExitBadInput;
-}
+int FitBadInput(const std::string& message) { return BadInput("fit: " + message); }
 
 }  // namespace
 
 int FitCommand(const FitArgs& a) {
   if (a.family != "direct-expansion")
-    return BadInput(fmt::format("unknown --family '{}'; this build fits: direct-expansion",
+    return FitBadInput(fmt::format("unknown --family '{}'; this build fits: direct-expansion",
                                 a.family));
   fitting::FitOptions options;
   options.cv_folds = a.folds;
@@ -148,17 +143,17 @@ int FitCommand(const FitArgs& a) {
   } else if (a.loss == "least_squares") {
     options.loss = fitting::Loss::kLeastSquares;
   } else {
-    return BadInput(fmt::format("--loss '{}': expected huber, cauchy or least_squares", a.loss));
+    return FitBadInput(fmt::format("--loss '{}': expected huber, cauchy or least_squares", a.loss));
   }
   if (a.time_budget_s > 0.0 && a.folds < 2)
-    return BadInput("--time-budget selects by cross-validation: it needs --folds >= 2");
+    return FitBadInput("--time-budget selects by cross-validation: it needs --folds >= 2");
   std::string why;
-  if (!options.IsValid(&why)) return BadInput(why);
+  if (!options.IsValid(&why)) return FitBadInput(why);
   flowfield::FreeStreamTableOptions table_options;
   if (a.free_stream_axes == "cruciform") {
     table_options.axes = flowfield::FreeStreamAxes::kCruciform;
   } else if (a.free_stream_axes != "alpha_beta") {
-    return BadInput(fmt::format("--free-stream-axes '{}': expected alpha_beta or cruciform",
+    return FitBadInput(fmt::format("--free-stream-axes '{}': expected alpha_beta or cruciform",
                                 a.free_stream_axes));
   }
 
@@ -198,39 +193,31 @@ int FitCommand(const FitArgs& a) {
       interference = std::move(reduction.interference);
     }
   } catch (const std::runtime_error& e) {  // GridError, HDF5 and CSV failures
-    return BadInput(e.what());
+    return FitBadInput(e.what());
   }
 
   FitProgress progress;
   options.progress = [&](double f, const std::string& stage) { progress(f, stage); };
-  fitting::SelectionResult selection;
   fitting::FitResult result;
   try {
-    if (a.time_budget_s > 0.0) {
-      progress.Phase("selection");
-      fitting::SelectionOptions so;
-      so.time_budget_s = a.time_budget_s;
-      selection = fitting::SelectHyperParameters(interference, options, so);
-      options.decay_length_ft = selection.best.decay_length_ft;
-      options.regularisation = selection.best.regularisation;
-      progress.Phase("fit");
-    }
+    // The basis selection (closed-form ridge cross-validation, NLopt over
+    // the decay length and lambda) runs by default; --time-budget is its
+    // budget.
+    if (a.time_budget_s > 0.0) options.selection_time_budget_s = a.time_budget_s;
     result = fitting::FitInterference(interference, options);
     progress.Done();
   } catch (const std::invalid_argument& e) {  // e.g. fewer points than parameters
-    return BadInput(fmt::format("'{}': {}", a.grid, e.what()));
+    return FitBadInput(fmt::format("'{}': {}", a.grid, e.what()));
   } catch (const std::runtime_error& e) {
     std::fprintf(stderr, "storesep: fit: %s\n", e.what());
-    return kExitFailed;
+    return kExitAbnormal;
   }
   try {
     fitting::WriteModelFile(a.output, result, options, free_air, table_options);
   } catch (const std::runtime_error& e) {
-    return BadInput(e.what());  // an output path that cannot be written
+    return FitBadInput(e.what());  // an output path that cannot be written
   }
-  const fitting::SelectionResult* sel = a.time_budget_s > 0.0 ? &selection : nullptr;
-  std::fputs((a.json ? Json(result, options, a, sel) : Text(result, options, a, sel)).c_str(),
-             stdout);
+  std::fputs((a.json ? Json(result, options, a) : Text(result, options, a)).c_str(), stdout);
   return kExitOk;
 }
 

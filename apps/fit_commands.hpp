@@ -15,8 +15,10 @@ struct FitArgs {
   std::string free_stream_axes = "alpha_beta";  ///< or "cruciform" (FreeStreamAxes)
   std::string loss = "huber";                   ///< huber, cauchy or least_squares
   int folds = 5;                                ///< k-fold cross-validation (0: none)
-  /// > 0: choose the decay length and regularisation by cross-validation
-  /// with NLopt within this many seconds (SelectHyperParameters) first.
+  /// > 0: the wall-clock budget of the basis selection (closed-form ridge
+  /// cross-validation over basis sizes, NLopt over decay length and
+  /// regularisation; FitOptions::selection_time_budget_s), which runs by
+  /// default with its own budget.
   double time_budget_s = 0.0;
   bool json = false;
 };

@@ -96,8 +96,8 @@ int main(int argc, char** argv) {
   fit_cmd->add_option("--loss", fit.loss, "huber, cauchy or least_squares")->capture_default_str();
   fit_cmd->add_option("--folds", fit.folds, "k of k-fold cross-validation (0: none)")->capture_default_str()
       ->check(CLI::Range(0, 50));
-  fit_cmd->add_option("--time-budget", fit.time_budget_s, "seconds for the NLopt selection of decay length "
-                      "and regularisation by cross-validation (0: none)")->check(CLI::NonNegativeNumber);
+  fit_cmd->add_option("--time-budget", fit.time_budget_s, "seconds for the selection of basis size, decay length "
+                      "and regularisation by cross-validation (default: its own, 30 s at most)")->check(CLI::NonNegativeNumber);
   fit_cmd->add_flag("--json", fit.json, "machine-readable summary on stdout");
 
   ExtendArgs extend;

@@ -17,6 +17,7 @@
 
 #include "storesep/core/units.hpp"
 #include "storesep/fitting/internal/costs.hpp"
+#include "storesep/fitting/internal/ridge_cv.hpp"
 #include "storesep/flowfield/interference.hpp"
 
 namespace storesep::fitting {
@@ -42,32 +43,76 @@ bool FitOptions::IsValid(std::string* why) const {
   if (cv_folds == 1 || cv_folds < 0)
     return no(fmt::format("cv_folds = {} must be 0 (none) or >= 2", cv_folds));
   if (max_iterations < 1) return no("max_iterations must be >= 1");
+  if (selection_folds < 2)
+    return no(fmt::format("selection_folds = {} must be >= 2", selection_folds));
+  if (!(selection_time_budget_s > 0.0))
+    return no(fmt::format("selection_time_budget_s = {} must be > 0", selection_time_budget_s));
+  if (!(station_tolerance_ft >= 0.0) || !(station_tolerance_deg >= 0.0))
+    return no("station tolerances must be >= 0");
   return true;
 }
 
+std::vector<double> Stations(std::vector<double> values, double tolerance) {
+  std::sort(values.begin(), values.end());
+  std::vector<double> out;
+  double sum = 0.0;
+  int count = 0;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (count > 0 && values[i] - values[i - 1] > tolerance) {
+      out.push_back(sum / count);
+      sum = 0.0;
+      count = 0;
+    }
+    sum += values[i];
+    ++count;
+  }
+  if (count > 0) out.push_back(sum / count);
+  return out;
+}
+
+namespace {
+
+// Stations per pose axis (kPoseAxes order): the values clustered, so that
+// a rig grid's scattered poses count as the nodes they were aimed at.
+std::array<std::vector<double>, 6> PoseStations(const flowfield::GridSet& set,
+                                                const FitOptions& options) {
+  std::array<std::vector<double>, 6> st;
+  for (int d = 0; d < 6; ++d) {
+    std::vector<double> v;
+    v.reserve(set.points.size());
+    for (const auto& g : set.points) v.push_back(flowfield::AxisValue(g, flowfield::kPoseAxes[d]));
+    st[d] = Stations(std::move(v), d < 3 ? options.station_tolerance_ft
+                                         : options.station_tolerance_deg);
+  }
+  return st;
+}
+
+}  // namespace
+
 ExpansionBasis BasisForGrid(const flowfield::GridSet& set, const FitOptions& options) {
   const flowfield::GridCoverage cov = flowfield::Coverage(set);
+  const std::array<std::vector<double>, 6> st = PoseStations(set, options);
   ExpansionBasis b;
-  auto lateral = [&](flowfield::GridAxis a, double* centre, double* scale, int* terms) {
-    const auto& ax = cov.axis(a);
+  auto lateral = [&](int d, double* centre, double* scale, int* terms) {
+    const auto& ax = cov.axis(flowfield::kPoseAxes[d]);
+    const bool swept = st[d].size() > 1;
     *centre = 0.5 * (ax.min + ax.max);
-    *scale = ax.swept() ? 0.5 * (ax.max - ax.min) : 1.0;
-    *terms = std::min<int>(options.max_xy_terms, static_cast<int>(ax.nodes.size()));
+    *scale = swept ? 0.5 * (ax.max - ax.min) : 1.0;
+    *terms = swept ? std::min<int>(options.max_xy_terms, static_cast<int>(st[d].size())) : 1;
   };
-  lateral(flowfield::GridAxis::kX, &b.x_centre_ft, &b.x_scale_ft, &b.x_terms);
-  lateral(flowfield::GridAxis::kY, &b.y_centre_ft, &b.y_scale_ft, &b.y_terms);
+  lateral(0, &b.x_centre_ft, &b.x_scale_ft, &b.x_terms);
+  lateral(1, &b.y_centre_ft, &b.y_scale_ft, &b.y_terms);
   b.decay_length_ft = options.decay_length_ft;
   b.decay_ratio = options.decay_ratio;
   b.z_terms = options.z_terms;
-  const auto& zax = cov.axis(flowfield::GridAxis::kZ);
-  b.z_origin_ft = zax.min - options.decay_length_ft;
-  if (options.z_bumps && zax.nodes.size() >= 3 &&
-      zax.nodes.size() <= static_cast<std::size_t>(ExpansionBasis::kMaxBumps)) {
+  const auto& zn = st[2];
+  b.z_origin_ft = cov.axis(flowfield::GridAxis::kZ).min - options.decay_length_ft;
+  if (options.z_bumps && zn.size() >= 3 &&
+      zn.size() <= static_cast<std::size_t>(ExpansionBasis::kMaxBumps)) {
     // As many local functions as leave the z functions no more than the z
     // stations (no direction the data cannot see), at the shallowest
     // stations, where the aircraft's local structure is; the deeper ones and
     // the tail beyond the grid are the decays'.
-    const auto& zn = zax.nodes;
     const std::size_t bumps =
         zn.size() > static_cast<std::size_t>(options.z_terms) ? zn.size() - options.z_terms : 0;
     for (std::size_t j = 0; j < bumps; ++j) {
@@ -77,18 +122,14 @@ ExpansionBasis BasisForGrid(const flowfield::GridSet& set, const FitOptions& opt
       b.bump_widths_ft.push_back(0.5 * (left + right));
     }
   }
-  const flowfield::GridAxis att[3] = {flowfield::GridAxis::kDpsi, flowfield::GridAxis::kDtheta,
-                                      flowfield::GridAxis::kDphi};
-  for (int d = 0; d < 3; ++d) {
-    const auto& ax = cov.axis(att[d]);
-    b.attitude_swept[d] = ax.swept();
-    b.attitude_scale_rad[d] =
-        ax.swept() ? core::DegToRad(0.5 * (ax.max - ax.min)) : 1.0;
-  }
-  // Squares of an axis with two nodes are not determined: linear only then.
+  // Squares of an axis with two stations are not determined: linear only then.
   bool two_node = false;
-  for (int d = 0; d < 3; ++d)
-    if (b.attitude_swept[d] && cov.axis(att[d]).nodes.size() < 3) two_node = true;
+  for (int d = 0; d < 3; ++d) {
+    const auto& ax = cov.axis(flowfield::kPoseAxes[3 + d]);
+    b.attitude_swept[d] = st[3 + d].size() > 1;
+    b.attitude_scale_rad[d] = b.attitude_swept[d] ? core::DegToRad(0.5 * (ax.max - ax.min)) : 1.0;
+    if (b.attitude_swept[d] && st[3 + d].size() < 3) two_node = true;
+  }
   b.quadratic_attitude = options.quadratic_attitude && !two_node;
   b.Validate();
   return b;
@@ -137,7 +178,7 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
     b += F.row(r).transpose() * y[r];
   }
   A = A.selfadjointView<Eigen::Lower>();
-  const double ridge = 1e-8 * std::max(1.0, A.diagonal().maxCoeff());
+  const double ridge = std::max(o.regularisation, 1e-8 * std::max(1.0, A.diagonal().maxCoeff()));
   A.diagonal() += (ridge * weights.array().square()).matrix();
   out.a = A.ldlt().solve(b);
   std::vector<double> absr;
@@ -156,8 +197,11 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   for (int r : rows)
     problem.AddResidualBlock(new internal::PointCost(F.row(r).data(), p, y[r], out.scale),
                              loss.get(), out.a.data());
+  // lambda / s^2: in data units the ridge normal equations (F'F + lambda W^2)
+  // a = F'y, as the basis selection's closed-form fits.
+  const double reg = o.regularisation / (out.scale * out.scale);
   if (o.regularisation > 0.0)
-    problem.AddResidualBlock(new internal::RegularisationCost(weights, o.regularisation), nullptr,
+    problem.AddResidualBlock(new internal::RegularisationCost(weights, reg), nullptr,
                              out.a.data());
   ceres::Solver::Options so;
   so.logging_type = ceres::SILENT;
@@ -195,8 +239,8 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
         again->AddResidualBlock(new internal::PointCost(F.row(r).data(), p, y[r], out.scale),
                                loss.get(), out.a.data());
       if (o.regularisation > 0.0)
-        again->AddResidualBlock(new internal::RegularisationCost(weights, o.regularisation),
-                               nullptr, out.a.data());
+        again->AddResidualBlock(new internal::RegularisationCost(weights, reg), nullptr,
+                                out.a.data());
       ceres::Solve(so, again.get(), &summary);
       out.report = summary.BriefReport();
       if (!summary.IsSolutionUsable())
@@ -332,12 +376,16 @@ class WaveScreen {
 
 /// `basis` with the oblique wave whose screening score is lowest, or
 /// unchanged if no wave beats the basis without one.
+/// With `always`, the best wave in place of the local z functions whatever
+/// its score (the caller compares).
 ExpansionBasis ChooseWave(const ExpansionBasis& basis,
                           const std::vector<flowfield::StorePose>& poses,
-                          const Eigen::MatrixXd& Y, const flowfield::GridCoverage& cov) {
+                          const Eigen::MatrixXd& Y, const flowfield::GridCoverage& cov,
+                          const std::array<std::vector<double>, 6>& stations,
+                          bool always = false) {
   const auto& xa = cov.axis(flowfield::GridAxis::kX);
   const auto& za = cov.axis(flowfield::GridAxis::kZ);
-  if (xa.nodes.size() < 2 || za.nodes.size() < 3) return basis;
+  if (stations[0].size() < 2 || stations[2].size() < 3) return basis;
   // The wave and the local z functions are two ways of carrying the local
   // structure near the aircraft: the wave is tried in place of the local
   // functions, and the basis with them is the one it must beat.
@@ -346,7 +394,7 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
   without_bumps.bump_widths_ft.clear();
   const WaveScreen screen(without_bumps, poses, Y);
   const double base_score =
-      basis.bump_centres_ft.empty() ? screen.base_score() : WaveScreen(basis, poses, Y).base_score();
+      always || basis.bump_centres_ft.empty() ? screen.base_score() : WaveScreen(basis, poses, Y).base_score();
   const double dx = xa.max - xa.min, zm = 0.5 * (za.min + za.max);
   // Variables: the front's x at mid-depth zm (ft), its slope dx/dz, and
   // log10 of its width (ft); bounds keep the front within half the x range
@@ -394,7 +442,7 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
   }
   // The lowest of the three: with the local functions, without them, and
   // with the wave in their place.
-  if (!(best_score < base_score && best_score < screen.base_score()))
+  if (!always && !(best_score < base_score && best_score < screen.base_score()))
     return screen.base_score() < base_score ? without_bumps : basis;
   ExpansionBasis b = without_bumps;
   b.wave = true;
@@ -403,6 +451,115 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
   b.wave_width_ft = std::pow(10.0, best[2]);
   b.Validate();
   return b;
+}
+
+// The basis selection (FitOptions::select_basis): closed-form ridge k-fold
+// CV over basis sizes, decay length and lambda (internal/ridge_cv.hpp), then
+// the oblique wave in place of the local z functions if it scores lower.
+ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& options,
+                              const std::vector<flowfield::StorePose>& poses,
+                              const Eigen::MatrixXd& Y, const flowfield::GridCoverage& coverage,
+                              const std::array<std::vector<double>, 6>& stations,
+                              double* regularisation, BasisSelectionSummary* summary) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto& zs = stations[2];
+  const int nz = static_cast<int>(zs.size());
+  // The largest basis: the options' sizes, local z functions at every
+  // station but the deepest.
+  FitOptions big = options;
+  big.z_terms = 1;
+  ExpansionBasis largest = BasisForGrid(set, big);
+  largest.z_terms = options.z_terms;
+  const ExpansionBasis start_basis = BasisForGrid(set, options);
+  const int n = static_cast<int>(poses.size());
+  internal::SelectionSpace sp;
+  sp.largest = largest;
+  sp.z_stations = nz;
+  sp.z_min_ft = coverage.axis(flowfield::GridAxis::kZ).min;
+  sp.most = {largest.x_terms, largest.y_terms, std::max(1, std::min(options.z_terms, nz - 1)),
+             largest.quadratic_attitude ? 2 : 1, !largest.bump_centres_ft.empty()};
+  sp.start = {start_basis.x_terms, start_basis.y_terms, std::min(options.z_terms, sp.most.z_terms),
+              start_basis.quadratic_attitude ? 2 : 1, !start_basis.bump_centres_ft.empty()};
+  // Decay lengths: no shorter than the mean z spacing (a shorter decay
+  // wiggles between the stations and is not seen by the data), no longer
+  // than twice the grid's depth.
+  const double depth = zs.size() > 1 ? zs.back() - zs.front() : 1.0;
+  const double spacing = zs.size() > 1 ? depth / (nz - 1) : 1.0;
+  sp.min_decay_length_ft = std::max(0.05, spacing);
+  sp.max_decay_length_ft = std::max(sp.min_decay_length_ft * 1.5, 2.0 * depth);
+  sp.start_decay_length_ft = options.decay_length_ft;
+  sp.start_regularisation = std::max(options.regularisation, sp.min_regularisation);
+  // Rows and noise scales from a small ridge fit (gross outliers left out).
+  internal::BasisSize screen_size = sp.start;
+  screen_size.z_terms = std::min(3, sp.most.z_terms);
+  screen_size.attitude = std::min(1, screen_size.attitude);
+  screen_size.bumps = false;
+  const ExpansionBasis screen_basis = internal::CutBasis(
+      internal::WithDecayLength(largest, std::clamp(options.decay_length_ft,
+                                                    sp.min_decay_length_ft,
+                                                    sp.max_decay_length_ft),
+                                sp.z_min_ft),
+      screen_size, nz);
+  std::vector<int> rows;
+  std::array<double, 6> scale{};
+  internal::ScreenRows(poses, Y, screen_basis, 1e-3, 2.0 * options.outlier_threshold_sigma, &rows,
+                       &scale);
+  internal::RidgeCv cv(poses, Y, rows, options.selection_folds, options.cv_seed, scale);
+  internal::BasisChoice choice = internal::SelectBasis(cv, sp, options);
+  ExpansionBasis basis = choice.basis;
+  double lambda = choice.regularisation;
+  double score = choice.summary.score;
+  if (options.oblique_wave && nz >= 3 && stations[0].size() >= 2) {
+    if (options.progress) options.progress(0.0, "oblique wave");
+    // The wave's own screening (ChooseWave: least-squares GCV of the basis
+    // with the local z functions, without them, and with the wave in their
+    // place) decides whether a wave is there; the k-fold score only guards
+    // the fit inside the grid (the wave may cost at most 1 % of it). Random
+    // folds of a product grid hold out points whose station the training
+    // rows still see, so they hardly tell a wave that crosses the stations
+    // from local z functions that do not; below the grid the two differ
+    // (docs/fitting.md, "Basis selection").
+    // The geometry is screened on the largest basis the options allow (the
+    // front is placed best by a basis that carries the rest of the field),
+    // then put on the chosen one.
+    const ExpansionBasis screened = n > start_basis.NumFeatures()
+                                        ? ChooseWave(start_basis, poses, Y, coverage, stations)
+                                        : start_basis;
+    ExpansionBasis wave = basis;
+    wave.bump_centres_ft.clear();
+    wave.bump_widths_ft.clear();
+    wave.wave = screened.wave;
+    wave.wave_x_ft = screened.wave_x_ft;
+    wave.wave_slope = screened.wave_slope;
+    wave.wave_width_ft = screened.wave_width_ft;
+    if (wave.wave && wave.NumFeatures() * 2 < cv.used_points()) {
+      cv.SetBasis(wave);
+      const Eigen::VectorXd w = wave.SmoothnessWeights();
+      double wave_score = std::numeric_limits<double>::infinity(), wave_lambda = lambda;
+      for (double f : {1.0, 0.1, 10.0}) {
+        const double lam = std::max(lambda * f, sp.min_regularisation);
+        const double s = cv.Score({}, w, lam);
+        ++choice.summary.candidates;
+        if (s < wave_score) wave_score = s, wave_lambda = lam;
+      }
+      if (wave_score <= 1.01 * score) {
+        score = wave_score;
+        basis = wave;
+        choice.regularisation = wave_lambda;
+      }
+      lambda = choice.regularisation;
+      if (basis.wave)
+        choice.summary.chosen += fmt::format(
+            "; oblique wave at x = {:.3g} {:+.3g} z ft, width {:.3g} ft in place of the local z "
+            "functions: {} functions",
+            basis.wave_x_ft, basis.wave_slope, basis.wave_width_ft, basis.NumFeatures());
+    }
+  }
+  *regularisation = lambda;
+  *summary = choice.summary;
+  summary->score = score;
+  summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return basis;
 }
 
 }  // namespace
@@ -430,9 +587,17 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     const auto c = set.points[i].coefficients.ToArray();
     for (int k = 0; k < 6; ++k) Y(i, k) = c[k];
   }
-  if (options.oblique_wave && n > basis.NumFeatures()) {
+  const flowfield::GridCoverage coverage = flowfield::Coverage(set);
+  const std::array<std::vector<double>, 6> stations = PoseStations(set, options);
+  FitOptions fo = options;  // with the chosen regularisation
+  BasisSelectionSummary selection;
+  if (options.select_basis) {
+    if (options.progress) options.progress(0.0, "basis selection");
+    basis = SelectBasisFor(set, options, poses, Y, coverage, stations, &fo.regularisation,
+                           &selection);
+  } else if (options.oblique_wave && n > basis.NumFeatures()) {
     if (options.progress) options.progress(0.0, "oblique wave");
-    basis = ChooseWave(basis, poses, Y, flowfield::Coverage(set));
+    basis = ChooseWave(basis, poses, Y, coverage, stations);
   }
   const int p = basis.NumFeatures();
   RowMatrix F(n, p);
@@ -455,6 +620,8 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   FitResult result;
   result.points = n;
   result.parameters_per_coefficient = p;
+  result.regularisation = fo.regularisation;
+  result.selection = selection;
   std::array<Eigen::VectorXd, 6> params;
   std::array<Eigen::MatrixXd, 6> covs;
   std::array<std::vector<char>, 6> outlier;
@@ -469,7 +636,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   for (int c = 0; c < 6; ++c) {
     report(c, core::kCoefficientNames[c]);
     const Eigen::VectorXd y = Y.col(c);
-    SingleFit f = FitOne(F, y, all, w, options, options.compute_covariance);
+    SingleFit f = FitOne(F, y, all, w, fo, options.compute_covariance);
     params[c] = f.a;
     full[c].a = f.a;
     full[c].scale = f.scale;
@@ -517,7 +684,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
         kept.reserve(train.size());
         for (int r : train)
           if (!outlier[c][r]) kept.push_back(r);
-        const SingleFit f = FitOne(F, y, kept, w, options, false, &full[c]);
+        const SingleFit f = FitOne(F, y, kept, w, fo, false, &full[c]);
         for (int r : test) {
           if (outlier[c][r]) continue;
           const double e = y[r] - F.row(r).dot(f.a);

@@ -60,6 +60,8 @@ class File {
   }
   void Scalar(const std::string& name, double v) { Write(name, &v, 1); }
 
+  /// True if the dataset exists (its group must).
+  bool Has(const std::string& name) const { return H5Lexists(id_, name.c_str(), H5P_DEFAULT) > 0; }
   std::vector<double> Read(const std::string& name, hsize_t* rows = nullptr,
                            hsize_t* cols = nullptr) const {
     if (H5Lexists(id_, name.c_str(), H5P_DEFAULT) <= 0) Fail("finding dataset " + name);
@@ -228,7 +230,12 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
            double(o.quadratic_attitude), double(o.z_bumps), o.regularisation,
            double(static_cast<int>(o.loss)), o.huber_delta, o.outlier_threshold_sigma,
            double(o.cv_folds), double(o.cv_seed), double(o.compute_covariance),
-           double(o.max_iterations), double(o.oblique_wave)});
+           double(o.max_iterations), double(o.oblique_wave), double(o.select_basis),
+           double(o.selection_folds), o.selection_time_budget_s, o.station_tolerance_ft,
+           o.station_tolerance_deg});
+  // What the fit used: lambda (chosen with select_basis) and the selection.
+  f.Write("hyper/chosen", {r.regularisation, double(r.selection.done), r.selection.score,
+                           double(r.selection.candidates), r.selection.seconds});
   f.Write("coverage/min", std::vector<double>(m.coverage().min.begin(), m.coverage().min.end()));
   f.Write("coverage/max", std::vector<double>(m.coverage().max.begin(), m.coverage().max.end()));
   f.Scalar("coverage/points", double(r.points));
@@ -284,7 +291,8 @@ ModelFile ReadModelFile(const std::string& path) {
     f.Fail(std::string("checking basis (") + e.what() + ")");
   }
   const auto h = f.Read("hyper/options");
-  if (h.size() != 15) f.Fail("reading hyper/options (wrong size)");
+  // 15 values in files written before the basis selection, 20 since.
+  if (h.size() != 15 && h.size() != 20) f.Fail("reading hyper/options (wrong size)");
   FitOptions& o = file.options;
   o.decay_length_ft = h[0], o.decay_ratio = h[1], o.z_terms = int(h[2]);
   o.max_xy_terms = int(h[3]), o.quadratic_attitude = h[4] != 0, o.z_bumps = h[5] != 0;
@@ -293,6 +301,13 @@ ModelFile ReadModelFile(const std::string& path) {
   o.cv_seed = static_cast<std::uint64_t>(h[11]);
   o.compute_covariance = h[12] != 0, o.max_iterations = int(h[13]);
   o.oblique_wave = h[14] != 0;
+  if (h.size() == 20) {
+    o.select_basis = h[15] != 0, o.selection_folds = int(h[16]);
+    o.selection_time_budget_s = h[17], o.station_tolerance_ft = h[18];
+    o.station_tolerance_deg = h[19];
+  } else {
+    o.select_basis = false;
+  }
   PoseBox box;
   const auto mn = f.Read("coverage/min"), mx = f.Read("coverage/max");
   if (mn.size() != 6 || mx.size() != 6) f.Fail("reading coverage (wrong sizes)");
@@ -332,6 +347,16 @@ ModelFile ReadModelFile(const std::string& path) {
     f.Fail(std::string("checking statistics (") + e.what() + ")");
   }
   r.parameters_per_coefficient = b.NumFeatures();
+  r.regularisation = o.regularisation;
+  if (f.Has("hyper/chosen")) {
+    const auto ch = f.Read("hyper/chosen");
+    if (ch.size() != 5) f.Fail("reading hyper/chosen (wrong size)");
+    r.regularisation = ch[0];
+    r.selection.done = ch[1] != 0;
+    r.selection.score = ch[2];
+    r.selection.candidates = int(ch[3]);
+    r.selection.seconds = ch[4];
+  }
   r.termination = "read from " + path;
   file.free_air = ReadFreeAir(f, path, &file.free_stream_options);
   file.free_stream = std::make_shared<flowfield::FreeStreamTable>(flowfield::FreeStreamTable::FromFreeAir(

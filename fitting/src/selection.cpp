@@ -37,6 +37,9 @@ SelectionResult SelectHyperParameters(const flowfield::GridSet& set, const FitOp
   };
   FitOptions trial = base;
   trial.compute_covariance = false;
+  // The search is over L and lambda of the base's basis, by robust Ceres
+  // fits: the closed-form basis selection is not run under it.
+  trial.select_basis = false;
   // The search reports its own progress (fraction of the time budget).
   trial.progress = nullptr;
   auto report = [&](int evaluations, double best) {

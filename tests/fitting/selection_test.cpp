@@ -31,6 +31,7 @@ TEST(SelectionTest, BobyqaLowersTheCrossValidatedErrorWithinTheBudget) {
   base.regularisation = 10.0;
   base.z_terms = 3;
   base.compute_covariance = false;
+  base.select_basis = false;  // this search is the Ceres one, on a fixed basis
   SelectionOptions so;
   so.time_budget_s = 10.0;
   so.max_evaluations = 25;

@@ -26,12 +26,19 @@ enum class Loss {
 
 struct FitOptions {
   /// Shortest z decay length L of the basis, ft (> 0). The others are L r^k.
+  /// With select_basis, the start of the search.
   double decay_length_ft = 0.5;
   double decay_ratio = 2.0;  ///< r > 1
-  int z_terms = 4;           ///< number of z decays
-  int max_xy_terms = 3;      ///< powers per lateral axis (limited by its node count)
+  /// Number of z decays; with select_basis, the most tried.
+  int z_terms = 5;
+  /// Powers per lateral axis (limited by its node count); with select_basis,
+  /// the most tried.
+  int max_xy_terms = 3;
+  /// Squares and products of the attitude angles; with select_basis, allowed
+  /// (the selection may drop them, or every attitude term).
   bool quadratic_attitude = true;
-  /// Local Gaussian z functions at the grid's z stations (ExpansionBasis).
+  /// Local Gaussian z functions at the grid's z stations (ExpansionBasis);
+  /// with select_basis, allowed.
   bool z_bumps = true;
   /// Try an oblique wave (ExpansionBasis::wave): its front position, slope
   /// and width are chosen by minimising the generalised cross-validation
@@ -40,9 +47,12 @@ struct FitOptions {
   /// if it lowers that error below the basis without it. Needs x at >= 2
   /// and z at >= 3 nodes.
   bool oblique_wave = true;
-  /// Smoothness regularisation: lambda sum_m (w_m a_m)^2 added to the
-  /// objective sum_i rho((r_i / s)^2), s the noise scale, w_m
-  /// ExpansionBasis::SmoothnessWeights(). Dimensionless, >= 0.
+  /// Smoothness regularisation: (lambda / s^2) sum_m (w_m a_m)^2 added to the
+  /// objective sum_i rho(r_i / s), s the noise scale, w_m
+  /// ExpansionBasis::SmoothnessWeights(): for least squares the ridge
+  /// normal equations (F'F + lambda W^2) a = F'y, whatever the
+  /// coefficient's scale (lambda counts like points with unit features).
+  /// >= 0. With select_basis, the start of the search.
   double regularisation = 1e-3;
   Loss loss = Loss::kHuber;
   /// Huber / Cauchy scale in units of the noise scale s (1.345: 95 %
@@ -55,6 +65,26 @@ struct FitOptions {
   std::uint64_t cv_seed = 1;
   bool compute_covariance = true;
   int max_iterations = 50;  ///< Ceres max_num_iterations per solve
+  /// Basis selection (docs/fitting.md, "Basis selection"): before the robust
+  /// fit, the basis size (z decays, x and y powers, attitude terms none /
+  /// linear / quadratic, local z functions, oblique wave), the decay length
+  /// and lambda are chosen by minimising the k-fold (selection_folds)
+  /// cross-validated error of closed-form ridge fits: a greedy search over
+  /// the sizes and NLopt LN_BOBYQA over (log10 L, log10 lambda), with L no
+  /// shorter than the grid's mean z spacing. The options above are then the
+  /// largest basis tried and the start of the search.
+  bool select_basis = true;
+  int selection_folds = 5;  ///< >= 2
+  /// Wall-clock budget of the selection, s (> 0); the best basis so far is
+  /// kept when it runs out.
+  double selection_time_budget_s = 30.0;
+  /// Poses of a rig grid are not exactly on its nodes (sting deflections,
+  /// positioning scatter): values of one pose axis closer than this to
+  /// their neighbours form one station (ft for x, y, z; deg for the
+  /// attitude angles). An axis with one station is not swept: no basis
+  /// functions of it.
+  double station_tolerance_ft = 0.1;
+  double station_tolerance_deg = 0.5;
   /// Called (if set) as the fit goes: the fraction of the work done, in
   /// [0, 1], and what it is doing ("CN", "cross-validation fold 2 of 5", ...).
   /// Not written to model files.
@@ -83,6 +113,17 @@ struct Outlier {
   double residual_sigmas = 0.0;  ///< residual / noise_sigma
 };
 
+/// What the basis selection (FitOptions::select_basis) did.
+struct BasisSelectionSummary {
+  bool done = false;
+  /// Mean over the six coefficients of the selection's CV RMS / noise scale.
+  double score = 0.0;
+  int candidates = 0;  ///< (basis, L, lambda) combinations scored
+  double seconds = 0.0;
+  std::string termination;  ///< "converged", "time budget", ...
+  std::string chosen;       ///< the chosen basis in words
+};
+
 struct FitResult {
   std::shared_ptr<const ExpansionInterference> model;
   std::array<CoefficientStats, 6> stats;  ///< CN, CY, CA, Cl, Cm, Cn
@@ -91,10 +132,20 @@ struct FitResult {
   int parameters_per_coefficient = 0;
   double fit_seconds = 0.0;
   std::string termination;  ///< Ceres's brief report of the last solve, per coefficient
+  /// The regularisation weight lambda the model was fitted with (the chosen
+  /// one with select_basis; the decay length is the basis's).
+  double regularisation = 0.0;
+  BasisSelectionSummary selection;
 };
 
-/// The basis a grid's coverage calls for (centres, scales, swept axes).
+/// The basis a grid's coverage calls for (centres, scales, swept axes; the
+/// stations of each axis are its values clustered with the options' station
+/// tolerances), at the options' sizes, without the oblique wave.
 ExpansionBasis BasisForGrid(const flowfield::GridSet& interference, const FitOptions& options);
+
+/// Stations of one axis: `values` sorted and split wherever two neighbours
+/// differ by more than `tolerance`; each station is its members' mean.
+std::vector<double> Stations(std::vector<double> values, double tolerance);
 
 /// Fits an interference set (content = interference, pylon axes). Throws
 /// std::invalid_argument for invalid options, a set of total coefficients or
