@@ -3,6 +3,8 @@
 // ("Trajectory records (HDF5)"); keep the two in agreement.
 #include "storesep/core/record.hpp"
 
+#include "storesep/core/hdf5_util.hpp"
+
 #include <fmt/format.h>
 #include <hdf5.h>
 
@@ -37,42 +39,9 @@ constexpr hsize_t kChunkPoints = 512;
 // --------------------------------------------------------------------------
 // HDF5 wrapper: RAII handles, checked calls, error messages that name the file.
 
-/// Turns HDF5's automatic error-stack printing off for the lifetime of the
-/// guard and restores whatever was set before, so that storesep's own messages
-/// (which carry the HDF5 detail) are the only output and other users of the
-/// library in the process keep their settings.
-class QuietHdf5Errors {
- public:
-  QuietHdf5Errors() {
-    saved_ok_ = H5Eget_auto2(H5E_DEFAULT, &saved_func_, &saved_data_) >= 0;
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5Errors() {
-    if (saved_ok_) H5Eset_auto2(H5E_DEFAULT, saved_func_, saved_data_);
-  }
-  QuietHdf5Errors(const QuietHdf5Errors&) = delete;
-  QuietHdf5Errors& operator=(const QuietHdf5Errors&) = delete;
-
- private:
-  H5E_auto2_t saved_func_ = nullptr;
-  void* saved_data_ = nullptr;
-  bool saved_ok_ = false;
-};
-
-/// The most specific message on HDF5's error stack (where the library detected
-/// the problem, e.g. "unable to open file: ... errno = 2"), then clears the stack.
-std::string TakeHdf5ErrorDetail() {
-  std::string detail;
-  auto walk = [](unsigned n, const H5E_error2_t* err, void* data) -> herr_t {
-    if (n == 0 && err != nullptr && err->desc != nullptr) {
-      *static_cast<std::string*>(data) = err->desc;
-    }
-    return 0;
-  };
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, walk, &detail);
-  H5Eclear2(H5E_DEFAULT);
-  return detail;
-}
+using hdf5::Handle;
+using hdf5::QuietHdf5Errors;
+using hdf5::TakeHdf5ErrorDetail;
 
 [[noreturn]] void ThrowHdf5(const std::string& path, std::string_view operation) {
   const std::string detail = TakeHdf5ErrorDetail();
@@ -87,42 +56,13 @@ T Check(T result, const std::string& path, std::string_view operation) {
   return result;
 }
 
-/// Owns one HDF5 identifier (file, group, dataset, attribute, dataspace,
-/// datatype or property list) and closes it with the matching H5*close.
-/// Close() checks the result; the destructor cannot throw and only closes.
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle() = default;
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  ~Handle() {
-    if (id_ >= 0) closer_(id_);
-  }
-  Handle(Handle&& other) noexcept : id_(other.id_), closer_(other.closer_) { other.id_ = -1; }
-  Handle& operator=(Handle&& other) noexcept {
-    if (this != &other) {
-      if (id_ >= 0) closer_(id_);
-      id_ = other.id_;
-      closer_ = other.closer_;
-      other.id_ = -1;
-    }
-    return *this;
-  }
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-
-  hid_t get() const { return id_; }
-  void Close(const std::string& path, std::string_view operation) {
-    if (id_ < 0) return;
-    const hid_t id = id_;
-    id_ = -1;
-    Check(closer_(id), path, operation);
-  }
-
- private:
-  hid_t id_ = -1;
-  Closer closer_ = nullptr;
-};
+/// Closes `handle` now and checks the result (the destructor only closes).
+void Close(Handle& handle, const std::string& path, std::string_view operation) {
+  const hdf5::Checker check(path, "writing", [&](const std::string& message) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, message));
+  });
+  handle.Close(check, operation);
+}
 
 Handle MakeFile(hid_t id, const std::string& path, std::string_view op) {
   return {Check(id, path, op), H5Fclose};
@@ -194,7 +134,7 @@ void WriteStringAttribute(hid_t object, const std::string& name, const std::stri
       op);
   const char* text = value.c_str();
   Check(H5Awrite(attr.get(), type.get(), &text), path, op);
-  attr.Close(path, op);
+  Close(attr, path, op);
 }
 
 void WriteInt64Attribute(hid_t object, const std::string& name, std::int64_t value,
@@ -205,7 +145,7 @@ void WriteInt64Attribute(hid_t object, const std::string& name, std::int64_t val
       H5Acreate2(object, name.c_str(), H5T_STD_I64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
       op);
   Check(H5Awrite(attr.get(), H5T_NATIVE_INT64, &value), path, op);
-  attr.Close(path, op);
+  Close(attr, path, op);
 }
 
 void WriteDoubleAttribute(hid_t object, const std::string& name, double value,
@@ -216,7 +156,7 @@ void WriteDoubleAttribute(hid_t object, const std::string& name, double value,
       H5Acreate2(object, name.c_str(), H5T_IEEE_F64LE, space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
       op);
   Check(H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value), path, op);
-  attr.Close(path, op);
+  Close(attr, path, op);
 }
 
 /// Group creation properties that keep links and attributes in creation order,
@@ -572,15 +512,15 @@ class Hdf5RecordWriter final : public RecordSink {
     state_ = State::kFinished;
     // SWMR write mode cannot create objects, so close (which flushes and clears
     // the SWMR flags) and reopen in ordinary read-write mode for the summary.
-    for (Handle& dataset : columns_) dataset.Close(path_, "closing a /points dataset");
-    source_.Close(path_, "closing /points/source");
+    for (Handle& dataset : columns_) Close(dataset, path_, "closing a /points dataset");
+    Close(source_, path_, "closing /points/source");
     for (AuxWriter& aux : aux_) {
-      for (Handle& dataset : aux.columns) dataset.Close(path_, "closing an auxiliary dataset");
-      aux.row.Close(path_, "closing an auxiliary dataset");
+      for (Handle& dataset : aux.columns) Close(dataset, path_, "closing an auxiliary dataset");
+      Close(aux.row, path_, "closing an auxiliary dataset");
     }
-    source_type_.Close(path_, "closing the source label type");
-    element_space_.Close(path_, "closing a dataspace");
-    file_.Close(path_, "closing the file after the last point");
+    Close(source_type_, path_, "closing the source label type");
+    Close(element_space_, path_, "closing a dataspace");
+    Close(file_, path_, "closing the file after the last point");
 
     Handle fapl = LatestFormatAccess(path_);
     file_ = MakeFile(H5Fopen(path_.c_str(), H5F_ACC_RDWR, fapl.get()), path_,
@@ -593,7 +533,7 @@ class Hdf5RecordWriter final : public RecordSink {
     WriteSnapshot(snapshot);
     // Last, so that `finished` promises everything above is in the file.
     WriteInt64Attribute(root, "finished", 1, path_, "/");
-    file_.Close(path_, "closing the finished file");
+    Close(file_, path_, "closing the finished file");
   }
 
  private:
@@ -609,7 +549,7 @@ class Hdf5RecordWriter final : public RecordSink {
                                  path_, op);
     const char* text = deck_text.c_str();
     Check(H5Dwrite(dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &text), path_, op);
-    dataset.Close(path_, op);
+    Close(dataset, path_, op);
   }
 
   void WriteIntegrator(const std::vector<std::pair<std::string, std::string>>& settings) {
@@ -630,7 +570,7 @@ class Hdf5RecordWriter final : public RecordSink {
       }
       WriteStringAttribute(group.get(), key, value, path_, "/integrator");
     }
-    group.Close(path_, "closing /integrator");
+    Close(group, path_, "closing /integrator");
   }
 
   void CreatePointDatasets() {
@@ -664,7 +604,7 @@ class Hdf5RecordWriter final : public RecordSink {
     WriteStringAttribute(source_.get(), "description",
                          "where the point's coefficients came from: model, rig, extension, ...",
                          path_, "/points/source");
-    group.Close(path_, "closing /points");
+    Close(group, path_, "closing /points");
 
     const hsize_t one = 1;
     element_space_ = MakeSpace(H5Screate_simple(1, &one, nullptr), path_, "creating a dataspace");
@@ -731,7 +671,7 @@ class Hdf5RecordWriter final : public RecordSink {
       }
       aux.row = create("row", "1", "1-based row number, written last: 0 (the fill value) marks "
                                    "a row that was not completed");
-      group.Close(path_, "closing " + where);
+      Close(group, path_, "closing " + where);
       aux_.push_back(std::move(aux));
     }
   }
@@ -786,7 +726,7 @@ class Hdf5RecordWriter final : public RecordSink {
                        values.data()),
               path_, op);
       }
-      dataset.Close(path_, op);
+      Close(dataset, path_, op);
     }
     for (const auto& [name, value] : snapshot.integers) {
       RequirePlainName(name, path_, "snapshot integer");
@@ -801,7 +741,7 @@ class Hdf5RecordWriter final : public RecordSink {
       }
       WriteStringAttribute(group.get(), name, value, path_, "/snapshot");
     }
-    group.Close(path_, "closing /snapshot");
+    Close(group, path_, "closing /snapshot");
   }
 
   std::string path_;
@@ -1194,7 +1134,7 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
       }
     }
   }
-  file.Close(path, "closing the file");
+  Close(file, path, "closing the file");
   return record;
 }
 

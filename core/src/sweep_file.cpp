@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <map>
 
+#include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/sweep.hpp"
 #include "storesep/core/version.hpp"
 
@@ -18,43 +19,25 @@ namespace {
 constexpr const char* kFormatName = "storesep-sweep";
 constexpr std::int64_t kFormatVersion = 1;
 
-/// HDF5's error printing off for the guard's lifetime, restored after.
-class QuietErrors {
+using QuietErrors = hdf5::QuietHdf5Errors;
+
+[[noreturn]] void Fail(const std::string& path, std::string_view what) {
+  const std::string detail = hdf5::TakeHdf5ErrorDetail();
+  throw std::runtime_error(fmt::format("sweep file '{}': {} failed{}{}", path, what,
+                                       detail.empty() ? "" : ": HDF5 says ", detail));
+}
+
+/// One HDF5 identifier, closed with its H5*close; checked when made.
+class Id : public hdf5::Handle {
  public:
-  QuietErrors() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  Id(hid_t id, Closer close, const std::string& path, std::string_view what)
+      : Handle(id, close) {
+    if (id < 0) Fail(path, what);
   }
-  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietErrors(const QuietErrors&) = delete;
-  QuietErrors& operator=(const QuietErrors&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
-
-/// One HDF5 identifier, closed with its H5*close; every id is checked when made.
-class Id {
- public:
-  Id(hid_t id, herr_t (*close)(hid_t), const std::string& path, std::string_view what)
-      : id_(id), close_(close) {
-    if (id_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': {} failed", path, what));
-  }
-  ~Id() {
-    if (id_ >= 0) close_(id_);
-  }
-  Id(const Id&) = delete;
-  Id& operator=(const Id&) = delete;
-  hid_t get() const { return id_; }
-
- private:
-  hid_t id_;
-  herr_t (*close_)(hid_t);
 };
 
 void Check(herr_t status, const std::string& path, std::string_view what) {
-  if (status < 0) throw std::runtime_error(fmt::format("sweep file '{}': {} failed", path, what));
+  if (status < 0) Fail(path, what);
 }
 
 class FileWriter {

@@ -15,9 +15,11 @@
 #include <numeric>
 #include <sstream>
 
-#include "hdf5_util.hpp"
+#include "storesep/core/hdf5_util.hpp"
 
 namespace storesep::flowfield {
+
+namespace internal = core::hdf5;
 
 namespace {
 

@@ -1,7 +1,8 @@
 #pragma once
-// Internal HDF5 helpers of storesep::flowfield, in the style of core's record
-// writer (core/src/record.cpp): RAII handles, every call checked, error messages
-// that name the file, HDF5's own error printing off while we call it. Not API.
+// The HDF5 helpers every storesep file format uses (trajectory records, sweep
+// results, grid sets): RAII handles, every call checked, error messages that
+// name the file and carry HDF5's own detail, HDF5's error printing off while
+// we call it. For the libraries' file code, not a user API.
 #include <fmt/format.h>
 #include <hdf5.h>
 
@@ -13,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-namespace storesep::flowfield::internal {
+namespace storesep::core::hdf5 {
 
 /// Turns HDF5's automatic error-stack printing off for the guard's lifetime and
 /// restores the previous setting.
@@ -239,4 +240,4 @@ inline double ReadDoubleAttribute(hid_t object, const std::string& name, const C
   return value;
 }
 
-}  // namespace storesep::flowfield::internal
+}  // namespace storesep::core::hdf5
