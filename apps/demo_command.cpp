@@ -147,7 +147,8 @@ int DemoCommand(const DemoArgs& args) {
     return failed("the continued reference", c);
   }
   PlotArgs plot;
-  plot.records = {reference.output_h5, extend.output_h5, free_stream.output_h5};
+  plot.records = {reference.output_h5, continued.output_h5, extend.output_h5,
+                  free_stream.output_h5};
   plot.output = output("trajectory.svg");
   plot.title = "demo: captive trajectory cut short, extended with the fitted model";
   if (const int c = Step(quiet, "7/7 plot", [&] { return PlotCommand(plot); })) {
