@@ -110,6 +110,19 @@ RidgeCv::RidgeCv(std::vector<flowfield::StorePose> poses, Eigen::MatrixXd Y,
   for (std::size_t i = 0; i < perm.size(); ++i) fold_rows_[i % folds].push_back(perm[i]);
 }
 
+RidgeCv::RidgeCv(std::vector<flowfield::StorePose> poses, Eigen::MatrixXd Y,
+                 std::vector<std::vector<int>> folds, std::vector<int> train_only,
+                 std::array<double, 6> scale)
+    : poses_(std::move(poses)),
+      Y_(std::move(Y)),
+      fold_rows_(std::move(folds)),
+      train_only_(std::move(train_only)),
+      scale_(scale) {
+  if (fold_rows_.empty()) throw std::invalid_argument("ridge cross-validation needs a fold");
+  rows_ = train_only_;
+  for (const auto& f : fold_rows_) rows_.insert(rows_.end(), f.begin(), f.end());
+}
+
 void RidgeCv::SetBasis(const ExpansionBasis& basis) {
   const int p = basis.NumFeatures();
   const int k = static_cast<int>(fold_rows_.size());
@@ -133,6 +146,18 @@ void RidgeCv::SetBasis(const ExpansionBasis& basis) {
     yyk_[f] = Yf.colwise().squaredNorm().transpose();
     G_ += Gk_[f];
     B_ += Bk_[f];
+  }
+  if (!train_only_.empty()) {
+    RowMatrix F(train_only_.size(), p);
+    Eigen::MatrixXd Yt(train_only_.size(), 6);
+    for (std::size_t i = 0; i < train_only_.size(); ++i) {
+      basis.Features(poses_[train_only_[i]], F.row(i).data());
+      Yt.row(i) = Y_.row(train_only_[i]);
+    }
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p);
+    G.selfadjointView<Eigen::Lower>().rankUpdate(F.transpose());
+    G_ += Eigen::MatrixXd(G.selfadjointView<Eigen::Lower>());
+    B_ += F.transpose() * Yt;
   }
 }
 

@@ -94,6 +94,55 @@ TEST(RidgeCvTest, FoldGramDowndateMatchesExplicitRefits) {
   for (int c = 0; c < 6; ++c) EXPECT_NEAR(rms[c], std::sqrt(ss[c] / n), 1e-8 * rms[c]) << c;
 }
 
+// Blocked folds (each z band held out in turn, the shallowest band always in
+// training) against explicit refits (relative 1e-8, as above): the
+// held-out-station score.
+TEST(RidgeCvTest, BlockedFoldsMatchExplicitRefits) {
+  const ExpansionBasis basis = CutBasis(Largest(), {2, 1, 2, 1, false}, 5);
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 150;
+  std::vector<flowfield::StorePose> poses;
+  Eigen::MatrixXd Y(n, 6);
+  std::vector<std::vector<int>> folds(4);
+  std::vector<int> top;
+  for (int i = 0; i < n; ++i) {
+    const int band = i % 5;  // z station 0..4; 0 is train-only
+    poses.push_back(flowfield::StorePose::FromGrid(u(rng), 0.0, 0.5 * band, 3.0 * u(rng),
+                                                   5.0 * u(rng), 0.0));
+    for (int c = 0; c < 6; ++c) Y(i, c) = std::sin(c + poses[i].p_cg_P_ft.z()) + 0.01 * u(rng);
+    (band == 0 ? top : folds[band - 1]).push_back(i);
+  }
+  RidgeCv cv(poses, Y, folds, top, {1, 1, 1, 1, 1, 1});
+  EXPECT_EQ(cv.used_points(), n);
+  cv.SetBasis(basis);
+  const double lambda = 0.3;
+  const Eigen::VectorXd w = basis.SmoothnessWeights();
+  const auto rms = cv.CvRms({}, w, lambda);
+  const int p = basis.NumFeatures();
+  std::array<double, 6> ss{};
+  int held = 0;
+  for (int k = 1; k <= 4; ++k) {
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p), B = Eigen::MatrixXd::Zero(p, 6);
+    Eigen::VectorXd f(p);
+    for (int i = 0; i < n; ++i) {
+      if (i % 5 == k) continue;
+      basis.Features(poses[i], f.data());
+      G += f * f.transpose();
+      B += f * Y.row(i);
+    }
+    G.diagonal() += (lambda * w.array().square() + 1e-10 * std::max(1.0, G.diagonal().maxCoeff()))
+                        .matrix();
+    const Eigen::MatrixXd a = G.llt().solve(B);
+    for (int i = k; i < n; i += 5) {
+      basis.Features(poses[i], f.data());
+      for (int c = 0; c < 6; ++c) ss[c] += std::pow(Y(i, c) - f.dot(a.col(c)), 2);
+      ++held;
+    }
+  }
+  for (int c = 0; c < 6; ++c) EXPECT_NEAR(rms[c], std::sqrt(ss[c] / held), 1e-8 * rms[c]) << c;
+}
+
 TEST(RidgeCvTest, StationsClusterScatteredValues) {
   const std::vector<double> s = Stations({0.02, -0.01, 0.49, 0.51, 1.0, 0.0}, 0.1);
   ASSERT_EQ(s.size(), 3u);

@@ -50,6 +50,13 @@ class RidgeCv {
   RidgeCv(std::vector<flowfield::StorePose> poses, Eigen::MatrixXd Y, std::vector<int> rows,
           int folds, std::uint64_t seed, std::array<double, 6> scale);
 
+  /// Blocked folds: `folds[k]` the rows held out together (e.g. one z
+  /// station each); `train_only` rows are in every training set and never
+  /// held out. `scale` as above.
+  RidgeCv(std::vector<flowfield::StorePose> poses, Eigen::MatrixXd Y,
+          std::vector<std::vector<int>> folds, std::vector<int> train_only,
+          std::array<double, 6> scale);
+
   /// Makes `basis` the current one (one pass over the data: the fold Grams).
   void SetBasis(const ExpansionBasis& basis);
   /// CV RMS per coefficient of the current basis restricted to `columns`
@@ -70,6 +77,7 @@ class RidgeCv {
   Eigen::MatrixXd Y_;
   std::vector<int> rows_;
   std::vector<std::vector<int>> fold_rows_;
+  std::vector<int> train_only_;
   std::array<double, 6> scale_;
   std::vector<Eigen::MatrixXd> Gk_, Bk_;
   std::vector<Eigen::VectorXd> yyk_;
