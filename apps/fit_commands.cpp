@@ -157,6 +157,13 @@ int FitCommand(const FitArgs& a) {
                                 a.free_stream_axes));
   }
 
+  if (a.free_stream_smoothing != "on" && a.free_stream_smoothing != "off")
+    return FitBadInput(
+        fmt::format("--free-stream-smoothing '{}': expected on or off", a.free_stream_smoothing));
+  // Smoothing is implemented for alpha_beta tables (a cruciform table averages by its symmetry).
+  table_options.smoothing =
+      a.free_stream_smoothing == "on" && table_options.axes == flowfield::FreeStreamAxes::kAlphaBeta;
+
   // Inputs: every failure here is bad input, named by file (exit 2), and
   // nothing is written.
   flowfield::GridSet free_air, grid, interference;
@@ -218,6 +225,7 @@ int FitCommand(const FitArgs& a) {
     return FitBadInput(e.what());  // an output path that cannot be written
   }
   std::fputs((a.json ? Json(result, options, a) : Text(result, options, a)).c_str(), stdout);
+  if (!a.json) std::fputs(table->smoothing().Report().c_str(), stdout);
   return kExitOk;
 }
 

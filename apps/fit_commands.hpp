@@ -13,6 +13,11 @@ struct FitArgs {
   std::string output;       ///< model file to write
   std::string family = "direct-expansion";
   std::string free_stream_axes = "alpha_beta";  ///< or "cruciform" (FreeStreamAxes)
+  /// "on" or "off": FreeStreamTableOptions::smoothing of the embedded free
+  /// stream (alpha_beta tables; a cruciform table is not smoothed), used for
+  /// the reduction of the grid too. Off by default: on the demo's rig
+  /// free-air set it made the extension worse (docs/flowfield.md).
+  std::string free_stream_smoothing = "off";
   std::string loss = "huber";                   ///< huber, cauchy or least_squares
   int folds = 5;                                ///< k-fold cross-validation (0: none)
   /// > 0: the wall-clock budget of the basis selection (closed-form ridge

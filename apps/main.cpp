@@ -93,6 +93,8 @@ int main(int argc, char** argv) {
   fit_cmd->add_option("-o,--output", fit.output, "model file to write")->required();
   fit_cmd->add_option("--family", fit.family, "model family")->capture_default_str();
   fit_cmd->add_option("--free-stream-axes", fit.free_stream_axes, "alpha_beta or cruciform")->capture_default_str();
+  fit_cmd->add_option("--free-stream-smoothing", fit.free_stream_smoothing, "on or off: smooth the free-air readings "
+                      "(least-squares surface, leave-one-out) before tabulating; alpha_beta tables")->capture_default_str();
   fit_cmd->add_option("--loss", fit.loss, "huber, cauchy or least_squares")->capture_default_str();
   fit_cmd->add_option("--folds", fit.folds, "k of k-fold cross-validation (0: none)")->capture_default_str()
       ->check(CLI::Range(0, 50));

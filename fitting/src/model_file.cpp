@@ -139,7 +139,10 @@ struct QuietGuard {
 // flowfield::kGridColumns in order; run and ndx as doubles, exact below
 // 2^53), free_air/metadata (aircraft alpha deg, Mach, synthetic),
 // free_air/table_options (axes 0 alpha-beta / 1 cruciform, mach tolerance,
-// unswept-angle tolerance deg, l2/l1, node tolerance), and string attributes
+// unswept-angle tolerance deg, l2/l1, node tolerance, then smoothing 0/1,
+// smoothing max degree, smoothing symmetry 0 detect / 1 impose / 2 none;
+// files written before the smoothing hold the first 5 and read as off), and
+// string attributes
 // of the group free_air (configuration, description).
 constexpr std::size_t kColumns = flowfield::kNumGridColumns;
 
@@ -155,7 +158,8 @@ void WriteFreeAir(File& f, const flowfield::GridSet& set,
           {set.metadata.aircraft_alpha_deg, set.metadata.mach, double(set.metadata.synthetic)});
   f.Write("free_air/table_options",
           {o.axes == flowfield::FreeStreamAxes::kCruciform ? 1.0 : 0.0, o.mach_tolerance,
-           o.unswept_angle_tolerance_deg, o.l2_over_l1, o.node_tolerance});
+           o.unswept_angle_tolerance_deg, o.l2_over_l1, o.node_tolerance, double(o.smoothing),
+           double(o.smoothing_max_degree), double(static_cast<int>(o.smoothing_symmetry))});
   f.SetAttribute("configuration", set.metadata.aircraft_configuration, "free_air");
   f.SetAttribute("description", set.metadata.description, "free_air");
 }
@@ -187,11 +191,19 @@ flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
   set.metadata.aircraft_configuration = f.Attribute("configuration", "free_air");
   set.metadata.description = f.Attribute("description", "free_air");
   const auto t = f.Read("free_air/table_options");
-  if (t.size() != 5) f.Fail("reading free_air/table_options (wrong size)");
+  if (t.size() != 5 && t.size() != 8) f.Fail("reading free_air/table_options (wrong size)");
   o->axes = t[0] != 0.0 ? flowfield::FreeStreamAxes::kCruciform
                         : flowfield::FreeStreamAxes::kAlphaBeta;
   o->mach_tolerance = t[1], o->unswept_angle_tolerance_deg = t[2];
   o->l2_over_l1 = t[3], o->node_tolerance = t[4];
+  o->smoothing = false;  // 5 values: written before the smoothing existed
+  if (t.size() == 8) {
+    if (t[7] != 0.0 && t[7] != 1.0 && t[7] != 2.0)
+      f.Fail(fmt::format("reading free_air/table_options (smoothing symmetry {:g})", t[7]));
+    o->smoothing = t[5] != 0.0;
+    o->smoothing_max_degree = static_cast<int>(t[6]);
+    o->smoothing_symmetry = static_cast<flowfield::FreeStreamSymmetry>(static_cast<int>(t[7]));
+  }
   flowfield::ValidateGridSet(&set, path + " (free_air)");
   return set;
 }
@@ -359,8 +371,13 @@ ModelFile ReadModelFile(const std::string& path) {
   }
   r.termination = "read from " + path;
   file.free_air = ReadFreeAir(f, path, &file.free_stream_options);
-  file.free_stream = std::make_shared<flowfield::FreeStreamTable>(flowfield::FreeStreamTable::FromFreeAir(
-      file.free_air, file.free_stream_options, path + " (free_air)"));
+  try {
+    file.free_stream = std::make_shared<flowfield::FreeStreamTable>(
+        flowfield::FreeStreamTable::FromFreeAir(file.free_air, file.free_stream_options,
+                                                path + " (free_air)"));
+  } catch (const std::invalid_argument& e) {  // options the table refuses
+    f.Fail(std::string("checking free_air/table_options (") + e.what() + ")");
+  }
   return file;
 }
 

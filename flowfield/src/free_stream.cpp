@@ -2,9 +2,12 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
+#include <stdexcept>
 
 #include "storesep/core/units.hpp"
 
@@ -26,7 +29,111 @@ Values Apply(const std::array<double, 6>& parity, Values v) {
   return v;
 }
 
+/// Physical beta-parity of the body-axis coefficients of a symmetric store
+/// (CN, CY, CA, Cl, Cm, Cn): +1 even, -1 odd.
+constexpr std::array<int, 6> kBetaParity = {1, -1, 1, -1, 1, -1};
+
+/// A hat diagonal this close to 1 makes the leave-one-out residual undefined
+/// (the candidate interpolates that reading).
+constexpr double kHatLimit = 1.0 - 1e-8;
+
+/// Legendre polynomials P_0..P_degree at x (three-term recurrence).
+void Legendre(double x, int degree, double* p) {
+  p[0] = 1.0;
+  if (degree >= 1) p[1] = x;
+  for (int k = 2; k <= degree; ++k)
+    p[k] = ((2.0 * k - 1.0) * x * p[k - 1] - (k - 1.0) * p[k - 2]) / k;
+}
+
+/// A one-dimensional linear smoother of the readings along one axis: the
+/// least-squares fit of P_j(x), j in `degrees`, with the ridge penalty
+/// lambda n sum_j (j (j + 1))^2 c_j^2 (the Legendre operator's eigenvalues
+/// squared: a roughness penalty that spares the constant; lambda = 0 is the
+/// plain projection),
+///   S = A (A^T A + lambda n W)^-1 A^T,  A_ij = P_j(x_i).
+/// A tensor product S_a (x) S_b is again a penalised least-squares fit, so
+/// its leave-one-out residuals are r_i / (1 - S_ii) exactly.
+struct Smoother {
+  int degree = 0, parity = 0;
+  double lambda = 0.0;
+  Eigen::MatrixXd S;
+  double trace = 0.0, trace_sq = 0.0;  ///< tr S, tr S^T S
+};
+
+Smoother MakeSmoother(const std::vector<double>& x, const std::vector<int>& degrees, int parity,
+                      double lambda) {
+  const int n = static_cast<int>(x.size());
+  const int top = degrees.back();
+  Eigen::MatrixXd A(n, static_cast<Eigen::Index>(degrees.size()));
+  std::vector<double> p(static_cast<std::size_t>(top) + 1);
+  for (int i = 0; i < n; ++i) {
+    Legendre(x[i], top, p.data());
+    for (std::size_t c = 0; c < degrees.size(); ++c) A(i, c) = p[degrees[c]];
+  }
+  Smoother s;
+  s.degree = top;
+  s.parity = parity;
+  s.lambda = lambda;
+  if (lambda == 0.0) {
+    // The Legendre columns on [-1, 1] are well conditioned; thin QR.
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(A);
+    const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(n, A.cols());
+    s.S = Q * Q.transpose();
+  } else {
+    Eigen::MatrixXd G = A.transpose() * A;
+    for (std::size_t c = 0; c < degrees.size(); ++c) {
+      const double e = degrees[c] * (degrees[c] + 1.0);
+      G(c, c) += lambda * n * e * e;
+    }
+    s.S = A * G.ldlt().solve(A.transpose());
+  }
+  s.trace = s.S.trace();
+  s.trace_sq = (s.S.transpose() * s.S).trace();
+  return s;
+}
+
+/// The ridge weights tried for every degree (0: the plain projection).
+constexpr std::array<double, 8> kLambdas = {0.0, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0};
+
+/// Nodes mapped for the Legendre basis: alpha onto [-1, 1]; beta divided by
+/// max |beta| (so that the parity of P_j is the parity in beta).
+std::vector<double> Scaled(const std::vector<double>& nodes, bool centre) {
+  std::vector<double> x(nodes);
+  if (nodes.size() < 2) return std::vector<double>(nodes.size(), 0.0);
+  if (centre) {
+    const double mid = 0.5 * (nodes.front() + nodes.back());
+    const double half = 0.5 * (nodes.back() - nodes.front());
+    for (double& v : x) v = (v - mid) / half;
+  } else {
+    const double m = std::max(std::abs(nodes.front()), std::abs(nodes.back()));
+    for (double& v : x) v /= m;
+  }
+  return x;
+}
+
 }  // namespace
+
+std::string FreeStreamSmoothing::Report() const {
+  if (!done) return "free stream not smoothed (table interpolates the readings)\n";
+  std::string s = fmt::format(
+      "free stream smoothed (tensor Legendre least squares, degrees by leave-one-out; {} Mach)\n"
+      "  coefficient  degree alpha x beta  parity  ridge alpha, beta  dof    loo rms   "
+      "noise sigma  value sigma\n",
+      choices.size());
+  for (int c = 0; c < 6; ++c) {
+    const Choice& ch = choices.front()[c];
+    s += fmt::format(
+        "  {:<11}  {:>8} x {:<8}  {:<6}  {:>7.0e}, {:<7.0e}  {:>5.1f}  {:>8.5f}  {:>11.5f}  "
+        "{:>11.5f}\n",
+        core::kCoefficientNames[c], ch.alpha_degree, ch.beta_degree,
+        ch.parity > 0   ? "even"
+        : ch.parity < 0 ? "odd"
+                        : "none",
+        ch.alpha_ridge, ch.beta_ridge, ch.dof, ch.loo_rms, noise_sigma[c], value_sigma[c]);
+  }
+  if (choices.size() > 1) s += "  (degrees and loo rms of the first Mach; sigmas pooled)\n";
+  return s;
+}
 
 AeroballisticAngles ToAeroballistic(double alpha_rad, double beta_rad) {
   // Unit relative-wind vector in body axes (App. C): (cos a cos b, sin b, sin a cos b).
@@ -75,12 +182,125 @@ core::Coefficients AeroballisticToBody(const core::Coefficients& a, double phi, 
 
 // ---------------------------------------------------------------------------
 
+void FreeStreamTable::Smooth(std::vector<Values>* values) {
+  smoothing_ = {};
+  if (!options_.smoothing) return;
+  if (options_.axes != FreeStreamAxes::kAlphaBeta) {
+    throw std::invalid_argument(
+        "free-stream smoothing is implemented for alpha_beta tables only (a cruciform table "
+        "already averages by its symmetry)");
+  }
+  if (options_.smoothing_max_degree < 0) {
+    throw std::invalid_argument(fmt::format("free-stream smoothing_max_degree {} is negative",
+                                            options_.smoothing_max_degree));
+  }
+  const std::size_t na = nodes_[0].size(), nb = nodes_[1].size(), nm = nodes_[2].size();
+  const std::size_t n = na * nb;
+  if (n < 2) return;  // nothing to smooth: one reading per Mach
+  const std::vector<double> xa = Scaled(nodes_[0], true), xb = Scaled(nodes_[1], false);
+  const bool both_signs = nodes_[1].front() < 0.0 && nodes_[1].back() > 0.0;
+  // Smoothers along alpha per degree and ridge weight, and along beta per
+  // degree, parity (0 all, +1 even, -1 odd) and ridge weight: every candidate
+  // is the Kronecker product of one of each, so H = S_a (x) S_b, its
+  // diagonal the products of theirs and the fit of the na x nb readings Y is
+  // S_a Y S_b^T.
+  const int max_a = std::min<int>(options_.smoothing_max_degree, static_cast<int>(na) - 1);
+  const int max_b = std::min<int>(options_.smoothing_max_degree, static_cast<int>(nb) - 1);
+  std::vector<Smoother> along_a, along_b;
+  for (int d = 0; d <= max_a; ++d) {
+    std::vector<int> deg(static_cast<std::size_t>(d) + 1);
+    for (int k = 0; k <= d; ++k) deg[k] = k;
+    for (double lambda : kLambdas) {
+      if (lambda > 0.0 && d < 2) continue;  // nothing to shrink but the linear term
+      along_a.push_back(MakeSmoother(xa, deg, 0, lambda));
+    }
+  }
+  for (int d = 0; d <= max_b; ++d) {
+    for (int parity : {0, 1, -1}) {
+      std::vector<int> deg;
+      for (int k = 0; k <= d; ++k) {
+        if (parity == 0 || (parity > 0) == (k % 2 == 0)) deg.push_back(k);
+      }
+      // A parity family's top degree must be of its parity (else it repeats
+      // the candidate one degree lower).
+      if (deg.empty() || deg.back() != d) continue;
+      for (double lambda : kLambdas) {
+        if (lambda > 0.0 && d < 2) continue;
+        along_b.push_back(MakeSmoother(xb, deg, parity, lambda));
+      }
+    }
+  }
+  std::array<double, 6> rss{}, dof{}, params{};
+  smoothing_.choices.resize(nm);
+  for (std::size_t k = 0; k < nm; ++k) {
+    for (int c = 0; c < 6; ++c) {
+      Eigen::MatrixXd Y(na, nb);
+      for (std::size_t i = 0; i < na; ++i)
+        for (std::size_t j = 0; j < nb; ++j) Y(i, j) = (*values)[(i * nb + j) * nm + k][c];
+      double best = std::numeric_limits<double>::infinity();
+      Eigen::MatrixXd best_fit;
+      FreeStreamSmoothing::Choice choice;
+      double best_rss = 0.0, best_trace = 0.0, best_dof = 0.0;
+      for (const Smoother& a : along_a) {
+        const Eigen::MatrixXd SaY = a.S * Y;
+        for (const Smoother& b : along_b) {
+          const bool allowed =
+              b.parity == 0
+                  ? options_.smoothing_symmetry != FreeStreamSymmetry::kImpose || !both_signs
+                  : options_.smoothing_symmetry != FreeStreamSymmetry::kNone && both_signs &&
+                        b.parity == kBetaParity[c];
+          if (!allowed) continue;
+          const Eigen::MatrixXd fit = SaY * b.S.transpose();
+          double press = 0.0, r2 = 0.0;
+          bool defined = true;
+          for (std::size_t i = 0; i < na && defined; ++i) {
+            for (std::size_t j = 0; j < nb; ++j) {
+              const double h = a.S(i, i) * b.S(j, j);
+              if (h > kHatLimit) {
+                defined = false;
+                break;
+              }
+              const double r = Y(i, j) - fit(i, j);
+              r2 += r * r;
+              press += (r / (1.0 - h)) * (r / (1.0 - h));
+            }
+          }
+          // Ties (e.g. readings that are exactly zero) keep the first, smaller model.
+          if (!defined || !(press < best)) continue;
+          best = press;
+          best_fit = fit;
+          best_rss = r2;
+          best_trace = a.trace * b.trace;
+          // E RSS = sigma^2 (n - 2 tr H + tr H^T H) for a linear smoother H.
+          best_dof = static_cast<double>(n) - 2.0 * best_trace + a.trace_sq * b.trace_sq;
+          choice = {a.degree, b.degree, b.parity,  std::sqrt(press / static_cast<double>(n)),
+                    a.lambda, b.lambda, best_trace};
+        }
+      }
+      if (!std::isfinite(best)) return;  // no candidate: leave the readings (done = false)
+      for (std::size_t i = 0; i < na; ++i)
+        for (std::size_t j = 0; j < nb; ++j) (*values)[(i * nb + j) * nm + k][c] = best_fit(i, j);
+      smoothing_.choices[k][c] = choice;
+      rss[c] += best_rss;
+      params[c] += best_trace;
+      dof[c] += best_dof;
+    }
+  }
+  for (int c = 0; c < 6; ++c) {
+    smoothing_.noise_sigma[c] = std::sqrt(rss[c] / dof[c]);
+    smoothing_.value_sigma[c] =
+        smoothing_.noise_sigma[c] * std::sqrt(params[c] / static_cast<double>(n * nm));
+  }
+  smoothing_.done = true;
+}
+
 void FreeStreamTable::Build(std::vector<Values> values) {
   const std::size_t n0 = nodes_[0].size(), n1 = nodes_[1].size(), n2 = nodes_[2].size();
   auto at = [&](std::size_t i, std::size_t j, std::size_t k) -> Values& {
     return values[(i * n1 + j) * n2 + k];
   };
   if (options_.axes == FreeStreamAxes::kAlphaBeta) {
+    Smooth(&values);
     std::vector<HermiteAxis> axes;
     for (int d = 0; d < 3; ++d) {
       in_table_[d] = nodes_[d].size() > 1;
@@ -90,6 +310,7 @@ void FreeStreamTable::Build(std::vector<Values> values) {
     table_ = TensorTable(std::move(axes), std::move(values));
     return;
   }
+  if (options_.smoothing) Smooth(&values);  // throws: not for cruciform tables
   // Cruciform: symmetrise, then extend by one ghost node at each end of the
   // angle axes so that the slopes at alpha_t = 0 and at the mirror planes are
   // central differences of the symmetric continuation (C1 across the folds).
@@ -363,12 +584,16 @@ FreeStreamSample FreeStreamTable::Evaluate(double alpha_rad, double beta_rad, do
 std::string FreeStreamTable::Describe() const {
   const bool cruciform = options_.axes == FreeStreamAxes::kCruciform;
   return fmt::format(
-      "free-stream table ({}, C1 cubic Hermite): {} {:g}..{:g} deg ({} nodes), {} {:g}..{:g} deg "
-      "({} nodes), Mach {:g}..{:g} ({} nodes); {}",
-      cruciform ? "cruciform: alpha_t, phi_a with 90-deg symmetry" : "alpha, beta",
-      cruciform ? "alpha_t" : "alpha", nodes_[0].front(), nodes_[0].back(), nodes_[0].size(),
-      cruciform ? "phi_a" : "beta", nodes_[1].front(), nodes_[1].back(), nodes_[1].size(),
-      nodes_[2].front(), nodes_[2].back(), nodes_[2].size(), source_);
+             "free-stream table ({}, C1 cubic Hermite): {} {:g}..{:g} deg ({} nodes), {} "
+             "{:g}..{:g} deg "
+             "({} nodes), Mach {:g}..{:g} ({} nodes); {}",
+             cruciform ? "cruciform: alpha_t, phi_a with 90-deg symmetry" : "alpha, beta",
+             cruciform ? "alpha_t" : "alpha", nodes_[0].front(), nodes_[0].back(), nodes_[0].size(),
+             cruciform ? "phi_a" : "beta", nodes_[1].front(), nodes_[1].back(), nodes_[1].size(),
+             nodes_[2].front(), nodes_[2].back(), nodes_[2].size(), source_) +
+         (smoothing_.done ? "; node values smoothed (tensor Legendre least squares, degrees by "
+                            "leave-one-out)"
+                          : "");
 }
 
 }  // namespace storesep::flowfield

@@ -96,6 +96,48 @@ TEST(ModelFileTest, RoundTripsTheModelAndItsFreeStreamBitForBit) {
   EXPECT_EQ(source->Label(), "fitted");
 }
 
+TEST(ModelFileTest, CarriesTheFreeStreamSmoothingAndReadsOlderFilesAsOff) {
+  const Written& w = Model();
+  const flowfield::GridSet free_air = flowfield::ReadGridSet(kFreeAir);
+  flowfield::FreeStreamTableOptions smoothed;
+  smoothed.smoothing = true;
+  smoothed.smoothing_max_degree = 6;
+  smoothed.smoothing_symmetry = flowfield::FreeStreamSymmetry::kImpose;
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "storesep_fitting_smoothed.h5").string();
+  WriteModelFile(path, w.fit, w.options, free_air, smoothed);
+  const ModelFile back = ReadModelFile(path);
+  EXPECT_TRUE(back.free_stream_options.smoothing);
+  EXPECT_EQ(back.free_stream_options.smoothing_max_degree, 6);
+  EXPECT_EQ(back.free_stream_options.smoothing_symmetry, flowfield::FreeStreamSymmetry::kImpose);
+  // The embedded free stream is the smoothed table, bit for bit, not the plain one.
+  const flowfield::FreeStreamTable direct = flowfield::FreeStreamTable::FromFreeAir(free_air, smoothed);
+  const double al = core::DegToRad(3.0), be = core::DegToRad(-2.0);
+  EXPECT_EQ(back.free_stream->Evaluate(al, be, 0.95).coefficients.ToArray(),
+            direct.Evaluate(al, be, 0.95).coefficients.ToArray());
+  EXPECT_NE(back.free_stream->Evaluate(al, be, 0.95).coefficients.ToArray(),
+            w.table->Evaluate(al, be, 0.95).coefficients.ToArray());
+  // A file written before the smoothing existed: 5 table options.
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  ASSERT_GE(H5Ldelete(f, "free_air/table_options", H5P_DEFAULT), 0);
+  const double old_options[5] = {0.0, 0.005, 0.01, 1.0, 1e-6};
+  const hsize_t dims[1] = {5};
+  const hid_t space = H5Screate_simple(1, dims, nullptr);
+  const hid_t ds = H5Dcreate2(f, "free_air/table_options", H5T_IEEE_F64LE, space, H5P_DEFAULT,
+                              H5P_DEFAULT, H5P_DEFAULT);
+  ASSERT_GE(ds, 0);
+  ASSERT_GE(H5Dwrite(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, old_options), 0);
+  H5Dclose(ds);
+  H5Sclose(space);
+  H5Fclose(f);
+  const ModelFile old = ReadModelFile(path);
+  EXPECT_FALSE(old.free_stream_options.smoothing);
+  EXPECT_EQ(old.free_stream->Evaluate(al, be, 0.95).coefficients.ToArray(),
+            w.table->Evaluate(al, be, 0.95).coefficients.ToArray());
+  std::filesystem::remove(path);
+}
+
 TEST(ModelFileTest, ForeignOrDamagedFilesAreRefusedNamingFileAndDataset) {
   // A grid file is not a model file.
   const std::string grid_path = std::string(STORESEP_DATA_DIR) + "/grids/wing_pylon_grid.h5";

@@ -3,6 +3,7 @@
 // that depends only on the store's attitude to the relative wind and on Mach
 // (Vol. I Section 3.4). Tables are built from free-air grid sets; a closed-form
 // model of the sample finned store lives in analytic.hpp.
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -67,8 +68,39 @@ enum class FreeStreamAxes {
   kCruciform,
 };
 
+/// Which beta-parity the smoothing surface of a coefficient may have (a
+/// symmetric store: CN, CA, Cm even in beta; CY, Cl, Cn odd).
+enum class FreeStreamSymmetry {
+  /// Candidates with and without the coefficient's physical parity; leave-one-
+  /// out chooses (the parity is kept only where the data show it).
+  kDetect,
+  /// Only the physical parity (the store is known to be symmetric).
+  kImpose,
+  /// No parity: the full tensor surface.
+  kNone,
+};
+
 struct FreeStreamTableOptions {
   FreeStreamAxes axes = FreeStreamAxes::kAlphaBeta;
+  /// Smoothing of the node values before tabulating (kAlphaBeta only): per
+  /// coefficient and per Mach, the readings are replaced by the linear least-
+  /// squares fit of the tensor Legendre surface
+  ///   sum_{i <= n_a, j in J} c_ij P_i(a') P_j(b'),  a' = alpha mapped onto
+  ///   [-1, 1], b' = beta / max|beta|,
+  /// with J = {0..n_b} or, for a parity, its even or odd members, and per
+  /// axis a ridge penalty lambda n_axis sum_k (k (k + 1))^2 c_k^2 (lambda in
+  /// {0, 1e-6, ..., 1}); n_a, n_b (each <= smoothing_max_degree and < the
+  /// axis's node count), the parity and the two lambdas are chosen by minimum
+  /// leave-one-out error, computed in closed
+  /// form from the hat-matrix diagonal (PRESS = sum (r_i / (1 - h_ii))^2;
+  /// candidates with some h_ii = 1, i.e. interpolating, are excluded). The
+  /// Hermite table is then built on the smoothed node values (same cost, C1).
+  /// Off: the table interpolates the readings (the results before smoothing
+  /// existed, bit for bit).
+  bool smoothing = false;
+  /// Largest polynomial degree per axis of the smoothing surface.
+  int smoothing_max_degree = 8;
+  FreeStreamSymmetry smoothing_symmetry = FreeStreamSymmetry::kDetect;
   /// If the table has one Mach number: a query farther than this from it is
   /// flagged extrapolated (the table is held). Multiple Mach numbers are
   /// interpolated and held (flagged) outside their range.
@@ -79,6 +111,31 @@ struct FreeStreamTableOptions {
   /// l2 / l1, used by the cruciform rotation of the moments (1 for the sample store).
   double l2_over_l1 = 1.0;
   double node_tolerance = kDefaultNodeTolerance;
+};
+
+/// What the smoothing chose and estimated (FreeStreamTableOptions::smoothing).
+struct FreeStreamSmoothing {
+  bool done = false;  ///< the node values were smoothed
+  /// Per coefficient (CN, CY, CA, Cl, Cm, Cn): the scatter of the readings,
+  /// sqrt(sum RSS / sum (n - p)) pooled over the Mach numbers (residual RMS
+  /// with the degrees-of-freedom correction; n readings, p parameters per
+  /// Mach). The free-air data's measurement noise.
+  std::array<double, 6> noise_sigma{};
+  /// Per coefficient: the RMS standard error of the smoothed node values,
+  /// noise_sigma sqrt(sum p / sum n) (the mean hat-matrix diagonal): the
+  /// uncertainty of the smoothed free stream itself, if the surface is right.
+  std::array<double, 6> value_sigma{};
+  /// Per Mach node and coefficient: the chosen degrees, parity (0 none,
+  /// +1 even, -1 odd in beta) and the leave-one-out RMS.
+  struct Choice {
+    int alpha_degree = 0, beta_degree = 0, parity = 0;
+    double loo_rms = 0.0;
+    double alpha_ridge = 0.0, beta_ridge = 0.0;  ///< the ridge weights lambda (0: none)
+    double dof = 0.0;                            ///< tr H, the effective parameter count
+  };
+  std::vector<std::array<Choice, 6>> choices;
+  /// One line per coefficient: degrees, parity, noise and value sigma.
+  std::string Report() const;
 };
 
 /// Interpolated free-stream coefficients (interpolation.hpp: C1, third order),
@@ -106,6 +163,8 @@ class FreeStreamTable final : public FreeStreamModel {
   std::string Describe() const override;
 
   const FreeStreamTableOptions& options() const { return options_; }
+  /// What the smoothing did (done = false when options().smoothing is off).
+  const FreeStreamSmoothing& smoothing() const { return smoothing_; }
   /// Node values of the three axes as given (without the cruciform ghost nodes).
   const std::vector<double>& first_nodes_deg() const { return nodes_[0]; }
   const std::vector<double>& second_nodes_deg() const { return nodes_[1]; }
@@ -117,7 +176,11 @@ class FreeStreamTable final : public FreeStreamModel {
   /// kAlphaBeta, aeroballistic for kCruciform).
   void Build(std::vector<TensorTable::Values> values);
 
+  /// Replaces the kAlphaBeta node values by their smoothed ones (options_).
+  void Smooth(std::vector<TensorTable::Values>* values);
+
   FreeStreamTableOptions options_;
+  FreeStreamSmoothing smoothing_;
   std::array<std::vector<double>, 3> nodes_;
   /// Which of the three axes are in the table (more than one node, or always
   /// for the cruciform angles).
