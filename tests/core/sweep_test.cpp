@@ -12,6 +12,7 @@
 
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/units.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace storesep::core {
 namespace {
@@ -25,21 +26,8 @@ std::unique_ptr<AeroSource> ClosedForm(const RunConfig& c) {
   return std::make_unique<ClosedFormAero>(c.aero.closed_form);
 }
 
-class SweepTest : public ::testing::Test {
+class SweepTest : public storesep::testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::path(::testing::TempDir()) /
-           ("sweep_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
-  }
   /// A study header over the given base decks (absolute paths).
   static std::string Header(const std::string& decks, int samples = 1, int seed = 1) {
     return "[study]\nname = \"t\"\ndecks = [" + decks + "]\nseed = " + std::to_string(seed) +
@@ -59,7 +47,6 @@ class SweepTest : public ::testing::Test {
     return "";
   }
 
-  fs::path dir_;
 };
 
 // ---------------------------------------------------------------------------

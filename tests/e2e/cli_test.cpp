@@ -18,6 +18,7 @@
 #include "storesep/core/record_compare.hpp"
 
 #include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace {
 
@@ -27,24 +28,11 @@ using ::testing::HasSubstr;
 using Result = storesep::testing::CliResult;
 using storesep::testing::Storesep;
 
-class CliTest : public ::testing::Test {
+class CliTest : public storesep::testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("storesep-cli-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
-  }
   static std::string Deck(const std::string& name) {
     return std::string(STORESEP_DATA_DIR) + "/decks/" + name;
   }
-  fs::path dir_;
 };
 
 TEST_F(CliTest, RunWritesARecordThatCompareAndShowRead) {

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace {
 
@@ -21,28 +22,14 @@ using ::testing::Not;
 using Result = storesep::testing::CliResult;
 using storesep::testing::Storesep;
 
-class CrosscheckCliTest : public ::testing::Test {
+class CrosscheckCliTest : public storesep::testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("storesep-crosscheck-cli-" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
-  }
   static std::string Deck(const std::string& name) {
     return std::string(STORESEP_DATA_DIR) + "/decks/" + name;
   }
   static std::string Smooth() {
     return Deck("finned_store_2000lb.toml") + " " + Deck("no_ejectors.toml");
   }
-  fs::path dir_;
 };
 
 TEST_F(CrosscheckCliTest, WithinBudgetExitsZeroWithATablePerState) {

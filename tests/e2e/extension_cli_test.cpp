@@ -21,6 +21,7 @@
 
 #include "storesep/core/record.hpp"
 #include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace {
 
@@ -104,27 +105,16 @@ struct FieldCase {
   const char* field;
 };
 
-class ExtensionCli : public ::testing::TestWithParam<FieldCase> {
+class ExtensionCli : public storesep::testing::ScratchDirTest,
+                     public ::testing::WithParamInterface<FieldCase> {
  protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("storesep_extension_cli_" + std::to_string(::getpid()) + "_" + GetParam().field);
-    std::filesystem::create_directories(dir_);
-  }
   void TearDown() override {
-    if (!HasFailure()) std::filesystem::remove_all(dir_);
-  }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
+    if (!HasFailure()) ScratchDirTest::TearDown();  // keep the files of a failure
   }
   void Run(const std::string& args, int expected_exit = 0) {
     const CliResult r = Storesep(args);
     ASSERT_EQ(r.exit_code, expected_exit) << "storesep " << args << "\n" << r.output;
   }
-
-  std::filesystem::path dir_;
 };
 
 TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrueField) {
@@ -279,11 +269,10 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
 
 // `storesep plot STUDY.h5` draws a sweep's envelope: one marker per case,
 // safe as circles, unsafe as crosses, counts in the panel title.
-TEST(PlotCli, DrawsTheReleaseEnvelopeOfASweep) {
-  const std::string dir = (std::filesystem::temp_directory_path() /
-                           ("storesep_plot_cli_" + std::to_string(::getpid())))
-                              .string();
-  std::filesystem::create_directories(dir);
+class PlotCli : public storesep::testing::ScratchDirTest {};
+
+TEST_F(PlotCli, DrawsTheReleaseEnvelopeOfASweep) {
+  const std::string dir = dir_.string();
   const CliResult sweep = Storesep("sweep " + Data("studies/envelope_mach_altitude.toml") +
                                    " --threads 2 -o " + dir + "/study.h5");
   ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
@@ -306,7 +295,6 @@ TEST(PlotCli, DrawsTheReleaseEnvelopeOfASweep) {
   // A file that is neither a record nor a sweep result is bad input.
   std::ofstream(dir + "/junk.h5") << "not hdf5";
   EXPECT_EQ(Storesep("plot " + dir + "/junk.h5 -o " + dir + "/x.svg").exit_code, 2);
-  std::filesystem::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(BothFields, ExtensionCli,

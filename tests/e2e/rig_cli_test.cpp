@@ -29,6 +29,7 @@
 #include "storesep/flowfield/grid_set.hpp"
 
 #include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
 
 extern char** environ;
 
@@ -120,21 +121,8 @@ class Rigd {
   int port_ = 0;
 };
 
-class RigCli : public ::testing::Test {
+class RigCli : public storesep::testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("storesep-rig-cli-" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
-  }
   /// A copy of a data/rig virtual-tunnel file with `extra` appended (its
   /// relative field path made absolute).
   std::string TunnelWith(const std::string& name, const std::string& base,
@@ -147,7 +135,6 @@ class RigCli : public ::testing::Test {
     return Write(name, text + "\n" + extra + "\n");
   }
   static std::string Deck() { return Data("decks/finned_store_2000lb.toml"); }
-  fs::path dir_;
 };
 
 TEST_F(RigCli, RigdServesACaptiveRunOverTcp) {

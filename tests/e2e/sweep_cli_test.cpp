@@ -22,6 +22,7 @@
 #include "storesep/core/sweep.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace {
 
@@ -31,22 +32,8 @@ using ::testing::HasSubstr;
 
 const std::string kDecks = STORESEP_DATA_DIR "/decks/";
 
-class SweepCliTest : public ::testing::Test {
+class SweepCliTest : public storesep::testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("storesep-sweep-" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::string Write(const std::string& name, const std::string& text) const {
-    std::ofstream(Path(name)) << text;
-    return Path(name);
-  }
-  fs::path dir_;
 };
 
 /// A Monte Carlo study in the analytic field (or the aero deck `aero`);

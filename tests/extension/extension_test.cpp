@@ -20,6 +20,7 @@
 #include "storesep/core/simulation.hpp"
 #include "storesep/flowfield/analytic.hpp"
 #include "storesep/flowfield/flow_field_source.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace storesep::fitting {
 namespace {
@@ -51,18 +52,13 @@ Field WingPylon() {
               flowfield::MakeAnalyticField(config, "wing_pylon"))};
 }
 
-class ExtensionTest : public ::testing::Test {
+class ExtensionTest : public storesep::testing::ScratchDirTest {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("storesep_extension_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
+    ScratchDirTest::SetUp();
     deck_ = core::LoadDecks({kData + "/decks/finned_store_2000lb.toml",
                              kData + "/decks/wing_pylon_field.toml"});
   }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
 
   /// A run to t_final_s against `aero`, recorded to `name`.
   core::TrajectoryRecord Record(const core::AeroSource& aero, double t_final_s,
@@ -79,7 +75,6 @@ class ExtensionTest : public ::testing::Test {
     return core::ReadTrajectoryRecord(Path(name));
   }
 
-  std::filesystem::path dir_;
   core::Deck deck_;
 };
 
