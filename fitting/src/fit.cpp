@@ -562,6 +562,87 @@ ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& o
   return basis;
 }
 
+// The pure-noise variance and the lack of fit of `basis` (fitted with ridge
+// weight `lambda`) per coefficient, from a basis that contains it and is
+// saturated in z (`large`): closed-form least squares of both on `rows`
+// (ridge lambda W^2 for `basis`, a conditioning jitter for `large`). With
+// H the hat matrix of a fit and nu = 2 tr H - tr H^2 its residual degrees
+// of freedom used, E[RSS] = sigma^2 (n - nu) + ||(I - H) t||^2 (t the true
+// values at the poses): the large basis's RSS / (n - nu_L) estimates the
+// noise variance without most of the chosen basis's lack of fit (the
+// classical lack-of-fit F test), and the chosen basis's mean squared lack
+// of fit at the data poses is RSS_c / n - sigma_pure^2 (n - nu_c) / n.
+// It sees only the lack of fit the large basis removes (docs/fitting.md,
+// "Uncertainty").
+struct LackOfFit {
+  std::array<double, 6> pure_noise_variance{};  ///< NaN: not estimated
+  std::array<double, 6> bias_variance{};
+};
+
+LackOfFit EstimateLackOfFit(const ExpansionBasis& basis, const ExpansionBasis& large,
+                            double lambda, const std::vector<flowfield::StorePose>& poses,
+                            const Eigen::MatrixXd& Y, const std::vector<int>& rows) {
+  LackOfFit out;
+  out.pure_noise_variance.fill(std::numeric_limits<double>::quiet_NaN());
+  const int n = static_cast<int>(rows.size());
+  auto fit = [&](const ExpansionBasis& b, double lam, Eigen::VectorXd* rss, double* nu) {
+    const int p = b.NumFeatures();
+    RowMatrix F(n, p);
+    Eigen::MatrixXd Yr(n, 6);
+    for (int i = 0; i < n; ++i) {
+      b.Features(poses[rows[i]], F.row(i).data());
+      Yr.row(i) = Y.row(rows[i]);
+    }
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p);
+    G.selfadjointView<Eigen::Lower>().rankUpdate(F.transpose());
+    G = G.selfadjointView<Eigen::Lower>();
+    Eigen::MatrixXd A = G;
+    A.diagonal() += (lam * b.SmoothnessWeights().array().square() +
+                     1e-10 * std::max(1.0, G.diagonal().maxCoeff()))
+                        .matrix();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+    const Eigen::MatrixXd a = ldlt.solve(F.transpose() * Yr);
+    *rss = (Yr - F * a).colwise().squaredNorm().transpose();
+    const Eigen::MatrixXd AG = ldlt.solve(G);  // tr H = tr(A^-1 G)
+    *nu = 2.0 * AG.trace() - (AG * AG).trace();
+  };
+  if (n <= 2 * large.NumFeatures()) return out;
+  Eigen::VectorXd rss_c, rss_l;
+  double nu_c = 0, nu_l = 0;
+  fit(basis, lambda, &rss_c, &nu_c);
+  fit(large, 0.0, &rss_l, &nu_l);
+  for (int c = 0; c < 6; ++c) {
+    const double s2 = rss_l[c] / (n - nu_l);
+    out.pure_noise_variance[c] = s2;
+    out.bias_variance[c] = std::max(0.0, rss_c[c] / n - s2 * (n - nu_c) / n);
+  }
+  return out;
+}
+
+// The basis that contains `basis` and is saturated in z, for EstimateLackOfFit:
+// the options' largest x, y and attitude sizes, `basis`'s z decays plus
+// local z functions at every z station but the deepest (so that the z
+// functions at least span the stations), and `basis`'s wave if it has one.
+ExpansionBasis LargeBasisFor(const flowfield::GridSet& set, const FitOptions& options,
+                             const ExpansionBasis& basis) {
+  FitOptions big = options;
+  big.z_terms = 1;  // local functions at every station but the deepest
+  big.z_bumps = true;
+  ExpansionBasis b = BasisForGrid(set, big);
+  b.z_terms = basis.z_terms;
+  b.decay_length_ft = basis.decay_length_ft;
+  b.decay_ratio = basis.decay_ratio;
+  b.z_origin_ft = basis.z_origin_ft;
+  b.x_terms = std::max(b.x_terms, basis.x_terms);
+  b.y_terms = std::max(b.y_terms, basis.y_terms);
+  b.wave = basis.wave;
+  b.wave_x_ft = basis.wave_x_ft;
+  b.wave_slope = basis.wave_slope;
+  b.wave_width_ft = basis.wave_width_ft;
+  b.Validate();
+  return b;
+}
+
 }  // namespace
 
 FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& options) {
@@ -695,18 +776,35 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     }
     for (int c = 0; c < 6; ++c) result.stats[c].cv_rms = std::sqrt(ss[c] / std::max(1, cnt[c]));
     // Model (bias) error, from the CV error's budget. Without bias a
-    // held-out point i has expected squared error sigma^2 / (1 - h_i), the
+    // held-out point i has expected squared error sigma_0^2 / (1 - h_i), the
     // leave-one-out identity of least squares, with h_i = f_i' C f_i /
     // sigma^2 its leverage; a k-fold model has seen (k-1)/k of the data, so
     // h_i is scaled by k/(k-1). What the CV error has beyond that mean is
-    // bias^2. Without a covariance h_i = p / n (its mean).
+    // bias^2. Without a covariance h_i = p / n (its mean). sigma_0 is the
+    // pure noise (EstimateLackOfFit), not the chosen basis's noise_sigma,
+    // which holds the lack of fit too (that budget left b ~ 0: 34 % of true
+    // errors within one sigma on wing_pylon; docs/fitting.md, "Uncertainty").
     const double kscale = options.cv_folds / (options.cv_folds - 1.0);
+    std::vector<int> common;
+    for (int i = 0; i < n; ++i) {
+      bool ok = true;
+      for (int c = 0; c < 6; ++c) ok = ok && !outlier[c][i];
+      if (ok) common.push_back(i);
+    }
+    const LackOfFit lof = EstimateLackOfFit(basis, LargeBasisFor(set, options, basis),
+                                            fo.regularisation, poses, Y, common);
     for (int c = 0; c < 6; ++c) {
       auto& st = result.stats[c];
-      const double s2 = st.noise_sigma * st.noise_sigma;
+      const double s2c = st.noise_sigma * st.noise_sigma;
+      // The noise part of the budget: the pure-noise variance when the
+      // saturated basis could be fitted (the chosen basis's own noise
+      // estimate has absorbed its lack of fit at the data poses), else the
+      // chosen basis's.
+      const bool pure = std::isfinite(lof.pure_noise_variance[c]);
+      const double s2 = pure ? lof.pure_noise_variance[c] : s2c;
       Eigen::VectorXd h = Eigen::VectorXd::Constant(n, static_cast<double>(p) / n);
-      if (options.compute_covariance && s2 > 0.0)
-        h = (F * covs[c]).cwiseProduct(F).rowwise().sum() / s2;
+      if (options.compute_covariance && s2c > 0.0)
+        h = (F * covs[c]).cwiseProduct(F).rowwise().sum() / s2c;
       double expected = 0.0;
       int count = 0;
       for (int i = 0; i < n; ++i) {
@@ -716,6 +814,10 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
       }
       const double b2 = st.cv_rms * st.cv_rms - expected / std::max(1, count);
       st.model_error = std::sqrt(std::max(0.0, b2));
+      // Two estimates of one bias, held-out (CV budget) and at the data
+      // poses (EstimateLackOfFit); each sees only part of it (neither sees
+      // the error between nodes): the larger is kept.
+      if (pure) st.model_error = std::max(st.model_error, std::sqrt(lof.bias_variance[c]));
       model_error[c] = st.model_error;
     }
   }

@@ -58,12 +58,11 @@ std::array<double, 6> SigmaArray(const flowfield::ScatterSigma& s) {
 
 /// Per field, the bounds asserted. wing_pylon: the acceptance
 /// bounds. fuselage_tangent: the acceptance bounds where they are met (CV
-/// error, since the oblique wave carries its shock); where they are NOT met
-/// (extrapolation below the grid, measured 0.259 of the truth against 0.25;
-/// calibration, 52.1 % against 55-80 %: the model error between z stations
-/// exceeds what cross-validation at the stations sees) the measured level
-/// plus a margin, as a regression guard, marked "acceptance not met" in the
-/// output.
+/// error); where they are NOT met (extrapolation below the grid, measured
+/// 0.939 of the truth against 0.25; calibration, 40.5 % against 55-80 %: the
+/// model error between z stations exceeds what any estimate at the stations
+/// sees) the measured level plus a margin, as a regression guard, marked
+/// "acceptance not met" in the output.
 struct FieldCase {
   std::string name;
   std::uint64_t seed;
@@ -189,20 +188,20 @@ TEST_P(FitFieldTest, PredictionSigmasAreCalibrated) {
 INSTANTIATE_TEST_SUITE_P(BothFields, FitFieldTest,
                          ::testing::Values(
                              // Measured with the basis selection (72 functions):
-                             // cv <= 1.08 sigma, extrapolation 0.078; calibration
-                             // 34.0 % (acceptance not met: the selected basis is
-                             // small, so the parameter sigma is, and the model
-                             // error between the z stations is not what random
-                             // folds at the stations see; 64.2 % with the former
-                             // fixed 360-function basis). Guard: measured - 4 pts.
+                             // cv <= 1.08 sigma, extrapolation 0.078, calibration
+                             // 57.6 % (model error from the pure-noise budget;
+                             // docs/fitting.md, "Uncertainty"): the bounds.
                              FieldCase{"wing_pylon", 11, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3}, 0.25,
-                                       0.30, 0.80},
+                                       0.55, 0.80},
                              // Measured: cv <= 1.17 sigma, extrapolation 0.939
                              // (0.259 with the former fixed basis and its oblique
                              // wave, which the selection no longer keeps),
-                             // calibration 37.9 %. Guards: measured plus a margin.
+                             // calibration 40.5 % (acceptance not met: the chosen
+                             // basis is wild between the shallow z stations, CN and
+                             // Cm error 0.10 RMS over the box, which no estimate at
+                             // the stations sees). Guards: measured less a margin.
                              FieldCase{"fuselage_tangent", 12, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3},
-                                       1.0, 0.33, 0.80}),
+                                       1.0, 0.36, 0.80}),
                          [](const auto& info) { return info.param.name; });
 
 // ---------------------------------------------------------------------------

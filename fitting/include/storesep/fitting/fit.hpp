@@ -99,8 +99,11 @@ struct CoefficientStats {
   double cv_rms = 0.0;        ///< k-fold cross-validated RMS over inliers (NaN: no CV)
   double noise_sigma = 0.0;   ///< estimated noise: inlier residuals with dof correction
   std::size_t outliers = 0;
-  /// Model (bias) error: sqrt(max(0, cv_rms^2 - mean_i noise_sigma^2 /
-  /// (1 - h_i k/(k-1)))), h_i the leverage of point i (docs/fitting.md,
+  /// Model (bias) error: the larger of sqrt(max(0, cv_rms^2 - mean_i
+  /// sigma_0^2 / (1 - h_i k/(k-1)))), h_i the leverage of point i, and the
+  /// lack of fit at the data poses against a basis that contains the chosen
+  /// one and is saturated in z; sigma_0 is that basis's noise estimate
+  /// (pure noise; noise_sigma if it cannot be fitted) (docs/fitting.md,
   /// "Uncertainty"); 0 without CV. Added to the prediction sigma
   /// (ExpansionInterference::Sigma).
   double model_error = 0.0;
