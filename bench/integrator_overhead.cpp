@@ -55,10 +55,32 @@ void Measure(bench::OverheadSource source) {
   }
   CALLGRIND_DUMP_STATS_AT(sample.c_str());
 
-  std::printf("%s evaluations %lld samples %lld passes %lld (check %.6g %.6g)\n", name.c_str(),
-              static_cast<long long>(s.derivative_evaluations),
-              static_cast<long long>(s.aero_samples), static_cast<long long>(s.passes),
-              P_end(core::state::kZI), sum);
+  // The same costs averaged over the trajectory's accepted points (every
+  // point's derivative, every data point's sample), kRepeats / points times
+  // over so that the script divides by kRepeats as above.
+  const bench::TrajectoryPoints tp(c, *aero);
+  const std::string derivative_mean = name + " derivative_mean", sample_mean = name + " sample_mean";
+  const double n_points = static_cast<double>(tp.points.size());
+  const double n_sampled = static_cast<double>(tp.sampled.size());
+  CALLGRIND_ZERO_STATS;
+  for (const auto& pt : tp.points) {
+    tp.model.Derivative(pt.t_s, pt.P, pt.C, pt.flags, &Pdot);
+    asm volatile("" : : "r"(Pdot.data()) : "memory");
+  }
+  CALLGRIND_DUMP_STATS_AT(derivative_mean.c_str());
+  CALLGRIND_ZERO_STATS;
+  for (const auto& [t_s, k] : tp.sampled) {
+    const core::AeroSample a = aero->Evaluate(tp.model.Query(t_s, k));
+    sum += a.coefficients.CN;
+    asm volatile("" : "+r"(sum));
+  }
+  CALLGRIND_DUMP_STATS_AT(sample_mean.c_str());
+
+  std::printf("%s evaluations %lld samples %lld passes %lld points %.0f data_points %.0f "
+              "(check %.6g %.6g)\n",
+              name.c_str(), static_cast<long long>(s.derivative_evaluations),
+              static_cast<long long>(s.aero_samples), static_cast<long long>(s.passes), n_points,
+              n_sampled, P_end(core::state::kZI), sum);
 }
 
 }  // namespace

@@ -16,6 +16,8 @@
 // in the analytic wing/pylon field.
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "storesep/core/closed_form_aero.hpp"
 #include "storesep/core/deck.hpp"
@@ -75,6 +77,32 @@ inline void EvaluateDerivative(const EvaluationPoint& e, core::StateVector* Pdot
 inline core::AeroSample EvaluateSample(const EvaluationPoint& e, const core::AeroSource& aero) {
   return aero.Evaluate(e.model.Query(e.t_s, e.k));
 }
+
+/// The accepted points of one trajectory, for the same denominator with each
+/// cost averaged over the trajectory's own states rather than taken at
+/// EvaluationPoint's one state (a check on that choice: a state with no
+/// lateral motion takes libm's short paths in atan2 and asin).
+struct TrajectoryPoints {
+  TrajectoryPoints(const core::RunConfig& c, const core::AeroSource& aero) : model(c) {
+    core::Simulation sim(c, aero);
+    core::Termination end;
+    do {
+      points.push_back({sim.t(), sim.P(), sim.integrator().C(), sim.flags()});
+      if (sim.integrator().at_data_point()) {
+        sampled.push_back({sim.t(), model.Convert(sim.t(), sim.P())});
+      }
+    } while (sim.t() < c.termination.t_final_s - 0.25 * sim.integrator().tick_s() && sim.Step());
+  }
+  struct Point {
+    double t_s;
+    core::StateVector P;
+    core::Coefficients C;
+    core::ModuleFlags flags;
+  };
+  core::TrajectoryModel model;
+  std::vector<Point> points;                               ///< every accepted point
+  std::vector<std::pair<double, core::Kinematics>> sampled;  ///< the data points
+};
 
 /// One trajectory (the numerator).
 inline core::RunSummary RunTrajectory(const core::RunConfig& c, const core::AeroSource& aero,

@@ -20,12 +20,20 @@ for f in "$out"/cg.*; do
   [ -n "$trigger" ] && echo "$trigger $totals"
 done >"$out/parts"
 awk -v counts="$out/counts" '
-  BEGIN { while ((getline line < counts) > 0) { split(line, w, " "); ev[w[1]] = w[3]; sa[w[1]] = w[5] } }
+  BEGIN { while ((getline line < counts) > 0) {
+      split(line, w, " "); ev[w[1]] = w[3]; sa[w[1]] = w[5]; np[w[1]] = w[9]; nd[w[1]] = w[11] } }
   NF == 3 { src = $1; part = $2; n = $3
     if (part == "trajectory") tr[src] = n
     else if (part == "derivative") de[src] = n / 1000
-    else if (part == "sample") sm[src] = n / 1000 }
+    else if (part == "sample") sm[src] = n / 1000
+    else if (part == "derivative_mean") dm[src] = n / np[src]
+    else if (part == "sample_mean") smm[src] = n / nd[src] }
   END { for (s in tr) {
       den = ev[s] * de[s] + sa[s] * sm[s]
       printf "%-20s trajectory %d Ir, %d evaluations x %.0f Ir + %d samples x %.0f Ir = %.0f Ir, overhead %.3f\n",
-             s, tr[s], ev[s], de[s], sa[s], sm[s], den, tr[s] / den } }' "$out/parts"
+             s, tr[s], ev[s], de[s], sa[s], sm[s], den, tr[s] / den
+      # Check on the one evaluation state: the costs averaged over the
+      # accepted points and data points of the trajectory itself.
+      den = ev[s] * dm[s] + sa[s] * smm[s]
+      printf "%-20s   same with trajectory-mean costs: %.0f Ir, %.0f Ir -> overhead %.3f\n",
+             "", dm[s], smm[s], tr[s] / den } }' "$out/parts"

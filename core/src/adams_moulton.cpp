@@ -15,6 +15,13 @@ namespace {
 // allFinite compares element by element (a fifth of the integrator's own
 // instructions per step, measured with callgrind).
 bool AllFinite(const StateVector& v) { return (v - v).sum() == 0.0; }
+/// The same for the six coefficients, without the branch per coefficient of
+/// Coefficients::AllFinite.
+bool AllFinite(const Coefficients& c) {
+  const double even = (c.CN - c.CN) + (c.CA - c.CA) + (c.Cm - c.Cm);
+  const double odd = (c.CY - c.CY) + (c.Cl - c.Cl) + (c.Cn - c.Cn);
+  return even + odd == 0.0;
+}
 
 std::vector<double> ToVector(const Coefficients& c) {
   const auto a = c.ToArray();
@@ -43,32 +50,45 @@ AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system,
   data_ticks_ = step_ticks_ * options.kint;
   // The first data point is at release.
   const AeroSample s = system_->Sample(t0_, P0);
-  P_ = P0;
+  P_[p_].v = P0;
   C_ = s.coefficients;
   extrapolated_ = s.extrapolated;
-  StateVector f;
-  system_->Derivative(t0_, P_, C_, &f);
-  history_[0] = {0, f};
+  system_->Derivative(t0_, P_[p_].v, C_, &history_[0].f);
+  history_[0].tick = 0;
   history_count_ = 1;
-  Push(&extrapolator_, &extrapolator_count_, 0, C_);
-  Push(&tunnel_, &tunnel_count_, 0, C_);
+  last_derivative_at_current_ = true;
+  Push(&extrapolator_, 0, C_);
+  Push(&tunnel_, 0, C_);
   data_count_ = 1;
   last_data_tick_ = 0;
   next_data_tick_ = data_ticks_ / 2;  // half data cycles first, Section 3.3
 }
 
-void AdamsMoultonIntegrator::Push(std::array<CoefficientValue, kStack>* stack, int* count,
-                                  std::int64_t tick, const Coefficients& c) {
+void AdamsMoultonIntegrator::CoefficientStack::Push(std::int64_t tick, double t,
+                                                    const Coefficients& c) {
   // Newest first: (C)_i, (C)_i-1, (C)_i-2, ... as the report's stacks.
-  for (int i = kStack - 1; i > 0; --i) (*stack)[i] = (*stack)[i - 1];
-  (*stack)[0] = {tick, c};
-  if (*count < kStack) ++*count;
+  head = head == 0 ? kStack - 1 : head - 1;
+  for (const std::size_t slot : {head, head + kStack}) {
+    CoefficientValue& v = slots[slot];
+    v.tick = tick;
+    v.t = t;
+    v.c = c;
+  }
+  if (count < kStack) ++count;
+  const CoefficientStack& s = *this;
+  if (count == 2) d_linear = s[0].t - s[1].t;
+  if (count < 3) return;
+  // y - x is exactly -(x - y) in IEEE arithmetic, so three differences give
+  // all three denominators bit for bit as the Lagrange form writes them.
+  const double d01 = s[0].t - s[1].t, d02 = s[0].t - s[2].t, d12 = s[1].t - s[2].t;
+  d0 = d01 * d02;     // (t0 - t1)(t0 - t2)
+  d1 = -(d01 * d12);  // (t1 - t0)(t1 - t2)
+  d2 = d02 * d12;     // (t2 - t0)(t2 - t1)
 }
 
-bool AdamsMoultonIntegrator::StackHas(const std::array<CoefficientValue, kStack>& stack,
-                                      int count, std::int64_t tick) {
+bool AdamsMoultonIntegrator::CoefficientStack::Has(std::int64_t tick) const {
   for (int i = 0; i < count; ++i) {
-    if (stack[i].tick == tick) return true;
+    if ((*this)[i].tick == tick) return true;
   }
   return false;
 }
@@ -83,28 +103,28 @@ const StateVector* AdamsMoultonIntegrator::FindDerivative(std::int64_t tick) con
   return nullptr;
 }
 
-Coefficients AdamsMoultonIntegrator::Extrapolate(const std::array<CoefficientValue, kStack>& stack,
-                                                 int count, double t) const {
+Coefficients AdamsMoultonIntegrator::Extrapolate(const CoefficientStack& stack, double t) {
   // Quadratic extrapolation through the newest three values at their actual
   // times (Fig. 12; the report's special constants for passes 4 and 5 are this
   // Lagrange form for the uneven spacing of the start). Fewer values at the
-  // start: linear through two, constant through one.
-  if (count == 1) return stack[0].c;
-  const double t0 = TickTime(stack[0].tick), t1 = TickTime(stack[1].tick);
-  if (count == 2) {
-    const double w0 = (t - t1) / (t0 - t1);
+  // start: linear through two, constant through one. The denominators
+  // (t0 - t1)(t0 - t2), ... are the stack's, formed by its Push.
+  if (stack.count == 1) return stack[0].c;
+  const double t0 = stack[0].t, t1 = stack[1].t;
+  if (stack.count == 2) {
+    const double w0 = (t - t1) / stack.d_linear;
     return w0 * stack[0].c + (1.0 - w0) * stack[1].c;
   }
-  const double t2 = TickTime(stack[2].tick);
-  const double w0 = (t - t1) * (t - t2) / ((t0 - t1) * (t0 - t2));
-  const double w1 = (t - t0) * (t - t2) / ((t1 - t0) * (t1 - t2));
-  const double w2 = (t - t0) * (t - t1) / ((t2 - t0) * (t2 - t1));
+  const double t2 = stack[2].t;
+  const double w0 = (t - t1) * (t - t2) / stack.d0;
+  const double w1 = (t - t0) * (t - t2) / stack.d1;
+  const double w2 = (t - t0) * (t - t1) / stack.d2;
   return w0 * stack[0].c + w1 * stack[1].c + w2 * stack[2].c;
 }
 
 Coefficients AdamsMoultonIntegrator::StageCoefficients(double t, const StateVector& P) {
   if (sampling_ == Sampling::kContinuous) return system_->Sample(t, P).coefficients;
-  return Extrapolate(extrapolator_, extrapolator_count_, t);
+  return Extrapolate(extrapolator_, t);
 }
 
 StepStatus AdamsMoultonIntegrator::Step() {
@@ -117,85 +137,92 @@ StepStatus AdamsMoultonIntegrator::Step() {
 StepStatus AdamsMoultonIntegrator::RungeKutta(std::int64_t h_ticks) {
   const double h = static_cast<double>(h_ticks) * tick_s_;
   const double t = this->t();
+  const StateVector& P = P_[p_].v;
   const StateVector& k1 = history_[head(history_count_, 0)].f;
   StateVector k2, k3, k4;
-  const StateVector P2 = P_ + 0.5 * h * k1;
+  const StateVector P2 = P + 0.5 * h * k1;
+  last_derivative_at_current_ = false;
   system_->Derivative(t + 0.5 * h, P2, StageCoefficients(t + 0.5 * h, P2), &k2);
-  const StateVector P3 = P_ + 0.5 * h * k2;
+  const StateVector P3 = P + 0.5 * h * k2;
   system_->Derivative(t + 0.5 * h, P3, StageCoefficients(t + 0.5 * h, P3), &k3);
-  const StateVector P4 = P_ + h * k3;
+  const StateVector P4 = P + h * k3;
   system_->Derivative(t + h, P4, StageCoefficients(t + h, P4), &k4);
-  const StateVector next = P_ + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-  return Accept(tick_ + h_ticks, next);
+  Aligned(&spare()) = P + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  return Accept(tick_ + h_ticks);
 }
 
 StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
   const double h = dt();
   // f at t, t - dt, t - 2 dt, t - 3 dt: the newest four entries, except just
   // after STEP doubled dt (then the history holds them further apart).
-  const StateVector* f[4];
-  for (int k = 0; k < 4; ++k) {
-    const std::int64_t tick = tick_ - k * step_ticks_;
-    const Derivative& d = history_[head(history_count_, k)];
-    f[k] = k < history_count_ && d.tick == tick ? &d.f : FindDerivative(tick);
+  const Derivative& d0 = history_[head(history_count_, 0)];
+  const Derivative& d1 = history_[head(history_count_, 1)];
+  const Derivative& d2 = history_[head(history_count_, 2)];
+  const Derivative& d3 = history_[head(history_count_, 3)];
+  const StateVector *f0 = &d0.f, *f1 = &d1.f, *f2 = &d2.f, *f3 = &d3.f;
+  if (history_count_ < 4 || d0.tick != tick_ || d1.tick != tick_ - step_ticks_ ||
+      d2.tick != tick_ - 2 * step_ticks_ || d3.tick != tick_ - 3 * step_ticks_) {
+    f0 = FindDerivative(tick_);
+    f1 = FindDerivative(tick_ - step_ticks_);
+    f2 = FindDerivative(tick_ - 2 * step_ticks_);
+    f3 = FindDerivative(tick_ - 3 * step_ticks_);
   }
-  const StateVector *f0 = f[0], *f1 = f[1], *f2 = f[2], *f3 = f[3];
   // Broken invariant, not a user error: the start and STEP keep this history.
   if (!f0 || !f1 || !f2 || !f3) {
     throw std::logic_error("Adams-Moulton derivative history incomplete at t = " +
                            std::to_string(t()));
   }
-  // Predictor (fourth-order Adams-Bashforth).
-  const StateVector Pp = P_ + (h / 24.0) * (55.0 * *f0 - 59.0 * *f1 + 37.0 * *f2 - 9.0 * *f3);
+  const StateVector& P = P_[p_].v;
+  // Predictor (fourth-order Adams-Bashforth), into the spare buffer: the
+  // corrector overwrites it.
+  StateVector& next = spare();
+  Aligned(&next) = P + (h / 24.0) * (55.0 * *f0 - 59.0 * *f1 + 37.0 * *f2 - 9.0 * *f3);
   const double t_next = t() + h;
   StateVector fp;
-  system_->Derivative(t_next, Pp, StageCoefficients(t_next, Pp), &fp);
+  last_derivative_at_current_ = false;
+  system_->Derivative(t_next, next, StageCoefficients(t_next, next), &fp);
   // Corrector (fourth-order Adams-Moulton).
-  const StateVector Pc = P_ + (h / 24.0) * (9.0 * fp + 19.0 * *f0 - 5.0 * *f1 + *f2);
-  return Accept(tick_ + step_ticks_, Pc);
+  Aligned(&next) = P + (h / 24.0) * (9.0 * fp + 19.0 * *f0 - 5.0 * *f1 + *f2);
+  return Accept(tick_ + step_ticks_);
 }
 
-StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& P_integrated) {
-  if (!AllFinite(P_integrated)) return StepStatus::kNonFinite;
+StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick) {
+  // The integrated state, corrected in place if a sample corrects it: the
+  // spare buffer becomes the current point only if the step is accepted.
+  StateVector& P = spare();
+  if (!AllFinite(P)) return StepStatus::kNonFinite;
   const double t = TickTime(tick);
   const bool data = tick == next_data_tick_;
-  // The integrated state, or its corrected copy if a sample corrects it.
-  const StateVector* P = &P_integrated;
-  StateVector corrected;
   Coefficients C;
   bool extrapolated = extrapolated_;
   if (data || sampling_ == Sampling::kContinuous) {
-    const AeroSample s = system_->Sample(t, P_integrated);
+    const AeroSample s = system_->Sample(t, P);
     C = s.coefficients;
     extrapolated = s.extrapolated;
     // A data point's state correction (App. L: the simulated roll set to the
     // model's, "just after input processing"), before the derivative at this
     // point, so that the derivative is the corrected state's. This point is
     // pass npass_ + 1; none during the start.
-    if (data && npass_ >= kStartPasses && s.roll_override_rad) {
-      corrected = P_integrated;
-      Correct(t, s, &corrected);
-      P = &corrected;
-    }
+    if (data && npass_ >= kStartPasses && s.roll_override_rad) Correct(t, s, &P);
   } else {
-    C = Extrapolate(tunnel_, tunnel_count_, t);  // pseudo data, Fig. 13
+    C = Extrapolate(tunnel_, t);  // pseudo data, Fig. 13
   }
-  if (!C.AllFinite()) return StepStatus::kNonFinite;
-  StateVector f;
-  system_->Derivative(t, *P, C, &f);
-  if (!AllFinite(f)) return StepStatus::kNonFinite;
+  if (!AllFinite(C)) return StepStatus::kNonFinite;
+  // Straight into the ring, in a slot that is not one of the kHistory newest.
+  Derivative& newest = history_[next_slot(history_count_)];
+  system_->Derivative(t, P, C, &newest.f);
+  if (!AllFinite(newest.f)) return StepStatus::kNonFinite;
 
   tick_ = tick;
-  P_ = *P;
+  p_ ^= 1;
+  last_derivative_at_current_ = true;
   C_ = C;
   extrapolated_ = extrapolated;
-  Derivative& newest = history_[history_count_ % kHistory];
   newest.tick = tick;
-  newest.f = f;
   ++history_count_;
-  Push(&extrapolator_, &extrapolator_count_, tick, C);
+  extrapolator_.Push(tick, t, C);
   if (data) {
-    Push(&tunnel_, &tunnel_count_, tick, C);
+    tunnel_.Push(tick, t, C);
     ++data_count_;
     last_data_tick_ = tick;
     next_data_tick_ = tick + (data_count_ <= 4 ? data_ticks_ / 2 : data_ticks_);
@@ -207,7 +234,9 @@ StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick, const StateVector& 
 bool AdamsMoultonIntegrator::Correct(double t, const AeroSample& sample, StateVector* P) {
   std::array<StateVector*, kHistory> history{};
   const int n = std::min(history_count_, kHistory);
-  for (int i = 0; i < n; ++i) history[static_cast<std::size_t>(i)] = &history_[i].f;
+  for (int back = 0; back < n; ++back) {
+    history[static_cast<std::size_t>(back)] = &history_[head(history_count_, back)].f;
+  }
   return system_->CorrectState(t, sample, P, history.data(), n);
 }
 
@@ -215,16 +244,19 @@ bool AdamsMoultonIntegrator::CorrectCurrent(const AeroSample& sample) {
   if (npass_ <= kStartPasses) return false;  // the current point is pass npass_
   // The current derivative is evaluated again below; everything else is
   // corrected in place, so work on copies until the derivative is finite.
-  const std::array<Derivative, kHistory> saved = history_;
-  StateVector P = P_;
+  const std::array<Derivative, kHistorySlots> saved = history_;
+  StateVector& P = spare();
+  P = P_[p_].v;
   if (!Correct(t(), sample, &P)) return false;
   StateVector f;
+  last_derivative_at_current_ = false;
   system_->Derivative(t(), P, C_, &f);
   if (!AllFinite(f)) {
     history_ = saved;  // nothing changes
     return false;
   }
-  P_ = P;
+  p_ ^= 1;
+  last_derivative_at_current_ = true;
   history_[head(history_count_, 0)].f = f;
   return true;
 }
@@ -237,8 +269,8 @@ bool AdamsMoultonIntegrator::CanDouble(bool both) const {
     if (!FindDerivative(tick_ - k * new_step)) return false;
   }
   for (int k = 0; k < 3; ++k) {
-    if (!StackHas(extrapolator_, extrapolator_count_, tick_ - k * new_step)) return false;
-    if (!StackHas(tunnel_, tunnel_count_, tick_ - k * 2 * data_ticks_)) return false;
+    if (!extrapolator_.Has(tick_ - k * new_step)) return false;
+    if (!tunnel_.Has(tick_ - k * 2 * data_ticks_)) return false;
   }
   return true;
 }
@@ -247,18 +279,20 @@ void AdamsMoultonIntegrator::Double(bool both) {
   if (!CanDouble(both)) throw std::logic_error("STEP: interval doubled before the stacks allow it");
   if (both) step_ticks_ *= 2;
   // Keep only the stack entries on the doubled spacing, newest first.
-  auto prune = [](std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t now,
-                  std::int64_t spacing) {
+  auto prune = [](CoefficientStack* stack, std::int64_t now, std::int64_t spacing) {
     std::array<CoefficientValue, kStack> kept{};
     int n = 0;
-    for (int i = 0; i < *count; ++i) {
-      if ((now - (*stack)[i].tick) % spacing == 0) kept[n++] = (*stack)[i];
+    for (int i = 0; i < stack->count; ++i) {
+      if ((now - (*stack)[i].tick) % spacing == 0) kept[static_cast<std::size_t>(n++)] = (*stack)[i];
     }
-    *stack = kept;
-    *count = n;
+    *stack = CoefficientStack{};
+    for (int i = n - 1; i >= 0; --i) {
+      const CoefficientValue& v = kept[static_cast<std::size_t>(i)];
+      stack->Push(v.tick, v.t, v.c);
+    }
   };
-  prune(&extrapolator_, &extrapolator_count_, tick_, step_ticks_);
-  prune(&tunnel_, &tunnel_count_, tick_, 2 * data_ticks_);
+  prune(&extrapolator_, tick_, step_ticks_);
+  prune(&tunnel_, tick_, 2 * data_ticks_);
   data_ticks_ *= 2;
   next_data_tick_ = tick_ + data_ticks_;
 }
@@ -276,7 +310,7 @@ void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
   s->integers["am.last_data_tick"] = last_data_tick_;
   s->integers["am.next_data_tick"] = next_data_tick_;
   s->integers["am.extrapolated"] = extrapolated_ ? 1 : 0;
-  s->reals["am.P"] = std::vector<double>(P_.data(), P_.data() + kStateSize);
+  s->reals["am.P"] = std::vector<double>(P().data(), P().data() + kStateSize);
   s->reals["am.C"] = ToVector(C_);
   // Derivative history, oldest first: ticks and f rows.
   const int n = std::min(history_count_, kHistory);
@@ -288,10 +322,9 @@ void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
   }
   s->reals["am.history_ticks"] = ticks;
   s->reals["am.history_f"] = f;
-  auto save_stack = [&](const char* name, const std::array<CoefficientValue, kStack>& st,
-                        int count) {
+  auto save_stack = [&](const char* name, const CoefficientStack& st) {
     std::vector<double> t, c;
-    for (int i = 0; i < count; ++i) {
+    for (int i = 0; i < st.count; ++i) {
       t.push_back(static_cast<double>(st[i].tick));
       const auto a = st[i].c.ToArray();
       c.insert(c.end(), a.begin(), a.end());
@@ -299,8 +332,8 @@ void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
     s->reals[std::string(name) + "_ticks"] = t;
     s->reals[std::string(name) + "_C"] = c;
   };
-  save_stack("am.extrapolator", extrapolator_, extrapolator_count_);
-  save_stack("am.tunnel", tunnel_, tunnel_count_);
+  save_stack("am.extrapolator", extrapolator_);
+  save_stack("am.tunnel", tunnel_);
 }
 
 AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system, const StateSnapshot& s)
@@ -333,7 +366,7 @@ AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system, const S
   extrapolated_ = integer("am.extrapolated") != 0;
   const auto& P = real("am.P");
   if (P.size() != kStateSize) throw std::runtime_error("snapshot am.P has the wrong size");
-  P_ = Eigen::Map<const StateVector>(P.data());
+  P_[p_].v = Eigen::Map<const StateVector>(P.data());
   const auto& C = real("am.C");
   if (C.size() != Coefficients::kSize) throw std::runtime_error("snapshot am.C has the wrong size");
   C_ = Coefficients{C[0], C[1], C[2], C[3], C[4], C[5]};
@@ -344,25 +377,27 @@ AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system, const S
   }
   history_count_ = 0;
   for (std::size_t i = 0; i < ticks.size(); ++i) {
-    history_[history_count_ % kHistory] = {
+    history_[static_cast<std::size_t>(next_slot(history_count_))] = {
         static_cast<std::int64_t>(ticks[i]),
         Eigen::Map<const StateVector>(f.data() + i * kStateSize)};
     ++history_count_;
   }
-  auto load_stack = [&](const char* name, std::array<CoefficientValue, kStack>* st, int* count) {
+  auto load_stack = [&](const char* name, CoefficientStack* st) {
     const auto& t = real(std::string(name) + "_ticks");
     const auto& c = real(std::string(name) + "_C");
     if (c.size() != t.size() * Coefficients::kSize || t.size() > kStack || t.empty()) {
       throw std::runtime_error(std::string("snapshot ") + name + " is malformed");
     }
-    *count = static_cast<int>(t.size());
-    for (std::size_t i = 0; i < t.size(); ++i) {
+    // Saved newest first; pushed oldest first.
+    *st = CoefficientStack{};
+    for (std::size_t i = t.size(); i-- > 0;) {
       const double* v = c.data() + i * Coefficients::kSize;
-      (*st)[i] = {static_cast<std::int64_t>(t[i]), Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]}};
+      const auto tick = static_cast<std::int64_t>(t[i]);
+      st->Push(tick, TickTime(tick), Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]});
     }
   };
-  load_stack("am.extrapolator", &extrapolator_, &extrapolator_count_);
-  load_stack("am.tunnel", &tunnel_, &tunnel_count_);
+  load_stack("am.extrapolator", &extrapolator_);
+  load_stack("am.tunnel", &tunnel_);
 }
 
 }  // namespace storesep::core

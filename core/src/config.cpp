@@ -31,7 +31,11 @@ class Checker {
   }
 
   void FiniteArray(std::string_view key, const double* v, int n) {
-    for (int i = 0; i < n; ++i) Finite(fmt::format("{}[{}]", key, i), v[i]);
+    // The element's key is formatted only for a problem: a Simulation
+    // validates its config, and a sweep builds thousands.
+    for (int i = 0; i < n; ++i) {
+      if (!std::isfinite(v[i])) Finite(fmt::format("{}[{}]", key, i), v[i]);
+    }
   }
 
   bool Positive(std::string_view key, double v) {

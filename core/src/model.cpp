@@ -136,6 +136,12 @@ ModuleFlags TrajectoryModel::InitialFlags() const {
 
 Kinematics TrajectoryModel::Convert(double t, const StateVector& P) const {
   Kinematics k;
+  Convert(t, P, &k);
+  return k;
+}
+
+void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) const {
+  Kinematics& k = *out;
   // Pick up integration results (App. C).
   k.v_cg_B = P.segment<3>(state::kU);
   k.p_cg_I = P.segment<3>(state::kXI);
@@ -173,7 +179,6 @@ Kinematics TrajectoryModel::Convert(double t, const StateVector& P) const {
   // flight-axis origin (the report does not rotate it with theta_p either).
   const Vec3 store_point_NF = k.p_cg_NF + k.R_BI.transpose() * lanyard_store_B_;
   k.lanyard_ft = (store_point_NF - lanyard_aircraft_F_).norm();
-  return k;
 }
 
 AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
@@ -434,15 +439,16 @@ Vec3 TrajectoryModel::HookDisplacement_P(const Kinematics& k) const {
 
 void TrajectoryModel::Commit(double t, const StateVector& P, const Coefficients& Cx,
                              ModuleFlags* flags) const {
+  if (!CanLatch(*flags)) return;  // nothing to latch
+  Commit(t, Convert(t, P), Cx, flags);
+}
+
+void TrajectoryModel::Commit(double t, const Kinematics& k, const Coefficients& Cx,
+                             ModuleFlags* flags) const {
   const EjectorConfig& e = config_.ejector;
-  const bool stroke_cutoff =
-      !overrides_.ejector &&
-      (e.mode == EjectMode::kStroke || e.mode == EjectMode::kTimeForceStrokeCutoff) &&
-      !(flags->ejector1_cut && flags->ejector2_cut);
-  const bool lanyard = config_.thrust.mode == ThrustMode::kLanyardThenTime && !flags->lanyard_pull_s;
+  const bool stroke_cutoff = StrokeCutoffPending(*flags);
+  const bool lanyard = LanyardPending(*flags);
   const MotionOption motion = flags->motion;
-  if (!stroke_cutoff && !lanyard && motion == MotionOption::kFree) return;  // nothing to latch
-  const Kinematics k = Convert(t, P);
   if (stroke_cutoff) {
     const auto [stroke1, stroke2] = EjectorStrokes(k);
     if (stroke1 >= e.forward.cutoff) flags->ejector1_cut = true;

@@ -44,13 +44,18 @@ Simulation::Simulation(const RunConfig& config, const AeroSource& aero, ModuleOv
     : model_(config, std::move(overrides)), aero_(aero), label_(aero.Label()) {
   flags_ = model_.InitialFlags();
   integrator_ = MakeIntegrator(this, config.integration, model_.t0(), model_.InitialState());
-  model_.Commit(t(), P(), integrator_->C(), &flags_);
+  t_end_s_ = config.termination.t_final_s - 0.25 * integrator_->tick_s();
+  has_bounds_ = config.termination.max_miss_distance_ft || config.termination.max_attitude_deg;
+  NoteCurrentPoint();
+  if (model_.CanLatch(flags_)) model_.Commit(t(), CurrentKinematics(), integrator_->C(), &flags_);
 }
 
 Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
                        const StateSnapshot& snapshot, ModuleOverrides overrides)
     : model_(config, std::move(overrides)), aero_(aero), label_(aero.Label()) {
   integrator_ = RestoreIntegrator(this, snapshot);
+  t_end_s_ = config.termination.t_final_s - 0.25 * integrator_->tick_s();
+  has_bounds_ = config.termination.max_miss_distance_ft || config.termination.max_attitude_deg;
   auto integer = [&](const char* key) {
     const auto it = snapshot.integers.find(key);
     if (it == snapshot.integers.end()) throw std::runtime_error(std::string("snapshot lacks ") + key);
@@ -75,18 +80,25 @@ Simulation::Simulation(const RunConfig& config, const AeroSource& aero,
 void Simulation::Derivative(double t, const StateVector& P, const Coefficients& Cx,
                             StateVector* Pdot) {
   ++summary_.derivative_evaluations;
+  current_k_ = nullptr;
+  current_pending_ = false;
   if (t == sampled_t_ && P == sampled_P_) {
-    model_.Derivative(t, sampled_k_, Cx, flags_, Pdot);
+    derivative_k_ = &sampled_k_;
   } else {
-    model_.Derivative(t, P, Cx, flags_, Pdot);
+    model_.Convert(t, P, &converted_k_);
+    derivative_k_ = &converted_k_;
   }
+  model_.Derivative(t, *derivative_k_, Cx, flags_, Pdot);
 }
 
 AeroSample Simulation::Sample(double t, const StateVector& P) {
   ++summary_.aero_samples;
+  current_k_ = nullptr;
+  current_pending_ = false;
+  derivative_k_ = nullptr;
   sampled_t_ = t;
   sampled_P_ = P;
-  sampled_k_ = model_.Convert(t, P);
+  model_.Convert(t, P, &sampled_k_);
   return aero_.Evaluate(model_.Query(t, sampled_k_));
 }
 
@@ -119,7 +131,8 @@ bool Simulation::CorrectState(double /*t*/, const AeroSample& sample, StateVecto
 
 bool Simulation::ApplyCorrection(const AeroSample& sample) {
   if (!integrator_->CorrectCurrent(sample)) return false;
-  model_.Commit(t(), P(), integrator_->C(), &flags_);
+  NoteCurrentPoint();
+  if (model_.CanLatch(flags_)) model_.Commit(t(), CurrentKinematics(), integrator_->C(), &flags_);
   return true;
 }
 
@@ -133,10 +146,11 @@ void Simulation::Events(double t, const StateVector& P, double* g) {
 
 bool Simulation::Step() {
   if (integrator_->Step() != StepStatus::kOk) return false;
-  model_.Commit(t(), P(), integrator_->C(), &flags_);
+  NoteCurrentPoint();
+  if (model_.CanLatch(flags_)) model_.Commit(t(), CurrentKinematics(), integrator_->C(), &flags_);
   if (flags_.initial_release_s) summary_.initial_release_s = *flags_.initial_release_s;
   if (flags_.release_s) summary_.release_s = *flags_.release_s;
-  if (integrator_->extrapolated() && std::isnan(summary_.first_extrapolated_t_s)) {
+  if (std::isnan(summary_.first_extrapolated_t_s) && integrator_->extrapolated()) {
     summary_.first_extrapolated_t_s = t();
   }
   // Fig. 14: double the data cycle (and integration) interval once the
@@ -144,7 +158,7 @@ bool Simulation::Step() {
   const IntegrationConfig& ic = model_.config().integration;
   if (ic.step != StepOption::kNone && !step_done_ && integrator_->at_data_point()) {
     const bool both = ic.step == StepOption::kDoubleBoth;
-    if (model_.Convert(t(), P()).lanyard_ft >= ic.zstep_ft && integrator_->CanDouble(both)) {
+    if (CurrentKinematics().lanyard_ft >= ic.zstep_ft && integrator_->CanDouble(both)) {
       integrator_->Double(both);
       step_done_ = true;
       summary_.step_doubled_at_s = t();
@@ -164,11 +178,23 @@ TrajectoryPoint Simulation::CurrentPoint() const {
   return pt;
 }
 
+const Kinematics& Simulation::CurrentKinematics() const {
+  if (current_pending_) {
+    current_pending_ = false;
+    if (integrator_->last_derivative_at_current()) current_k_ = derivative_k_;
+  }
+  if (!current_k_) {
+    model_.Convert(t(), P(), &current_converted_k_);
+    current_k_ = &current_converted_k_;
+  }
+  return *current_k_;
+}
+
 bool Simulation::CheckTermination(Termination* out) const {
   const TerminationConfig& tc = model_.config().termination;
   const double t = this->t();
   if (tc.max_miss_distance_ft) {
-    const double d = model_.Convert(t, P()).p_cg_F.norm();
+    const double d = CurrentKinematics().p_cg_F.norm();
     if (d >= *tc.max_miss_distance_ft) {
       *out = {TerminationKind::kMissDistance,
               fmt::format("miss distance {:.3f} ft reached the bound {:.3f} ft at t = {:.4f} s", d,
@@ -178,7 +204,7 @@ bool Simulation::CheckTermination(Termination* out) const {
     }
   }
   if (tc.max_attitude_deg) {
-    const EulerAngles a = EulerFromMatrix(model_.Convert(t, P()).R_BP);
+    const EulerAngles a = EulerFromMatrix(CurrentKinematics().R_BP);
     const double pitch = RadToDeg(a.theta), yaw = RadToDeg(a.psi);
     if (std::abs(pitch) >= *tc.max_attitude_deg || std::abs(yaw) >= *tc.max_attitude_deg) {
       const bool is_pitch = std::abs(pitch) >= std::abs(yaw);
@@ -192,7 +218,7 @@ bool Simulation::CheckTermination(Termination* out) const {
     }
   }
   // Within a quarter tick of t_final: the clock is exact in ticks.
-  if (t >= tc.t_final_s - 0.25 * integrator_->tick_s()) {
+  if (t >= t_end_s_) {
     *out = {TerminationKind::kEndTime, fmt::format("end time {:.4f} s reached", t), t};
     return true;
   }
@@ -217,7 +243,7 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
   if (record_first) record();
   Termination end;
   bool recorded_last = record_first;
-  while (!CheckTermination(&end)) {
+  while (!Ended(&end)) {
     bool ok = false;
     try {
       ok = Step();
@@ -237,6 +263,7 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
              t()};
       break;
     }
+    if (!sink) continue;  // nothing to record
     recorded_last = every || integrator_->at_data_point();
     if (recorded_last) record();
   }

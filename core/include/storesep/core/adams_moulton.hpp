@@ -51,7 +51,7 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   StepStatus Step() override;
 
   double t() const override { return t0_ + static_cast<double>(tick_) * tick_s_; }
-  const StateVector& P() const override { return P_; }
+  const StateVector& P() const override { return P_[p_].v; }
   const StateVector& Pdot() const { return history_[head(history_count_, 0)].f; }
   const Coefficients& C() const override { return C_; }
   bool extrapolated() const override { return extrapolated_; }
@@ -79,8 +79,16 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   /// Everything needed to continue exactly, under keys "am.*".
   void Save(StateSnapshot* snapshot) const override;
 
+  /// True: every accepted point's derivative is the last evaluation of the
+  /// step that accepted it (or of CorrectCurrent), at exactly (t(), P()).
+  bool last_derivative_at_current() const override { return last_derivative_at_current_; }
+
  private:
   static constexpr int kHistory = 16;  ///< derivative history depth (>= 7 at even spacing)
+  /// Slots of the derivative ring: twice the depth, so that the slot a step
+  /// evaluates its derivative into is never one of the kHistory newest, which
+  /// stay intact if the step fails.
+  static constexpr int kHistorySlots = 2 * kHistory;
   static constexpr int kStack = 5;     ///< extrapolator / tunnel-data stack depth
   /// Passes of the Runge-Kutta start (1-4 half steps, 5 a full step). State
   /// corrections are not applied to them (App. L: "If (NPASS <= 5)" bypass).
@@ -92,27 +100,56 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   };
   struct CoefficientValue {
     std::int64_t tick = 0;
+    double t = 0.0;  ///< TickTime(tick), s
     Coefficients c;
   };
+  /// One of the report's stacks, newest first ((C)_i, (C)_i-1, ...). Each
+  /// entry is stored twice in a ring of 2 kStack slots, so that a push writes
+  /// one entry instead of moving the others and entry i is slots[head + i].
+  /// Push also forms the Lagrange denominators of the newest three values
+  /// (Extrapolate), once per push rather than once per extrapolation.
+  struct CoefficientStack {
+    std::array<CoefficientValue, 2 * kStack> slots{};
+    std::size_t head = 0;  ///< unsigned, so that slots[head + i] folds to one base address
+    int count = 0;
+    double d_linear = 0.0;          ///< t0 - t1, while count is 2
+    double d0 = 0.0, d1 = 0.0, d2 = 0.0;  ///< (t0 - t1)(t0 - t2), (t1 - t0)(t1 - t2), (t2 - t0)(t2 - t1)
+    const CoefficientValue& operator[](int i) const {
+      return slots[head + static_cast<std::size_t>(i)];
+    }
+    void Push(std::int64_t tick, double t, const Coefficients& c);
+    bool Has(std::int64_t tick) const;
+  };
 
-  static_assert((kHistory & (kHistory - 1)) == 0, "head() masks by kHistory - 1");
+  static_assert((kHistorySlots & (kHistorySlots - 1)) == 0, "head() masks by kHistorySlots - 1");
   /// Slot of the entry `back` places before the newest (0 <= back < count):
   /// a mask, not a signed %, since this runs several times a step.
-  static int head(int count, int back) { return (count - 1 - back) & (kHistory - 1); }
+  static int head(int count, int back) { return (count - 1 - back) & (kHistorySlots - 1); }
+  /// The slot the next accepted point's derivative goes to.
+  static int next_slot(int count) { return count & (kHistorySlots - 1); }
   /// IntegratedSystem::CorrectState with the whole derivative history; true if P changed.
   bool Correct(double t, const AeroSample& sample, StateVector* P);
   const StateVector* FindDerivative(std::int64_t tick) const;
   Coefficients StageCoefficients(double t, const StateVector& P);
-  Coefficients Extrapolate(const std::array<CoefficientValue, kStack>& stack, int count,
-                           double t) const;
+  static Coefficients Extrapolate(const CoefficientStack& stack, double t);
   StepStatus RungeKutta(std::int64_t h_ticks);
   StepStatus AdamsMoulton();
-  StepStatus Accept(std::int64_t tick, const StateVector& P_integrated);
-  static void Push(std::array<CoefficientValue, kStack>* stack, int* count, std::int64_t tick,
-                   const Coefficients& c);
-  static bool StackHas(const std::array<CoefficientValue, kStack>& stack, int count,
-                       std::int64_t tick);
+  /// Accepts the integrated state the caller left in the spare state buffer.
+  StepStatus Accept(std::int64_t tick);
+  void Push(CoefficientStack* stack, std::int64_t tick, const Coefficients& c) const {
+    stack->Push(tick, TickTime(tick), c);
+  }
   double TickTime(std::int64_t tick) const { return t0_ + static_cast<double>(tick) * tick_s_; }
+  /// The state buffer that is not the current point: where a step puts its
+  /// result, made current by flipping p_ once the step is accepted.
+  StateVector& spare() { return P_[p_ ^ 1].v; }
+  /// A buffer of P_ as Eigen's aligned map: an assignment through it unrolls
+  /// with aligned stores, where one into the member as a StateVector (a type
+  /// Eigen does not align) peels and loops at run time (about 50 more
+  /// instructions per assignment, callgrind).
+  static Eigen::Map<StateVector, Eigen::Aligned16> Aligned(StateVector* v) {
+    return Eigen::Map<StateVector, Eigen::Aligned16>(v->data());
+  }
 
   IntegratedSystem* system_;
   Sampling sampling_ = Sampling::kDataCycle;
@@ -125,15 +162,20 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   std::int64_t data_count_ = 0;   ///< data points taken
   std::int64_t last_data_tick_ = 0;
   std::int64_t next_data_tick_ = 0;
-  StateVector P_;
+  /// A state on a 16-byte boundary (see Aligned).
+  struct alignas(16) AlignedState {
+    StateVector v = StateVector::Zero();
+  };
+  static_assert(sizeof(AlignedState) % 16 == 0, "both buffers of P_ on 16-byte boundaries");
+  std::array<AlignedState, 2> P_{};  ///< the current point P_[p_] and the spare buffer
+  int p_ = 0;
   Coefficients C_;
   bool extrapolated_ = false;
-  std::array<Derivative, kHistory> history_{};
+  bool last_derivative_at_current_ = false;
+  std::array<Derivative, kHistorySlots> history_{};
   int history_count_ = 0;
-  std::array<CoefficientValue, kStack> extrapolator_{};  ///< Section 3.3 extrapolator file
-  int extrapolator_count_ = 0;
-  std::array<CoefficientValue, kStack> tunnel_{};  ///< Section 3.3 tunnel data file
-  int tunnel_count_ = 0;
+  CoefficientStack extrapolator_;  ///< Section 3.3 extrapolator file
+  CoefficientStack tunnel_;        ///< Section 3.3 tunnel data file
 };
 
 }  // namespace storesep::core

@@ -75,6 +75,11 @@ class TrajectoryIntegrator {
   virtual void Double(bool /*both*/) {}
   /// Everything needed to continue exactly.
   virtual void Save(StateSnapshot* snapshot) const = 0;
+  /// True if the last IntegratedSystem::Derivative call this integrator made
+  /// was at exactly (t(), P()), so that the system may reuse what it computed
+  /// there for the current point (Simulation keeps its conversion-module
+  /// results). False if unknown.
+  virtual bool last_derivative_at_current() const { return false; }
 };
 
 /// The integrator `integration.method` names, started at (t0, P0).

@@ -93,6 +93,8 @@ class TrajectoryModel {
 
   /// Conversion module (App. C).
   Kinematics Convert(double t, const StateVector& P) const;
+  /// The same into *k (a caller that keeps the results saves their copy).
+  void Convert(double t, const StateVector& P, Kinematics* k) const;
 
   /// What the aero source is asked at this state.
   AeroQuery Query(double t, const Kinematics& k) const;
@@ -110,6 +112,15 @@ class TrajectoryModel {
   /// lanyard pull (App. F, G), and the release criteria of the MOTION table
   /// (App. I) followed by the termination equations (C6).
   void Commit(double t, const StateVector& P, const Coefficients& Cx, ModuleFlags* flags) const;
+  /// The same from the conversion-module results k of that state.
+  void Commit(double t, const Kinematics& k, const Coefficients& Cx, ModuleFlags* flags) const;
+  /// False once Commit has nothing left to latch (ejectors cut or not cut by
+  /// stroke, lanyard pulled or not used, restraint released): then Commit
+  /// returns at once and needs no conversion-module results.
+  bool CanLatch(const ModuleFlags& flags) const {
+    return flags.motion != MotionOption::kFree || StrokeCutoffPending(flags) ||
+           LanyardPending(flags);
+  }
 
   /// Number of event functions (fixed).
   static constexpr int kEventCount = 11;
@@ -130,6 +141,17 @@ class TrajectoryModel {
                      const ModuleFlags& flags) const;
   /// Z_1E, Z_2E of App. G Section C, ft.
   std::pair<double, double> EjectorStrokes(const Kinematics& k) const;
+  /// An ejector may still be cut off by its stroke (Commit latches E1FLAG, E2FLAG).
+  bool StrokeCutoffPending(const ModuleFlags& flags) const {
+    const EjectMode mode = config_.ejector.mode;
+    return !overrides_.ejector &&
+           (mode == EjectMode::kStroke || mode == EjectMode::kTimeForceStrokeCutoff) &&
+           !(flags.ejector1_cut && flags.ejector2_cut);
+  }
+  /// The lanyard pull is still to be latched (THRUST = 3).
+  bool LanyardPending(const ModuleFlags& flags) const {
+    return config_.thrust.mode == ThrustMode::kLanyardThenTime && !flags.lanyard_pull_s;
+  }
   /// Whether an ejector still pushes at (t, strokes) given the flags (App. G cutoffs).
   bool EjectorActive(int piston, double t, double stroke, const ModuleFlags& flags) const;
   /// Hook (rotation center) displacement from carriage, pylon axes, ft.

@@ -99,6 +99,21 @@ class Simulation final : public IntegratedSystem {
  private:
   /// Termination check at the current point; returns true and fills `out` if the run ends.
   bool CheckTermination(Termination* out) const;
+  /// The same, without the call while no bound is set and t_final is not reached.
+  bool Ended(Termination* out) const {
+    return (has_bounds_ || t() >= t_end_s_) && CheckTermination(out);
+  }
+  /// Conversion-module results at the current point: those of the
+  /// integrator's last derivative evaluation if it was there
+  /// (TrajectoryIntegrator::last_derivative_at_current), else a Convert.
+  const Kinematics& CurrentKinematics() const;
+  /// After the integrator moved to a new current point: CurrentKinematics may
+  /// reuse the last derivative evaluation's results if the integrator says
+  /// they are the point's (asked only when they are needed).
+  void NoteCurrentPoint() {
+    current_k_ = nullptr;
+    current_pending_ = true;
+  }
 
   TrajectoryModel model_;
   const AeroSource& aero_;
@@ -114,6 +129,18 @@ class Simulation final : public IntegratedSystem {
   double sampled_t_ = std::numeric_limits<double>::quiet_NaN();
   StateVector sampled_P_ = StateVector::Zero();
   Kinematics sampled_k_;
+  // The conversion-module results of the last derivative evaluation (its own
+  // Convert into converted_k_, or sampled_k_), and those of the current point
+  // once known (null: not yet). A Sample or Derivative call forgets the latter.
+  Kinematics converted_k_;
+  const Kinematics* derivative_k_ = nullptr;
+  mutable Kinematics current_converted_k_;
+  mutable const Kinematics* current_k_ = nullptr;
+  mutable bool current_pending_ = false;  ///< derivative_k_ may be the current point's
+  /// CheckTermination's end time: t_final less a quarter tick (the clock is exact in ticks).
+  double t_end_s_ = 0.0;
+  /// A miss-distance or attitude bound is set (CheckTermination at every point).
+  bool has_bounds_ = false;
 };
 
 }  // namespace storesep::core
