@@ -319,7 +319,7 @@ class Reader {
     std::uint64_t n = 0;
     if (!Get(&n) || n > (n_ - pos_) / sizeof(double)) return false;
     v->resize(n);
-    std::memcpy(v->data(), data_ + pos_, n * sizeof(double));
+    if (n > 0) std::memcpy(v->data(), data_ + pos_, n * sizeof(double));  // data() may be null
     pos_ += n * sizeof(double);
     return true;
   }
