@@ -12,6 +12,11 @@ option(STORESEP_BUILD_BENCH "Build the Google Benchmark programs" ON)
 if(STORESEP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Under ASan Eigen switches to its own aligned malloc (offset pointers)
+  # unless told that malloc already aligns; Debian's libceres is built without
+  # ASan and frees Eigen blocks with plain free(), so the two must agree
+  # (glibc and ASan both return 16-byte aligned blocks on x86_64).
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
 
