@@ -454,8 +454,9 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
 }
 
 // The basis selection (FitOptions::select_basis): closed-form ridge k-fold
-// CV over basis sizes, decay length and lambda (internal/ridge_cv.hpp), then
-// the oblique wave in place of the local z functions if it scores lower.
+// CV over basis sizes, decay length and lambda (internal/ridge_cv.hpp); then,
+// if the screening finds an oblique wave, the same search with the wave in
+// place of the local z functions, kept if it scores within 1 %.
 ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& options,
                               const std::vector<flowfield::StorePose>& poses,
                               const Eigen::MatrixXd& Y, const flowfield::GridCoverage& coverage,
@@ -519,40 +520,67 @@ ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& o
     // rows still see, so they hardly tell a wave that crosses the stations
     // from local z functions that do not; below the grid the two differ
     // (docs/fitting.md, "Basis selection").
-    // The geometry is screened on the largest basis the options allow (the
-    // front is placed best by a basis that carries the rest of the field),
-    // then put on the chosen one.
-    const ExpansionBasis screened = n > start_basis.NumFeatures()
-                                        ? ChooseWave(start_basis, poses, Y, coverage, stations)
-                                        : start_basis;
-    ExpansionBasis wave = basis;
-    wave.bump_centres_ft.clear();
-    wave.bump_widths_ft.clear();
-    wave.wave = screened.wave;
-    wave.wave_x_ft = screened.wave_x_ft;
-    wave.wave_slope = screened.wave_slope;
-    wave.wave_width_ft = screened.wave_width_ft;
-    if (wave.wave && wave.NumFeatures() * 2 < cv.used_points()) {
-      cv.SetBasis(wave);
-      const Eigen::VectorXd w = wave.SmoothnessWeights();
-      double wave_score = std::numeric_limits<double>::infinity(), wave_lambda = lambda;
-      for (double f : {1.0, 0.1, 10.0}) {
-        const double lam = std::max(lambda * f, sp.min_regularisation);
-        const double s = cv.Score({}, w, lam);
-        ++choice.summary.candidates;
-        if (s < wave_score) wave_score = s, wave_lambda = lam;
-      }
-      if (wave_score <= 1.01 * score) {
-        score = wave_score;
-        basis = wave;
-        choice.regularisation = wave_lambda;
-      }
-      lambda = choice.regularisation;
-      if (basis.wave)
+    // The geometry is screened on the start basis without x powers: the
+    // front is placed by the data's x structure, which such a basis can only
+    // carry with the wave. With x powers, a wave elsewhere and the powers
+    // explain the few x nodes alike (measured on the fuselage field with 3 x
+    // powers and 5 z decays: the front's mirror, x = -1.34 + 0.81 z, against
+    // the shock's 1.5 - 0.577 z; without them 1.41 - 0.544 z).
+    ExpansionBasis wave_screen_basis = start_basis;
+    wave_screen_basis.x_terms = 1;
+    const ExpansionBasis screened =
+        n > wave_screen_basis.NumFeatures()
+            ? ChooseWave(wave_screen_basis, poses, Y, coverage, stations)
+            : wave_screen_basis;
+    // Kept only if it also lowers the screening score of the start basis
+    // with its x powers: a wave that only stands in for them (on the
+    // wing/pylon field a step at an x node, of any width between the nodes)
+    // is no structure of the field.
+    bool keep_wave = screened.wave;
+    if (keep_wave && n > start_basis.NumFeatures() + screened.NumWaveFeatures()) {
+      ExpansionBasis judged = start_basis;
+      judged.bump_centres_ft.clear();
+      judged.bump_widths_ft.clear();
+      const WaveScreen judge(judged, poses, Y);
+      const double with_wave =
+          judge.Score(screened.wave_x_ft, screened.wave_slope, screened.wave_width_ft);
+      keep_wave = with_wave < judge.base_score();
+    }
+    if (keep_wave) {
+      // The sizes, decay length and lambda chosen again with the wave in the
+      // basis and without the local z functions (the two carry the same
+      // local structure): on sizes chosen for the local functions the wave
+      // is starved (docs/fitting.md, "Basis selection").
+      internal::SelectionSpace wsp = sp;
+      wsp.largest.bump_centres_ft.clear();
+      wsp.largest.bump_widths_ft.clear();
+      wsp.largest.wave = true;
+      wsp.largest.wave_x_ft = screened.wave_x_ft;
+      wsp.largest.wave_slope = screened.wave_slope;
+      wsp.largest.wave_width_ft = screened.wave_width_ft;
+      wsp.most.bumps = false;
+      wsp.start = choice.size;
+      wsp.start.bumps = false;
+      wsp.start_decay_length_ft = choice.basis.decay_length_ft;
+      wsp.start_regularisation = lambda;
+      FitOptions rest = options;  // what is left of the time budget
+      rest.selection_time_budget_s = std::max(
+          1e-3, options.selection_time_budget_s -
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      const internal::BasisChoice wave = internal::SelectBasis(cv, wsp, rest);
+      choice.summary.candidates += wave.summary.candidates;
+      if (wave.summary.score <= 1.01 * score) {
+        const int candidates = choice.summary.candidates;
+        choice = wave;
+        choice.summary.candidates = candidates;
         choice.summary.chosen += fmt::format(
             "; oblique wave at x = {:.3g} {:+.3g} z ft, width {:.3g} ft in place of the local z "
-            "functions: {} functions",
-            basis.wave_x_ft, basis.wave_slope, basis.wave_width_ft, basis.NumFeatures());
+            "functions",
+            wave.basis.wave_x_ft, wave.basis.wave_slope, wave.basis.wave_width_ft);
+        basis = wave.basis;
+        lambda = wave.regularisation;
+        score = wave.summary.score;
+      }
     }
   }
   *regularisation = lambda;

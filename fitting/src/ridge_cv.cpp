@@ -54,7 +54,6 @@ ExpansionBasis CutBasis(const ExpansionBasis& largest, const BasisSize& size, in
   const int nb = BumpsFor(size, z_stations, static_cast<int>(largest.bump_centres_ft.size()));
   b.bump_centres_ft.resize(nb);
   b.bump_widths_ft.resize(nb);
-  b.wave = false;
   return b;
 }
 
@@ -79,6 +78,15 @@ std::vector<int> ColumnsOf(const ExpansionBasis& largest, const BasisSize& size,
   for (int b = 0; b < nb; ++b)
     for (int j = 0; j < size.y_terms; ++j)
       for (int i = 0; i < size.x_terms; ++i) cols.push_back(main + (b * Y + j) * X + i);
+  if (largest.wave) {
+    // Wave features in Features order: the constant and the linear attitude
+    // terms (l), z decays (k), y powers (j).
+    const int wave = main + static_cast<int>(largest.bump_centres_ft.size()) * Y * X;
+    const int nl = size.attitude >= 1 ? n : 0;
+    for (int l = 0; l <= nl; ++l)
+      for (int k = 0; k < size.z_terms; ++k)
+        for (int j = 0; j < size.y_terms; ++j) cols.push_back(wave + (l * Z + k) * Y + j);
+  }
   return cols;
 }
 

@@ -56,13 +56,7 @@ std::array<double, 6> SigmaArray(const flowfield::ScatterSigma& s) {
   return {s.CN, s.CY, s.CA, s.Cl, s.Cm, s.Cn};
 }
 
-/// Per field, the bounds asserted. wing_pylon: the acceptance
-/// bounds. fuselage_tangent: the acceptance bounds where they are met (CV
-/// error); where they are NOT met (extrapolation below the grid, measured
-/// 0.939 of the truth against 0.25; calibration, 40.5 % against 55-80 %: the
-/// model error between z stations exceeds what any estimate at the stations
-/// sees) the measured level plus a margin, as a regression guard, marked
-/// "acceptance not met" in the output.
+/// Per field, the bounds asserted: the acceptance bounds.
 struct FieldCase {
   std::string name;
   std::uint64_t seed;
@@ -94,7 +88,7 @@ class FitFieldTest : public ::testing::TestWithParam<FieldCase> {};
 
 // Inside the grid: CV error per coefficient <= 1.3 x the injected scatter
 // (the acceptance bound; a perfect model has CV ~ sigma sqrt(1 + p / n_train)
-// ~ 1.13 sigma here, p = 387, n_train = 1,361), and the noise estimate within
+// ~ 1.05 sigma here, p = 144, n_train = 1,361), and the noise estimate within
 // 20 % of the injected one.
 TEST_P(FitFieldTest, CrossValidatedErrorAndNoiseMatchTheInjectedScatter) {
   const Fitted& f = FitFor(GetParam().name, GetParam().seed);
@@ -187,21 +181,18 @@ TEST_P(FitFieldTest, PredictionSigmasAreCalibrated) {
 
 INSTANTIATE_TEST_SUITE_P(BothFields, FitFieldTest,
                          ::testing::Values(
-                             // Measured with the basis selection (72 functions):
-                             // cv <= 1.08 sigma, extrapolation 0.078, calibration
-                             // 57.6 % (model error from the pure-noise budget;
-                             // docs/fitting.md, "Uncertainty"): the bounds.
+                             // Measured with the basis selection (72 functions,
+                             // no wave): cv <= 1.08 sigma, extrapolation 0.078,
+                             // calibration 57.6 % (seeds 21, 31, 41: 0.073-0.152,
+                             // 59.1-74.8 %).
                              FieldCase{"wing_pylon", 11, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3}, 0.25,
                                        0.55, 0.80},
-                             // Measured: cv <= 1.17 sigma, extrapolation 0.939
-                             // (0.259 with the former fixed basis and its oblique
-                             // wave, which the selection no longer keeps),
-                             // calibration 40.5 % (acceptance not met: the chosen
-                             // basis is wild between the shallow z stations, CN and
-                             // Cm error 0.10 RMS over the box, which no estimate at
-                             // the stations sees). Guards: measured less a margin.
+                             // Measured (144 functions, the shock as an oblique
+                             // wave): cv <= 1.08 sigma, extrapolation 0.105,
+                             // calibration 60.0 % (seeds 22, 32, 42: 0.085-0.137,
+                             // 62.6-66.7 %).
                              FieldCase{"fuselage_tangent", 12, {1.3, 1.3, 1.3, 1.3, 1.3, 1.3},
-                                       1.0, 0.36, 0.80}),
+                                       0.25, 0.55, 0.80}),
                          [](const auto& info) { return info.param.name; });
 
 // ---------------------------------------------------------------------------
@@ -352,26 +343,23 @@ TEST(FitTest, ParameterSamplesReproduceThePredictionSigma) {
             f.result.model->SampleParameters(6).parameters()[0]);
 }
 
-// The oblique wave: on the fuselage field the screening finds the shock of
+// The oblique wave: on the fuselage field the selection keeps the shock of
 // the truth (data/flowfield/virtual_tunnel.toml: front at x = 1.5 - 0.577 z
 // ft, shock angle 60 deg, so dx/dz = -cot 60 deg; width 0.3 ft): at the
 // grid's mid-depth (z = 2 ft, where the data place it best) within 0.15 ft
 // (15 % of the 1-ft x spacing), slope within 0.1, width within 0.1 ft
-// (measured: 0.235 ft against 0.345, -0.527, 0.248 ft); on the wing/pylon
-// field, which has no shock, no wave is kept.
+// (measured: 0.32 ft against 0.35, -0.544, 0.312 ft). On the wing/pylon
+// field, which has no shock, no wave is kept (the front its screening finds
+// without x powers only stands in for them).
 TEST(FitTest, TheObliqueWaveFindsTheFuselageShockAndOnlyThere) {
-  // With the basis selection the fuselage wave is not kept (its k-fold score
-  // is 2 % above the selected basis with local z functions; docs/fitting.md,
-  // "Not done yet"): its geometry is checked when it is kept.
   const ExpansionBasis& b = FitFor("fuselage_tangent", 12).result.model->basis();
-  std::printf("  fuselage wave (selection): %s x %.3f ft %+.3f z, width %.3f ft\n",
+  std::printf("  fuselage wave: %s x %.3f ft %+.3f z, width %.3f ft\n",
               b.wave ? "kept," : "not kept;", b.wave_x_ft, b.wave_slope, b.wave_width_ft);
   const double slope = -1.0 / std::tan(core::DegToRad(60.0));
-  if (b.wave) {
-    EXPECT_NEAR(b.wave_x_ft + 2.0 * b.wave_slope, 1.5 + 2.0 * slope, 0.15);
-    EXPECT_NEAR(b.wave_slope, slope, 0.1);
-    EXPECT_NEAR(b.wave_width_ft, 0.3, 0.1);
-  }
+  ASSERT_TRUE(b.wave);
+  EXPECT_NEAR(b.wave_x_ft + 2.0 * b.wave_slope, 1.5 + 2.0 * slope, 0.15);
+  EXPECT_NEAR(b.wave_slope, slope, 0.1);
+  EXPECT_NEAR(b.wave_width_ft, 0.3, 0.1);
   EXPECT_FALSE(FitFor("wing_pylon", 11).result.model->basis().wave);
 }
 

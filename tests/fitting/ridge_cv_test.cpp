@@ -26,25 +26,31 @@ ExpansionBasis Largest() {
 }
 
 // Round-off of a copied double: none (the same arithmetic).
+// With and without the oblique wave.
 TEST(RidgeCvTest, ACutBasisIsAColumnSubsetOfTheLargest) {
-  const ExpansionBasis big = Largest();
-  std::vector<double> fb(big.NumFeatures());
-  const auto pose = flowfield::StorePose::FromGrid(0.3, -0.2, 0.8, 2.0, -4.0, 1.0);
-  big.Features(pose, fb.data());
-  for (int att = 0; att <= 2; ++att)
-    for (bool bumps : {false, true}) {
-      const BasisSize size{2, 1, 3, att, bumps};
-      const ExpansionBasis cut = CutBasis(big, size, 5);
-      const std::vector<int> cols = ColumnsOf(big, size, 5);
-      ASSERT_EQ(static_cast<int>(cols.size()), cut.NumFeatures()) << Describe(size);
-      std::vector<double> fc(cut.NumFeatures());
-      cut.Features(pose, fc.data());
-      const Eigen::VectorXd wb = big.SmoothnessWeights(), wc = cut.SmoothnessWeights();
-      for (std::size_t m = 0; m < cols.size(); ++m) {
-        EXPECT_EQ(fc[m], fb[cols[m]]) << Describe(size) << " feature " << m;
-        EXPECT_EQ(wc[m], wb[cols[m]]) << Describe(size) << " weight " << m;
+  for (bool wave : {false, true}) {
+    ExpansionBasis big = Largest();
+    big.wave = wave;
+    big.wave_x_ft = 0.4, big.wave_slope = -0.6, big.wave_width_ft = 0.3;
+    std::vector<double> fb(big.NumFeatures());
+    const auto pose = flowfield::StorePose::FromGrid(0.3, -0.2, 0.8, 2.0, -4.0, 1.0);
+    big.Features(pose, fb.data());
+    for (int att = 0; att <= 2; ++att)
+      for (bool bumps : {false, true}) {
+        const BasisSize size{2, 1, 3, att, bumps};
+        const ExpansionBasis cut = CutBasis(big, size, 5);
+        const std::vector<int> cols = ColumnsOf(big, size, 5);
+        ASSERT_EQ(cut.wave, wave);
+        ASSERT_EQ(static_cast<int>(cols.size()), cut.NumFeatures()) << Describe(size);
+        std::vector<double> fc(cut.NumFeatures());
+        cut.Features(pose, fc.data());
+        const Eigen::VectorXd wb = big.SmoothnessWeights(), wc = cut.SmoothnessWeights();
+        for (std::size_t m = 0; m < cols.size(); ++m) {
+          EXPECT_EQ(fc[m], fb[cols[m]]) << Describe(size) << " feature " << m << " wave " << wave;
+          EXPECT_EQ(wc[m], wb[cols[m]]) << Describe(size) << " weight " << m << " wave " << wave;
+        }
       }
-    }
+  }
 }
 
 // The downdated fold fits against explicit ridge fits of the training rows

@@ -44,8 +44,11 @@ struct FitOptions {
   /// and width are chosen by minimising the generalised cross-validation
   /// error of a least-squares screening fit of all six coefficients
   /// (NLopt LN_BOBYQA from the best of a coarse scan), and it is kept only
-  /// if it lowers that error below the basis without it. Needs x at >= 2
-  /// and z at >= 3 nodes.
+  /// if it lowers that error below the basis without it; with select_basis
+  /// the geometry is screened without x powers, must also beat the basis
+  /// with them, and the sizes are then selected with the wave in
+  /// (docs/fitting.md, "Basis selection"). Needs x at >= 2 and z at >= 3
+  /// nodes.
   bool oblique_wave = true;
   /// Smoothness regularisation: (lambda / s^2) sum_m (w_m a_m)^2 added to the
   /// objective sum_i rho(r_i / s), s the noise scale, w_m

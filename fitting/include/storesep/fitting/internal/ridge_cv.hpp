@@ -35,7 +35,8 @@ struct BasisSize {
 /// `largest` cut down to `size`: the first x/y/z functions, the attitude
 /// terms of the level, and (if size.bumps) the local z functions at the
 /// shallowest stations that leave no more z functions than stations
-/// (`z_stations` of them). The wave is dropped.
+/// (`z_stations` of them), and largest's oblique wave (if any) at the
+/// size's y, z and attitude terms.
 ExpansionBasis CutBasis(const ExpansionBasis& largest, const BasisSize& size, int z_stations);
 /// Column of each of CutBasis(largest, size)'s features among largest's.
 std::vector<int> ColumnsOf(const ExpansionBasis& largest, const BasisSize& size, int z_stations);
