@@ -526,22 +526,32 @@ ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& o
     // explain the few x nodes alike (measured on the fuselage field with 3 x
     // powers and 5 z decays: the front's mirror, x = -1.34 + 0.81 z, against
     // the shock's 1.5 - 0.577 z; without them 1.41 - 0.544 z).
+    // Least squares on the screened rows only: a gross outlier would pull
+    // the front.
+    std::vector<flowfield::StorePose> rposes;
+    rposes.reserve(rows.size());
+    Eigen::MatrixXd rY(static_cast<Eigen::Index>(rows.size()), 6);
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      rposes.push_back(poses[rows[i]]);
+      rY.row(static_cast<Eigen::Index>(i)) = Y.row(rows[i]);
+    }
+    const int nr = static_cast<int>(rows.size());
     ExpansionBasis wave_screen_basis = start_basis;
     wave_screen_basis.x_terms = 1;
     const ExpansionBasis screened =
-        n > wave_screen_basis.NumFeatures()
-            ? ChooseWave(wave_screen_basis, poses, Y, coverage, stations)
+        nr > wave_screen_basis.NumFeatures()
+            ? ChooseWave(wave_screen_basis, rposes, rY, coverage, stations)
             : wave_screen_basis;
     // Kept only if it also lowers the screening score of the start basis
     // with its x powers: a wave that only stands in for them (on the
     // wing/pylon field a step at an x node, of any width between the nodes)
     // is no structure of the field.
     bool keep_wave = screened.wave;
-    if (keep_wave && n > start_basis.NumFeatures() + screened.NumWaveFeatures()) {
+    if (keep_wave && nr > start_basis.NumFeatures() + screened.NumWaveFeatures()) {
       ExpansionBasis judged = start_basis;
       judged.bump_centres_ft.clear();
       judged.bump_widths_ft.clear();
-      const WaveScreen judge(judged, poses, Y);
+      const WaveScreen judge(judged, rposes, rY);
       const double with_wave =
           judge.Score(screened.wave_x_ft, screened.wave_slope, screened.wave_width_ft);
       keep_wave = with_wave < judge.base_score();

@@ -201,8 +201,12 @@ INSTANTIATE_TEST_SUITE_P(BothFields, FitFieldTest,
 // coefficient, 50-250 sigma), the Huber fit's CV error stays within 1.1 x
 // the clean fit's, every corrupted row is named, and a plain least-squares
 // fit of the same data is worse against the truth (RMS at held-out poses).
-TEST(FitTest, RobustLossRejectsGrossOutliersAndLeastSquaresDoesNot) {
-  const Fitted& clean = FitFor("wing_pylon", 11);
+// Measured: robust CV 0.991-1.012 x the clean fit's; RMS error against the
+// truth robust 0.0026 / least squares 0.0108 (wing_pylon), 0.0031 / 0.0121
+// (fuselage_tangent; 0.064 / 0.066 before the wave screening left the
+// outlier rows out: the outliers had moved the front).
+TEST_P(FitFieldTest, RobustLossRejectsGrossOutliersAndLeastSquaresDoesNot) {
+  const Fitted& clean = FitFor(GetParam().name, GetParam().seed);
   flowfield::GridSet dirty = clean.grid;
   std::vector<std::size_t> corrupted;
   for (std::size_t i = 0; i < dirty.points.size(); i += 50) {
@@ -257,22 +261,22 @@ TEST(FitTest, RobustLossRejectsGrossOutliersAndLeastSquaresDoesNot) {
 // ---------------------------------------------------------------------------
 
 // A trajectory inside the grid (the sample store's ejection, 0.25 s: z_p
-// reaches about 3.1 ft of the grid's 4 ft, pitch about 1.5 deg; the test
+// reaches about 3.1-3.3 ft of the grid's 4 ft, pitch 1.5 / -0.6 deg; the test
 // checks every point is inside the training box) against the fitted model
 // and against the truth field: cg positions agree within 0.02 ft and
 // pylon-axis Euler angles within 0.5 deg. Position bound: a CN error of
 // 0.004 (0.4 sigma) on this store (q A / m ~ 17 ft/s^2 per unit CN at
 // q ~ 475 psf, M 0.95 at 26,000 ft) moves the cg 0.5 a t^2 ~ 0.002 ft in
 // 0.25 s; the bound allows a factor 10 for attitude coupling. Attitude
-// bound: set from measurement, not derived. Measured: 0.00133 ft and
-// 0.041 deg (the screening drops the local z functions for this field: 4 z
-// functions for 7 stations). With them (as many z functions as stations,
-// an interpolant in z with no control between the stations) it was 0.0066
-// ft and 0.29 deg: between z = 0 and 0.5 ft, where the store spends its
+// bound: set from measurement, not derived. Measured: 0.00386 ft and
+// 0.021 deg (wing_pylon), 0.00049 ft and 0.022 deg (fuselage_tangent,
+// through its shock at z ~ 2.6 ft). With local z functions on wing_pylon
+// (as many z functions as stations, an interpolant in z with no control
+// between the stations) it was 0.0066 ft and 0.29 deg: between z = 0 and 0.5 ft, where the store spends its
 // ejection stroke, Cm was off by up to 0.035 (q A l / Iyy ~ 4.8 rad/s^2 per
 // unit Cm).
-TEST(FitTest, TrajectoryAgainstTheFittedModelFollowsTheTruth) {
-  const Fitted& f = FitFor("wing_pylon", 11);
+TEST_P(FitFieldTest, TrajectoryAgainstTheFittedModelFollowsTheTruth) {
+  const Fitted& f = FitFor(GetParam().name, GetParam().seed);
   core::RunConfig run = storesep::testing::TwoThousandPoundStore();
   run.store.clp_per_rad = -4.0;
   run.store.cmq_per_rad = -40.0;
