@@ -17,7 +17,7 @@ struct FitArgs {
   /// stream (alpha_beta tables; a cruciform table is not smoothed), used for
   /// the reduction of the grid too. Off by default: on the demo's rig
   /// free-air set it made the extension worse (docs/flowfield.md).
-  std::string free_stream_smoothing = "off";
+  std::string free_stream_smoothing = "on";
   std::string loss = "huber";                   ///< huber, cauchy or least_squares
   int folds = 5;                                ///< k-fold cross-validation (0: none)
   /// > 0: the wall-clock budget of the basis selection (closed-form ridge
