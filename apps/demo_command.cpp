@@ -114,6 +114,10 @@ int DemoCommand(const DemoArgs& args) {
   extend.captive = captive.output_h5;
   extend.model = fit.output;
   extend.until_s = 1.0;
+  // The demo installation's potentiometers read within 0.2 % of the 90-deg
+  // pitch and yaw travel (data/rig/vt_demo.toml, positioning_error): 0.18
+  // deg as 3 sigma of the rig data's attitude to the wind, in the band.
+  extend.attitude_sigma_deg = 0.06;
   extend.output_h5 = output("extension.h5");
   if (const int c = Step(quiet, "5/7 extension to 1 s with the fitted model",
                          [&] { return ExtendCommand(extend); }); c == 2) {

@@ -32,10 +32,13 @@ std::string Number(double v) {
 
 std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& output) {
   std::string bias = "{";
-  const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray();
+  const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray(), m = r.bias.mean.ToArray(),
+             se = r.bias.standard_error.ToArray(), w = r.bias.weight.ToArray();
   for (std::size_t c = 0; c < 6; ++c) {
-    bias += fmt::format("{}\"{}\":{{\"bias\":{},\"sigma\":{}}}", c ? "," : "",
-                        core::kCoefficientNames[c], Number(b[c]), Number(s[c]));
+    bias += fmt::format(
+        "{}\"{}\":{{\"bias\":{},\"sigma\":{},\"mean\":{},\"standard_error\":{},\"weight\":{}}}",
+        c ? "," : "", core::kCoefficientNames[c], Number(b[c]), Number(s[c]), Number(m[c]),
+        Number(se[c]), Number(w[c]));
   }
   bias += "}";
   std::string spread = "{";
@@ -69,15 +72,25 @@ std::string ExtensionText(const fitting::ExtensionResult& r, const std::string& 
       r.termination.reason);
   if (r.bias.points > 0) {
     text += fmt::format("  hand-off bias from {} measured points (t = {:.4f} .. {:.4f} s), faded "
-                        "over {:.2f} ft:\n   ",
+                        "over {:.2f} ft; measured minus model, then carried (x weight):\n   ",
                         r.bias.points, r.bias.t_first_s, r.bias.t_last_s, r.fade_length_ft);
-    const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray();
+    const auto b = r.bias.bias.ToArray(), m = r.bias.mean.ToArray(),
+               se = r.bias.standard_error.ToArray(), w = r.bias.weight.ToArray();
     for (std::size_t c = 0; c < 6; ++c) {
-      text += fmt::format(" {} {:+.4f} +- {:.4f}", core::kCoefficientNames[c], b[c], s[c]);
+      text += fmt::format(" {} {:+.4f} +- {:.4f} -> {:+.4f} (x{:.2f})", core::kCoefficientNames[c],
+                          m[c], se[c], b[c], w[c]);
+      if (c == 2) text += "\n   ";
     }
     text += "\n";
   } else {
     text += "  no hand-off correction\n";
+  }
+  if (r.band.members > 0 && r.reading_scatter.ToArray() != std::array<double, 6>{}) {
+    text += "  members re-fly the captive segment with the readings' scatter:";
+    const auto sc = r.reading_scatter.ToArray();
+    for (std::size_t c = 0; c < 6; ++c)
+      text += fmt::format(" {} {:.4f}", core::kCoefficientNames[c], sc[c]);
+    text += "\n";
   }
   if (!std::isnan(r.first_extrapolated_t_s)) {
     text += fmt::format("  the model extrapolates beyond its grid from t = {:.4f} s (points "
@@ -120,10 +133,15 @@ int ExtendCommand(const ExtendArgs& args) {
       } else {
         model.interference = file.fit.model;
         model.model_error = file.fit.model->model_error();
-        // The free-air set was read on the same balance at the same dynamic
-        // pressure as the grid: its readings scatter as the grid's do.
+        // A table that interpolates the free-air readings carries their
+        // scatter: read on the same balance at the same dynamic pressure as
+        // the grid, they scatter as the grid's do. A smoothed table carries
+        // the standard error of its smoothed values.
+        const auto* table = dynamic_cast<const flowfield::FreeStreamTable*>(file.free_stream.get());
+        const bool smoothed = table && table->smoothing().done;
         for (std::size_t c = 0; c < 6; ++c) {
-          model.free_stream_error[c] = file.fit.stats[c].noise_sigma;
+          model.free_stream_error[c] =
+              smoothed ? table->smoothing().value_sigma[c] : file.fit.stats[c].noise_sigma;
         }
         if (args.ensemble > 0) {
           for (fitting::ExpansionInterference& m :
@@ -142,6 +160,8 @@ int ExtendCommand(const ExtendArgs& args) {
   options.handoff_points = args.handoff_points;
   options.correct_bias = !args.no_bias;
   options.fade_length_ft = args.fade_length_ft;
+  options.attitude_sigma_deg = args.attitude_sigma_deg;
+  options.refly_captive = !args.no_captive_refly;
   options.ensemble = args.ensemble;
   options.seed = args.seed;
   options.threads = args.threads;

@@ -24,7 +24,9 @@ struct ExtendArgs {
   std::uint64_t seed = 1;
   int handoff_points = 5;
   double fade_length_ft = std::numeric_limits<double>::quiet_NaN();
+  double attitude_sigma_deg = 0.0;
   bool no_bias = false;
+  bool no_captive_refly = false;  ///< members start from the recorded hand-off state
   bool free_stream_only = false;  ///< fly the model file's free stream alone (comparison)
   int threads = 0;
 };

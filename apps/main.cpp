@@ -118,6 +118,11 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(2, 1000));
   extend_cmd->add_option("--fade-length", extend.fade_length_ft, "L_fade of the bias, ft (default: the store reference length l1)")
       ->check(CLI::PositiveNumber);
+  extend_cmd->add_option("--attitude-sigma", extend.attitude_sigma_deg, "band: standard deviation of a constant "
+                         "error of the rig data's attitude to the wind (positioning accuracy), deg")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  extend_cmd->add_flag("--no-captive-refly", extend.no_captive_refly, "band: every member starts from the "
+                       "recorded hand-off state (default: re-flies the captive segment with the readings' scatter)");
   extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
   extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");
   extend_cmd->add_option("--threads", extend.threads, "threads for the ensemble (0: all cores)")->capture_default_str()

@@ -23,6 +23,63 @@ namespace storesep::fitting {
 
 namespace {
 
+/// `base` plus what `slope` changes by when the query's alpha and beta move
+/// by constant offsets (rad): base(q) + slope(q') - slope(q), q' the query
+/// at alpha + d_alpha, beta + d_beta. The coefficients the rig would have
+/// read with its attitude to the wind off by the offsets
+/// (ExtensionOptions::attitude_sigma_deg); the pose relative to the pylon
+/// stays, so for a flow-field source the change is the free stream's.
+class AttitudeDeltaSource final : public core::AeroSource {
+ public:
+  /// `base` and `slope` must outlive this source.
+  AttitudeDeltaSource(const core::AeroSource& base, const core::AeroSource& slope,
+                      double dalpha_rad, double dbeta_rad)
+      : base_(base), slope_(slope), dalpha_rad_(dalpha_rad), dbeta_rad_(dbeta_rad) {}
+  core::AeroSample Evaluate(const core::AeroQuery& query) const override {
+    core::AeroSample s = base_.Evaluate(query);
+    if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0) return s;
+    core::AeroQuery q = query;
+    q.alpha_rad += dalpha_rad_;
+    q.beta_rad += dbeta_rad_;
+    s.coefficients =
+        s.coefficients + slope_.Evaluate(q).coefficients - slope_.Evaluate(query).coefficients;
+    return s;
+  }
+  std::string Label() const override { return base_.Label(); }
+  std::string Describe() const override {
+    return fmt::format("{} at alpha {:+.3f}, beta {:+.3f} deg", base_.Describe(),
+                       core::RadToDeg(dalpha_rad_), core::RadToDeg(dbeta_rad_));
+  }
+
+ private:
+  const core::AeroSource& base_;
+  const core::AeroSource& slope_;
+  double dalpha_rad_, dbeta_rad_;
+};
+
+/// A captive record's coefficient history (core::RecordCoefficientSource)
+/// plus a member's own scatter: at each queried time one draw of
+/// N(0, sigma_c) per coefficient, a function of (seed, time) only, so that
+/// the multiple passes over a data point see the same reading.
+class ScatteredRecordSource final : public core::AeroSource {
+ public:
+  ScatteredRecordSource(const core::RecordCoefficientSource& record, std::array<double, 6> sigma,
+                        std::uint64_t seed)
+      : record_(record), sigma_(sigma), seed_(seed) {}
+  core::AeroSample Evaluate(const core::AeroQuery& query) const override;
+  std::string Label() const override { return record_.Label(); }
+  std::string Describe() const override { return record_.Describe() + " with scatter"; }
+
+ private:
+  const core::RecordCoefficientSource& record_;
+  std::array<double, 6> sigma_;
+  std::uint64_t seed_;
+};
+
+/// The measured coefficients' columns of a record, CN .. Cn order.
+constexpr std::array<const char*, 6> kMeasured = {"CN_x", "CY_x", "CA_x",
+                                                  "Cl_x", "Cm_x", "Cn_x"};
+
 double At(const core::TrajectoryRecord& record, const char* column, std::size_t row) {
   return record.column(column).at(row);
 }
@@ -60,9 +117,10 @@ class SeriesSink final : public core::RecordSink {
                                      p[C::kPsi], p[C::kTheta], p[C::kPhi]};
     for (std::size_t k = 0; k < v.size(); ++k) values[k].push_back(v[k]);
   }
-  void Finish(const core::Termination&, const core::StateSnapshot&) override {}
+  void Finish(const core::Termination&, const core::StateSnapshot& s) override { snapshot = s; }
   std::vector<double> t;
   std::array<std::vector<double>, 6> values;
+  core::StateSnapshot snapshot;
 };
 
 /// Linear interpolation of (t, y) at time s (held at the ends; t ascending).
@@ -92,6 +150,17 @@ std::uint64_t MemberSeed(std::uint64_t seed, int member) {
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   return z ^ (z >> 31);
+}
+
+core::AeroSample ScatteredRecordSource::Evaluate(const core::AeroQuery& query) const {
+  core::AeroSample s = record_.Evaluate(query);
+  // The reading's draws: a stream seeded by (seed, time in microseconds).
+  const auto tick = static_cast<std::uint64_t>(std::llround(query.t_s * 1e6));
+  flowfield::GaussianNoise noise(MemberSeed(seed_, static_cast<int>(tick & 0x7fffffff)));
+  std::array<double, 6> c = s.coefficients.ToArray();
+  for (std::size_t k = 0; k < 6; ++k) c[k] += sigma_[k] * noise.Next();
+  s.coefficients = core::Coefficients::FromArray(c);
+  return s;
 }
 
 core::TrajectoryPoint PointOf(const core::TrajectoryRecord& record, std::size_t row) {
@@ -140,7 +209,8 @@ core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::
 }
 
 HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
-                                const core::AeroSource& model, int points) {
+                                const core::AeroSource& model, int points,
+                                const std::array<double, 6>& prior_sigma) {
   if (points < 2) throw std::invalid_argument("hand-off bias: at least 2 points are needed");
   const std::vector<double>& data = captive.column("data_point");
   std::vector<std::size_t> rows;
@@ -155,12 +225,9 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
   std::reverse(rows.begin(), rows.end());
   std::array<std::vector<double>, 6> d;
   for (const std::size_t row : rows) {
-    const std::array<double, 6> measured = {
-        At(captive, "CN_x", row), At(captive, "CY_x", row), At(captive, "CA_x", row),
-        At(captive, "Cl_x", row), At(captive, "Cm_x", row), At(captive, "Cn_x", row)};
     const std::array<double, 6> m =
         model.Evaluate(QueryAtRecordedPoint(captive, row, mach)).coefficients.ToArray();
-    for (std::size_t c = 0; c < 6; ++c) d[c].push_back(measured[c] - m[c]);
+    for (std::size_t c = 0; c < 6; ++c) d[c].push_back(At(captive, kMeasured[c], row) - m[c]);
   }
   HandOffBias out;
   out.points = static_cast<int>(rows.size());
@@ -174,9 +241,45 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
     for (const double v : d[c]) ss += (v - mean[c]) * (v - mean[c]);
     sem[c] = std::sqrt(ss / (n - 1.0) / n);
   }
-  out.bias = core::Coefficients::FromArray(mean);
-  out.sigma = core::Coefficients::FromArray(sem);
+  std::array<double, 6> weight, carried, sd;
+  for (std::size_t c = 0; c < 6; ++c) {
+    const double tau2 = prior_sigma[c] * prior_sigma[c], se2 = sem[c] * sem[c];
+    weight[c] = tau2 > 0.0 ? tau2 / (tau2 + se2) : 1.0;
+    carried[c] = weight[c] * mean[c];
+    sd[c] = std::sqrt(weight[c]) * sem[c];
+  }
+  out.mean = core::Coefficients::FromArray(mean);
+  out.standard_error = core::Coefficients::FromArray(sem);
+  out.weight = core::Coefficients::FromArray(weight);
+  out.bias = core::Coefficients::FromArray(carried);
+  out.sigma = core::Coefficients::FromArray(sd);
   return out;
+}
+
+core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive) {
+  const std::vector<double>& data = captive.column("data_point");
+  const std::vector<double>& t = captive.column("t_s");
+  std::vector<std::size_t> rows;
+  for (std::size_t i = 0; i < captive.size(); ++i)
+    if (data[i] == 1.0 && t[i] > 0.0) rows.push_back(i);
+  std::array<double, 6> sum{};
+  int n = 0;
+  for (std::size_t k = 1; k + 1 < rows.size(); ++k) {
+    const double t0 = t[rows[k - 1]], t1 = t[rows[k]], t2 = t[rows[k + 1]];
+    if (!(t2 > t0)) continue;
+    const double a = (t2 - t1) / (t2 - t0), b = (t1 - t0) / (t2 - t0);
+    const double var = 1.0 + a * a + b * b;
+    for (std::size_t c = 0; c < 6; ++c) {
+      const char* col = kMeasured[c];
+      const double r = At(captive, col, rows[k]) -
+                       (a * At(captive, col, rows[k - 1]) + b * At(captive, col, rows[k + 1]));
+      sum[c] += r * r / var;
+    }
+    ++n;
+  }
+  std::array<double, 6> sigma{};
+  for (std::size_t c = 0; c < 6; ++c) sigma[c] = n > 0 ? std::sqrt(sum[c] / n) : 0.0;
+  return core::Coefficients::FromArray(sigma);
 }
 
 HandOffCorrectedSource::HandOffCorrectedSource(const core::AeroSource& model,
@@ -243,7 +346,12 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
   }
   const core::AeroSource& nominal = model.source ? *model.source : *flow_field;
   if (options.correct_bias) {
-    result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points);
+    // Prior of the true bias: the model's own error (its model error and the
+    // free-stream data's), what it says it may be off by at the hand-off.
+    std::array<double, 6> prior{};
+    for (std::size_t c = 0; c < 6; ++c)
+      prior[c] = std::hypot(model.model_error[c], model.free_stream_error[c]);
+    result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points, prior);
   }
   const core::Vec3 handoff_F = QueryAtRecordedPoint(captive, last, mach).p_cg_F_ft;
   const HandOffCorrectedSource corrected(nominal, result.bias.bias, handoff_F,
@@ -273,10 +381,23 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
                {"t_first_s", "s", "time of the first of them"},
                {"fade_length_ft", "ft", "L_fade: bias weight exp(-d / L_fade)"}});
   for (const char* c : core::kCoefficientNames) {
-    handoff_columns.push_back({fmt::format("bias_{}", c), "1", "measured minus model"});
+    handoff_columns.push_back(
+        {fmt::format("bias_{}", c), "1", "carried bias: weight x mean (posterior mean)"});
   }
   for (const char* c : core::kCoefficientNames) {
-    handoff_columns.push_back({fmt::format("sigma_{}", c), "1", "standard error of the bias"});
+    handoff_columns.push_back(
+        {fmt::format("sigma_{}", c), "1", "standard deviation of the carried bias"});
+  }
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back(
+        {fmt::format("mean_{}", c), "1", "mean of measured minus model over the points"});
+  }
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back({fmt::format("se_{}", c), "1", "standard error of that mean"});
+  }
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back({fmt::format("weight_{}", c), "1",
+                               "tau^2 / (tau^2 + se^2), tau the model's own error; 1: no prior"});
   }
   const std::size_t handoff_table = header.aux_tables.size();
   header.aux_tables.push_back(
@@ -315,8 +436,9 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     for (std::size_t r = 0; r < captive.size(); ++r) sink->Append(PointOf(captive, r));
     std::vector<double> row = {t_handoff, static_cast<double>(result.bias.points),
                                result.bias.t_first_s, result.fade_length_ft};
-    for (const double b : result.bias.bias.ToArray()) row.push_back(b);
-    for (const double s : result.bias.sigma.ToArray()) row.push_back(s);
+    for (const core::Coefficients* v : {&result.bias.bias, &result.bias.sigma, &result.bias.mean,
+                                        &result.bias.standard_error, &result.bias.weight})
+      for (const double x : v->ToArray()) row.push_back(x);
     sink->AppendAux(handoff_table, row);
   }
 
@@ -337,6 +459,15 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
   // fewer) with the bias drawn from N(b, sigma_b), from the same snapshot.
   if (options.ensemble > 0) {
     const int members = options.ensemble;
+    // The captive segment as the members re-fly it: the deck to the hand-off,
+    // through the recorded coefficients (docs/extension.md, "Uncertainty band").
+    std::unique_ptr<core::RecordCoefficientSource> record_source;
+    core::RunConfig captive_config = config;
+    if (options.refly_captive) {
+      record_source = std::make_unique<core::RecordCoefficientSource>(captive);
+      result.reading_scatter = ReadingScatter(captive);
+      captive_config.termination.t_final_s = t_handoff;
+    }
     std::vector<SeriesSink> series(static_cast<std::size_t>(members));
     std::atomic<int> next{0};
     int done = 0;
@@ -364,11 +495,29 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
               model.free_stream,
               model.samples[static_cast<std::size_t>(i) % model.samples.size()]);
         }
-        const core::OffsetAeroSource erring(sample ? *sample : nominal,
-                                            core::Coefficients::FromArray(model_error));
+        // Drawn last, and only if asked for: a band without it keeps its draws.
+        double dalpha = 0.0, dbeta = 0.0;
+        if (options.attitude_sigma_deg > 0.0) {
+          dalpha = core::DegToRad(options.attitude_sigma_deg) * noise.Next();
+          dbeta = core::DegToRad(options.attitude_sigma_deg) * noise.Next();
+        }
+        const core::AeroSource& base = sample ? *sample : nominal;
+        const AttitudeDeltaSource tilted(base, base, dalpha, dbeta);
+        const core::OffsetAeroSource erring(tilted, core::Coefficients::FromArray(model_error));
         const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
                                             result.fade_length_ft);
-        core::Simulation run(config, member, captive.snapshot);
+        // Where this member's captive segment ends: re-flown through the
+        // recorded coefficients plus its own draw of their scatter and the
+        // same attitude offset (the readings share it), or the record's own.
+        SeriesSink captive_part;
+        if (record_source) {
+          const ScatteredRecordSource scattered(
+              *record_source, result.reading_scatter.ToArray(),
+              MemberSeed(options.seed ^ 0xC0FFEE5CA77E4ull, i));
+          const AttitudeDeltaSource tilted_readings(scattered, nominal, dalpha, dbeta);
+          core::Simulation(captive_config, tilted_readings).Run(&captive_part, header, true);
+        }
+        core::Simulation run(config, member, record_source ? captive_part.snapshot : captive.snapshot);
         run.Run(&series[static_cast<std::size_t>(i)], header, true);
         if (options.ensemble_progress) {
           const std::lock_guard<std::mutex> lock(progress_mutex);

@@ -8,6 +8,12 @@
 // reference trajectories in the tunnel's true field: from release
 // (`storesep run`) and from the hand-off state (`storesep extend --aero`,
 // which isolates the extension's own error from the captive segment's).
+// Two installations per field: the CTS with exact positioning readout (the
+// acceptance case: balance scatter and sting deflections as in a test) and
+// with the potentiometers' readout error of up to 0.2 % of full-scale
+// travel (Section 2.2.3): a constant attitude error of about 0.065 deg that
+// the grid and the captive readings share, so no extension can remove it
+// (docs/extension.md, "Accuracy (measured)").
 #include <fmt/core.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -103,6 +109,8 @@ double BandCoverage(const TrajectoryRecord& ext, const TrajectoryRecord& ref) {
 
 struct FieldCase {
   const char* field;
+  /// The potentiometers' readout error is on (the realistic installation).
+  bool readout_error;
 };
 
 class ExtensionCli : public storesep::testing::ScratchDirTest,
@@ -139,6 +147,8 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
                   "[[aircraft.box]]\nname = \"fuselage\"\nmin_in = [-6.0, -1.5, -3.54]\n"
                   "max_in = [20.0, 1.5, -0.54]\n\n");
   }
+  const bool readout_error = GetParam().readout_error;
+  if (!readout_error) Replace(&setup, "positioning_error = true", "positioning_error = false");
   const std::string vt = Write("vt.toml", setup);
   // Free-air and grid tests (pylon axes, to 8 ft below carriage).
   Run("grid " + Data("rig/free_air_demo.toml") + " --rig sim:" + Data("rig/vt_demo_free_air.toml") +
@@ -201,7 +211,10 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     EXPECT_NEAR(t_handoff, t_cut, 0.03);
 
     const std::string ext = Path("ext" + cut + ".h5");
-    Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 -o " + ext);
+    // The band's attitude term: the readout error's 0.2 % of the 90-deg
+    // pitch and yaw travel (0.18 deg) as 3 sigma; none without it.
+    Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 --attitude-sigma " +
+        (readout_error ? "0.06" : "0") + " -o " + ext);
     Run("extend " + cap + " --model " + Path("model.h5") +
         " --free-stream-only --no-bias --ensemble 0 --until 1.0 -o " + Path("fs" + cut + ".h5"));
     Run("extend " + cap + " --aero " + deck + " " + tabulated +
@@ -236,30 +249,38 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     const Errors mc = Against(e, cont, t_handoff);
     const Errors fc = Against(f, cont, t_handoff);
     const double coverage = BandCoverage(e, cont);
-    std::printf("  %s: %.1f  %.3f s | %.4f %.3f | %.4f %.3f | %.4f %.3f | %.4f %.3f, %.4f %.3f | "
-                "%.0f %%\n",
-                field.c_str(), t_cut, t_handoff, m.position_ft, m.attitude_deg, fr.position_ft,
-                fr.attitude_deg, tr.position_ft, tr.attitude_deg, mc.position_ft, mc.attitude_deg,
-                fc.position_ft, fc.attitude_deg, 100.0 * coverage);
-    // The issue's bounds against the reference from release.
+    const double coverage_ref = BandCoverage(e, reference);
+    std::printf("  %s%s: %.1f  %.3f s | %.4f %.3f | %.4f %.3f | %.4f %.3f | %.4f %.3f, %.4f %.3f | "
+                "%.0f %% (reference from release %.0f %%)\n",
+                field.c_str(), readout_error ? " (readout error)" : "", t_cut, t_handoff,
+                m.position_ft, m.attitude_deg, fr.position_ft, fr.attitude_deg, tr.position_ft,
+                tr.attitude_deg, mc.position_ft, mc.attitude_deg, fc.position_ft, fc.attitude_deg,
+                100.0 * coverage, 100.0 * coverage_ref);
+    // The issue's bounds against the reference from release, and the band:
+    // the true field from the hand-off inside the 95 % band for 90 % of the
+    // extended time.
     EXPECT_LE(m.position_ft, 0.5);
     EXPECT_LE(m.attitude_deg, 2.0);
+    EXPECT_GE(coverage, 0.9);
     // Three times better than the free stream alone, as the extension's own
-    // error (from the same hand-off state), and the true field inside the
-    // 95 % band for 90 % of the extended time: met on the wing/pylon field
-    // cut at 0.2 s, where the interference still acts over most of the
-    // extension. Later cuts and the fuselage field do not meet them
-    // (acceptance not met; the closing note of issue 8 has the figures): the
-    // free-stream table's own error (scattered free-air readings) is of the
-    // size of what is left of the interference. Guards there: the fitted
-    // model no worse than the free stream alone on the wing/pylon field.
-    if (wing && t_cut < 0.25) {
-      EXPECT_LE(3.0 * mc.position_ft, fc.position_ft);
-      EXPECT_LE(3.0 * mc.attitude_deg, fc.attitude_deg);
-      EXPECT_GE(coverage, 0.9);
-    } else if (wing) {
-      EXPECT_LE(mc.position_ft, fc.position_ft);
-      EXPECT_LE(mc.attitude_deg, fc.attitude_deg);
+    // error (from the same hand-off state: against the reference from
+    // release the captive segment's own error, 0.02 ft and 0.08 deg at the
+    // hand-off from the balance scatter alone, is common to both and larger
+    // than what is left to gain at the later cuts). With the readout error
+    // the shared attitude error bounds the position at about 0.02 ft: there
+    // the fitted model must only beat the free stream, and the 3x is
+    // printed.
+    const double gain_position = fc.position_ft / mc.position_ft;
+    const double gain_attitude = fc.attitude_deg / mc.attitude_deg;
+    if (gain_position < 3.0 || gain_attitude < 3.0)
+      std::printf("    3x better than the free stream: not met (%.1fx, %.1fx)\n", gain_position,
+                  gain_attitude);
+    if (!readout_error) {
+      EXPECT_GE(gain_position, 3.0);
+      EXPECT_GE(gain_attitude, 3.0);
+    } else {
+      EXPECT_GT(gain_position, 1.0);
+      EXPECT_GT(gain_attitude, 1.0);
     }
 
     const CliResult check = Storesep("crosscheck " + ext);
@@ -298,7 +319,13 @@ TEST_F(PlotCli, DrawsTheReleaseEnvelopeOfASweep) {
 }
 
 INSTANTIATE_TEST_SUITE_P(BothFields, ExtensionCli,
-                         ::testing::Values(FieldCase{"wing_pylon"}, FieldCase{"fuselage_tangent"}),
-                         [](const auto& info) { return std::string(info.param.field); });
+                         ::testing::Values(FieldCase{"wing_pylon", false},
+                                           FieldCase{"fuselage_tangent", false},
+                                           FieldCase{"wing_pylon", true},
+                                           FieldCase{"fuselage_tangent", true}),
+                         [](const auto& info) {
+                           return std::string(info.param.field) +
+                                  (info.param.readout_error ? "_readout_error" : "");
+                         });
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include "storesep/core/simulation.hpp"
 #include "storesep/flowfield/analytic.hpp"
 #include "storesep/flowfield/flow_field_source.hpp"
+#include "storesep/flowfield/synthetic.hpp"
 #include "support/scratch_dir.hpp"
 
 namespace storesep::fitting {
@@ -232,9 +233,27 @@ TEST_F(ExtensionTest, TheBandWidensWithTheBiasUncertaintyAndHoldsTheNominal) {
   ExtensionOptions options;
   options.ensemble = 40;
   options.threads = 2;
+  options.refly_captive = false;  // the bias's band alone (the re-fly: below)
   const ExtensionResult r =
       ExtendCaptive(captive, ModelOf(f), nullptr, options);
   EXPECT_GT(r.bias.sigma.CN, 1e-3);
+  // ModelOf has no error estimate: no prior, the mean is carried in full.
+  for (std::size_t c = 0; c < 6; ++c) {
+    EXPECT_EQ(r.bias.weight.ToArray()[c], 1.0) << c;
+    EXPECT_EQ(r.bias.bias.ToArray()[c], r.bias.mean.ToArray()[c]) << c;
+  }
+  // A prior tau equal to the standard error: half the mean is carried, with
+  // sigma se / sqrt(2) (posterior of N(0, tau^2) seen through N(0, se^2)).
+  std::array<double, 6> prior{};
+  for (std::size_t c = 0; c < 6; ++c) prior[c] = r.bias.standard_error.ToArray()[c];
+  const HandOffBias shrunk =
+      EstimateHandOffBias(captive, deck_.config.flight.mach, field, 5, prior);
+  for (std::size_t c = 0; c < 6; ++c) {
+    if (!(prior[c] > 0.0)) continue;
+    EXPECT_NEAR(shrunk.weight.ToArray()[c], 0.5, 1e-15) << c;
+    EXPECT_NEAR(shrunk.bias.ToArray()[c], 0.5 * r.bias.mean.ToArray()[c], 1e-15) << c;
+    EXPECT_NEAR(shrunk.sigma.ToArray()[c], prior[c] / std::sqrt(2.0), 1e-15) << c;
+  }
   const ExtensionBand& band = r.band;
   ASSERT_FALSE(band.t_s.empty());
   EXPECT_EQ(band.members, 40);
@@ -256,6 +275,102 @@ TEST_F(ExtensionTest, TheBandWidensWithTheBiasUncertaintyAndHoldsTheNominal) {
       ExtendCaptive(captive, ModelOf(f), nullptr, options);
   EXPECT_EQ(again.band.hi[theta], band.hi[theta]);
   EXPECT_EQ(again.band.lo[2], band.lo[2]);
+}
+
+/// A "rig" whose readings scatter: the field plus N(0, sigma_c) per
+/// coefficient, one draw per reading time (seeded by seed and the time).
+class NoisyRig final : public core::AeroSource {
+ public:
+  NoisyRig(const core::AeroSource& inner, std::array<double, 6> sigma, std::uint64_t seed)
+      : inner_(inner), sigma_(sigma), seed_(seed) {}
+  core::AeroSample Evaluate(const core::AeroQuery& q) const override {
+    core::AeroSample s = inner_.Evaluate(q);
+    flowfield::GaussianNoise noise(seed_ * 1000003ull +
+                                   static_cast<std::uint64_t>(std::llround(q.t_s * 1e6)));
+    auto c = s.coefficients.ToArray();
+    for (std::size_t k = 0; k < 6; ++k) c[k] += sigma_[k] * noise.Next();
+    s.coefficients = core::Coefficients::FromArray(c);
+    return s;
+  }
+  std::string Label() const override { return "rig"; }
+  std::string Describe() const override { return "noisy test rig"; }
+
+ private:
+  const core::AeroSource& inner_;
+  std::array<double, 6> sigma_;
+  std::uint64_t seed_;
+};
+
+constexpr std::array<double, 6> kReadingSigma = {0.01, 0.008, 0.004, 0.002, 0.01, 0.006};
+
+// ReadingScatter against the injected scatter, pooled over four records of
+// 100 readings each (1 s at the 10-ms data cycle; the variances averaged).
+// The residual from the neighbours' line is an MA(2) of the noise (lag
+// correlations -2/3 and 1/6), so 4 x 98 squared residuals count as ~200
+// independent ones: relative standard error of sigma ~ 0.05; bound 20 %
+// (3 of those and the curvature below). A smooth history (no scatter)
+// leaves only its own curvature: measured 4.3e-4 at most (CN and Cm near
+// carriage, where they change by ~0.1 in 0.1 s).
+TEST_F(ExtensionTest, ReadingScatterEstimatesTheNoiseOfTheReadings) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
+  std::array<double, 6> var{};
+  constexpr int kRecords = 4;
+  for (int k = 0; k < kRecords; ++k) {
+    const NoisyRig rig(field, kReadingSigma, 7 + k);
+    const auto s = ReadingScatter(Record(rig, 1.0, "noisy.h5")).ToArray();
+    for (std::size_t c = 0; c < 6; ++c) var[c] += s[c] * s[c] / kRecords;
+  }
+  for (std::size_t c = 0; c < 6; ++c) {
+    std::printf("    %s: injected %.4f, estimated %.4f\n", core::kCoefficientNames[c],
+                kReadingSigma[c], std::sqrt(var[c]));
+    EXPECT_NEAR(std::sqrt(var[c]), kReadingSigma[c], 0.2 * kReadingSigma[c]) << c;
+  }
+  const core::TrajectoryRecord smooth = Record(field, 1.0, "smooth.h5");
+  for (const double s : ReadingScatter(smooth).ToArray()) EXPECT_LT(s, 1e-3);
+}
+
+// The re-fly (ExtensionOptions::refly_captive): the band at the hand-off
+// holds the captive segment's own spread. Independent expectation: the
+// spread of the hand-off cg height over 40 captive runs of the same noisy
+// rig with other seeds. The band's 95 % width / 3.92 is a standard
+// deviation estimate (100 members: ~10 % error; 40 runs: ~11 %): the two
+// agree within a factor 1.6. Without the re-fly every member starts at the
+// recorded hand-off: zero width there.
+TEST_F(ExtensionTest, ReflyingTheCaptiveSegmentPutsItsOwnSpreadIntoTheBand) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
+  constexpr double kHandOff = 0.3;
+  std::vector<double> z;
+  for (std::uint64_t seed = 100; seed < 140; ++seed) {
+    const NoisyRig rig(field, kReadingSigma, seed);
+    const core::TrajectoryRecord r = Record(rig, kHandOff, "run.h5");
+    z.push_back(r.column("z_ft").back());
+  }
+  double mean = 0, ss = 0;
+  for (double v : z) mean += v / z.size();
+  for (double v : z) ss += (v - mean) * (v - mean);
+  const double sd_runs = std::sqrt(ss / (z.size() - 1));
+
+  const NoisyRig rig(field, kReadingSigma, 7);
+  const core::TrajectoryRecord captive = Record(rig, kHandOff, "captive.h5");
+  ExtensionOptions options;
+  options.ensemble = 100;
+  options.threads = 2;
+  options.correct_bias = false;
+  const ExtensionResult with = ExtendCaptive(captive, ModelOf(f), nullptr, options);
+  const std::size_t zq = 2;
+  const double sd_band = (with.band.hi[zq].front() - with.band.lo[zq].front()) / 3.92;
+  std::printf("  hand-off z spread: %d captive runs %.5f ft, band %.5f ft (t = %.3f s)\n",
+              static_cast<int>(z.size()), sd_runs, sd_band, with.band.t_s.front());
+  EXPECT_GT(sd_runs, 1e-4);  // the scatter moves the hand-off measurably
+  EXPECT_GT(sd_band, sd_runs / 1.6);
+  EXPECT_LT(sd_band, sd_runs * 1.6);
+
+  options.refly_captive = false;
+  const ExtensionResult without = ExtendCaptive(captive, ModelOf(f), nullptr, options);
+  for (std::size_t q = 0; q < 6; ++q)
+    EXPECT_EQ(without.band.hi[q].front(), without.band.lo[q].front()) << q;
 }
 
 TEST_F(ExtensionTest, ARecordThatCannotBeExtendedIsRefused) {

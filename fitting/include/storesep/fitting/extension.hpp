@@ -13,6 +13,7 @@
 //   * one combined record: the captive points (source "rig"), then the
 //     extended points (source "extension") on one time axis.
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <limits>
@@ -30,10 +31,16 @@ namespace storesep::fitting {
 
 /// The captive measurements' bias against the model at the hand-off.
 struct HandOffBias {
-  core::Coefficients bias;   ///< mean of (measured - model) over the points
-  core::Coefficients sigma;  ///< standard error of that mean
-  int points = 0;            ///< measured (data) points used
-  double t_first_s = 0.0;    ///< time of the first and last of them
+  /// What is carried: the posterior mean of the true bias, weight x mean.
+  core::Coefficients bias;
+  core::Coefficients sigma;  ///< its posterior standard deviation
+  core::Coefficients mean;   ///< mean of (measured - model) over the points
+  core::Coefficients standard_error;  ///< standard error of that mean
+  /// tau^2 / (tau^2 + se^2) with tau the prior standard deviation of the
+  /// true bias (the model's own error estimate); 1 without a prior.
+  core::Coefficients weight;
+  int points = 0;          ///< measured (data) points used
+  double t_first_s = 0.0;  ///< time of the first and last of them
   double t_last_s = 0.0;
 };
 
@@ -45,10 +52,26 @@ core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::
 
 /// The bias from the last `points` measured points of `captive` (rows with
 /// data_point = 1, the rig's readings): measured C_x minus the model's at the
-/// same states. Throws std::invalid_argument if the record has fewer than two
-/// measured points.
+/// same states, their mean m and its standard error se. With a prior
+/// standard deviation tau_c > 0 of the true bias (the model's own error,
+/// CN .. Cn order), the carried bias is the posterior mean of a true bias
+/// ~ N(0, tau^2) observed with N(0, se^2) noise: w m, w = tau^2 / (tau^2 +
+/// se^2), standard deviation sqrt(w) se (a difference the scatter explains
+/// is not carried in full); tau_c = 0: no prior, m itself (w = 1, sigma =
+/// se). docs/extension.md, "Hand-off correction". Throws
+/// std::invalid_argument if the record has fewer than two measured points.
 HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
-                                const core::AeroSource& model, int points);
+                                const core::AeroSource& model, int points,
+                                const std::array<double, 6>& prior_sigma = {});
+
+/// The scatter of the captive record's measured coefficients (rows with
+/// data_point = 1 after release), per coefficient: the residual of each
+/// reading from the line through its neighbours, r_k = C_k - (a C_{k-1} +
+/// b C_{k+1}) (a, b the linear-interpolation weights of the times), whose
+/// variance is sigma^2 (1 + a^2 + b^2) for independent readings on a smooth
+/// history; sigma^2 = mean of r_k^2 / (1 + a^2 + b^2). Zero with fewer than
+/// three readings.
+core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive);
 
 /// The model plus the hand-off bias faded with the distance d the cg has
 /// travelled from the hand-off point (flight axes):
@@ -86,6 +109,18 @@ struct ExtensionOptions {
   /// parameters (if it has samples), carries a fraction lambda ~ U(0, 1) of
   /// the bias and adds N(0, sigma_b).
   int ensemble = 100;
+  /// Standard deviation of a constant error in the rig data's attitude to
+  /// the wind, deg (the CTS's positioning accuracy: the grid and the captive
+  /// readings share it, so neither the fit nor the hand-off bias can see it).
+  /// Each member then flies its source at alpha + d_alpha, beta + d_beta,
+  /// both ~ N(0, attitude_sigma_deg), constant along its path. 0: none.
+  double attitude_sigma_deg = 0.0;
+  /// Each member first re-flies the captive segment from release through
+  /// the record's coefficient history plus its own draw of the readings'
+  /// scatter (ReadingScatter) and the attitude offset above, and extends
+  /// from where that lands: the band then holds the hand-off state's own
+  /// uncertainty. Off: every member starts from the recorded hand-off.
+  bool refly_captive = true;
   std::uint64_t seed = 1;
   int threads = 0;  ///< 0: all cores
   /// Progress of the nominal run (t, t_final) and of the ensemble (members
@@ -116,6 +151,9 @@ struct ExtensionResult {
   std::size_t extended_points = 0;
   /// First extended time at which the model left its data (NaN: never).
   double first_extrapolated_t_s = std::numeric_limits<double>::quiet_NaN();
+  /// The captive readings' scatter the members re-flew with (zero if they
+  /// did not).
+  core::Coefficients reading_scatter;
   ExtensionBand band;
 };
 
