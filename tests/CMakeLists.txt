@@ -1,5 +1,11 @@
 include(GoogleTest)
 
+# A hung test fails after this many seconds instead of holding CI to its
+# 90-min limit (the longest test takes ~20 s; sanitizer builds ~10x). Once a
+# SWMR reader retried a killed writer's metadata for ~20 min
+# (RecordHdf5Test.KillDuringAWriteLeavesAConsistentPrefix, heavy load).
+set(STORESEP_TEST_TIMEOUT_S 600)
+
 # One test program per library; each file under tests/<library>/ is one unit.
 file(GLOB STORESEP_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
 # Replaces operator new to count allocations (tests/support/allocation_counter.hpp).
@@ -10,7 +16,7 @@ target_include_directories(storesep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 target_compile_definitions(storesep_core_tests PRIVATE
   STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_precompile_headers(storesep_core_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
-gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
 # storesep::flowfield: grid sets, free-stream tables, interference models, analytic fields.
 file(GLOB STORESEP_FLOWFIELD_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/flowfield/*.cpp)
@@ -20,7 +26,7 @@ target_include_directories(storesep_flowfield_tests PRIVATE ${CMAKE_CURRENT_SOUR
 target_compile_definitions(storesep_flowfield_tests PRIVATE
   STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_precompile_headers(storesep_flowfield_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
-gtest_discover_tests(storesep_flowfield_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(storesep_flowfield_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
 # storesep::rig: CTS kinematics, reduction, protocol, virtual tunnel, closed loop, grid tests.
 file(GLOB STORESEP_RIG_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rig/*.cpp)
@@ -30,7 +36,7 @@ target_include_directories(storesep_rig_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR
 target_compile_definitions(storesep_rig_tests PRIVATE
   STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_precompile_headers(storesep_rig_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
-gtest_discover_tests(storesep_rig_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(storesep_rig_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
 # End-to-end tests run the storesep program itself.
 file(GLOB STORESEP_E2E_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*.cpp)
@@ -41,7 +47,7 @@ if(STORESEP_E2E_TESTS AND TARGET storesep)
   target_compile_definitions(storesep_e2e_tests PRIVATE
     STORESEP_EXE="$<TARGET_FILE:storesep>" STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
   add_dependencies(storesep_e2e_tests storesep)
-  gtest_discover_tests(storesep_e2e_tests DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(storesep_e2e_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 endif()
 
 # The rig's end-to-end tests (tests/e2e/rig_*.cpp) read grid sets and rig records.
@@ -61,7 +67,7 @@ target_precompile_headers(storesep_fitting_tests PRIVATE <gtest/gtest.h> <Eigen/
 # the expensive fits through a static cache within the process, which
 # gtest_discover_tests's process per test would repeat (~3 min).
 add_test(NAME storesep_fitting_tests COMMAND storesep_fitting_tests)
-set_tests_properties(storesep_fitting_tests PROPERTIES TIMEOUT 600)
+set_tests_properties(storesep_fitting_tests PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
 # storesep sweep under mpirun (issue 9): tests/e2e/sweep_cli_test.cpp launches MPIEXEC_EXECUTABLE.
 if(TARGET storesep_e2e_tests)
@@ -75,4 +81,4 @@ add_executable(storesep_extension_tests ${STORESEP_EXTENSION_TESTS})
 target_link_libraries(storesep_extension_tests PRIVATE storesep::fitting storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
 target_include_directories(storesep_extension_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(storesep_extension_tests PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
-gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})

@@ -472,7 +472,6 @@ ExpansionBasis SelectBasisFor(const flowfield::GridSet& set, const FitOptions& o
   ExpansionBasis largest = BasisForGrid(set, big);
   largest.z_terms = options.z_terms;
   const ExpansionBasis start_basis = BasisForGrid(set, options);
-  const int n = static_cast<int>(poses.size());
   internal::SelectionSpace sp;
   sp.largest = largest;
   sp.z_stations = nz;

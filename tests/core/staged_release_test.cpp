@@ -180,12 +180,16 @@ TEST(StagedReleaseTest, RailKeepsTheHookOnTheRailAndReleasesInTwoStages) {
       EXPECT_GE(p[Column::kHookXP], 0.5);
       EXPECT_LT(travel_before, 0.5);
     }
-    if (p[Column::kT] < s.release_s) EXPECT_LT(p[Column::kHookXP], 1.5);
+    if (p[Column::kT] < s.release_s) {
+      EXPECT_LT(p[Column::kHookXP], 1.5);
+    }
     travel_before = p[Column::kHookXP];
   }
   // The aft hook leaves at X_P,2: the point that released has passed it.
   for (const TrajectoryPoint& p : points) {
-    if (p[Column::kT] == s.release_s) EXPECT_GE(p[Column::kHookXP], 1.5);
+    if (p[Column::kT] == s.release_s) {
+      EXPECT_GE(p[Column::kHookXP], 1.5);
+    }
   }
 }
 

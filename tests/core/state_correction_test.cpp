@@ -212,7 +212,9 @@ TEST(StateCorrection, ApplyCorrectionAtTheCurrentPointForADriverThatMeasuresLate
   for (int i = 0; i < kStateSize; ++i) {
     const bool rolled =
         i >= state::kTobody && i < state::kTobody + 9 && (i - state::kTobody) % 3 != 0;
-    if (!rolled) EXPECT_EQ(sim.P()[i], before[i]) << "P" << i + 1;
+    if (!rolled) {
+      EXPECT_EQ(sim.P()[i], before[i]) << "P" << i + 1;
+    }
   }
   const auto& am = dynamic_cast<const AdamsMoultonIntegrator&>(sim.integrator());
   StateVector f;
