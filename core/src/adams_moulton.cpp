@@ -1,5 +1,7 @@
 #include "storesep/core/adams_moulton.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -43,7 +45,7 @@ std::string AdamsMoultonOptions::Validate() const {
 AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system,
                                                const AdamsMoultonOptions& options, double t0,
                                                const StateVector& P0)
-    : system_(system), sampling_(options.sampling), t0_(t0) {
+    : system_(system), sampling_(options.sampling), locate_events_(options.locate_events), t0_(t0) {
   if (const std::string why = options.Validate(); !why.empty()) throw std::invalid_argument(why);
   tick_s_ = 0.5 * options.dt_s;
   step_ticks_ = 2;
@@ -183,7 +185,106 @@ StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
   system_->Derivative(t_next, next, StageCoefficients(t_next, next), &fp);
   // Corrector (fourth-order Adams-Moulton).
   Aligned(&next) = P + (h / 24.0) * (9.0 * fp + 19.0 * *f0 - 5.0 * *f1 + *f2);
+  if (locate_events_) SplitAtEvent(h, &next);
   return Accept(tick_ + step_ticks_);
+}
+
+StateVector AdamsMoultonIntegrator::RungeKuttaPart(double t, const StateVector& P,
+                                                   const StateVector& f, double h) {
+  StateVector k2, k3, k4;
+  const StateVector P2 = P + 0.5 * h * f;
+  system_->Derivative(t + 0.5 * h, P2, StageCoefficients(t + 0.5 * h, P2), &k2);
+  const StateVector P3 = P + 0.5 * h * k2;
+  system_->Derivative(t + 0.5 * h, P3, StageCoefficients(t + 0.5 * h, P3), &k3);
+  const StateVector P4 = P + h * k3;
+  system_->Derivative(t + h, P4, StageCoefficients(t + h, P4), &k4);
+  return P + (h / 6.0) * (f + 2.0 * k2 + 2.0 * k3 + k4);
+}
+
+bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next) {
+  constexpr int kMaxEvents = 32;
+  constexpr int kMaxSplits = 4;  // events located in one step; more are latched at its end
+  const int m = system_->EventCount();
+  if (m <= 0) return false;
+  if (m > kMaxEvents) throw std::logic_error("Adams-Moulton: more event functions than it checks");
+  const Derivative& newest = history_[head(history_count_, 0)];
+  if (newest.tick != tick_) return false;  // no derivative at the current point
+  const double t0 = t(), t_end = t0 + h;
+  const StateVector P0 = P_[p_].v;
+  const StateVector f0 = newest.f;
+  // Event functions at the part's start and the step's end, with the
+  // extrapolated coefficients (nothing is sampled: a rig would be asked to
+  // move). The first end state is the step's own result.
+  std::array<double, kMaxEvents> ga{}, gb{}, g{};
+  system_->Events(t0, P0, C_, ga.data());
+  system_->Events(t_end, *next, Extrapolate(extrapolator_, t_end), gb.data());
+  double ta = t0;
+  StateVector Pa = P0, fa = f0, Pb = *next;
+  int splits = 0;
+  for (; splits < kMaxSplits; ++splits) {
+    int which = -1;
+    double first = 2.0;  // fraction of the part at which the first sign change lies (linear)
+    for (int i = 0; i < m; ++i) {
+      if ((ga[i] < 0.0) == (gb[i] < 0.0)) continue;
+      const double at = ga[i] / (ga[i] - gb[i]);
+      if (at < first) first = at, which = i;
+    }
+    if (which < 0) break;
+    // The part step's length s hr with g_which at its end on gb's side, s
+    // as small as that allows: Illinois regula falsi on [lo, hi], each trial
+    // one Runge-Kutta part step from the part's start, the switches held on
+    // their side there (a self-switching force would otherwise switch at a
+    // stage, by an amount that jumps as the root moves past the stage). A
+    // located event within 1e-9 of the part (1e-12 s at dt = 1 ms).
+    const double hr = t_end - ta;
+    const bool crossed_negative = gb[which] < 0.0;
+    double lo = 0.0, hi = 1.0, g_lo = ga[which], g_hi = gb[which];
+    system_->HoldSwitches(true, ta);
+    StateVector P_hi = RungeKuttaPart(ta, Pa, fa, hr);
+    int kept = 0;  // +1: hi moved last, -1: lo moved last
+    for (int it = 0; it < 40 && hi - lo > 1e-9; ++it) {
+      double s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+      if (!(s > lo && s < hi)) s = 0.5 * (lo + hi);
+      const StateVector Ps = RungeKuttaPart(ta, Pa, fa, s * hr);
+      system_->Events(ta + s * hr, Ps, Extrapolate(extrapolator_, ta + s * hr), g.data());
+      if ((g[which] < 0.0) == crossed_negative) {
+        hi = s, g_hi = g[which], P_hi = Ps;
+        if (kept == 1) g_lo *= 0.5;
+        kept = 1;
+      } else {
+        lo = s, g_lo = g[which];
+        if (kept == -1) g_hi *= 0.5;
+        kept = -1;
+      }
+    }
+    system_->HoldSwitches(false, ta);
+    // Latch at the event; the rest of the step starts there on the new
+    // right-hand side (held, for the next event's search).
+    ta += hi * hr;
+    const Coefficients Ca = StageCoefficients(ta, P_hi);
+    system_->Latch(ta, P_hi, Ca);
+    Pa = P_hi;
+    system_->Derivative(ta, Pa, Ca, &fa);
+    system_->Events(ta, Pa, Extrapolate(extrapolator_, ta), ga.data());
+    system_->HoldSwitches(true, ta);
+    Pb = RungeKuttaPart(ta, Pa, fa, t_end - ta);
+    system_->HoldSwitches(false, ta);
+    system_->Events(t_end, Pb, Extrapolate(extrapolator_, t_end), gb.data());
+  }
+  if (splits == 0) return false;
+  *next = Pb;
+  // The derivative history onto the new right-hand side, by its change at
+  // the current point (the history's states are not kept; over the three
+  // steps a predictor reaches back the change varies with the state only).
+  // Evaluated at the last event's time, so that a switch in time (a time
+  // cut-off, thrust onset) is on its new side too.
+  StateVector f0_new;
+  system_->Derivative(ta, P0, C_, &f0_new);
+  const StateVector delta = f0_new - f0;
+  const int n = std::min(history_count_, kHistory);
+  for (int back = 0; back < n; ++back) history_[head(history_count_, back)].f += delta;
+  last_derivative_at_current_ = false;
+  return true;
 }
 
 StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick) {
@@ -310,6 +411,7 @@ void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
   s->integers["am.last_data_tick"] = last_data_tick_;
   s->integers["am.next_data_tick"] = next_data_tick_;
   s->integers["am.extrapolated"] = extrapolated_ ? 1 : 0;
+  s->integers["am.locate_events"] = locate_events_ ? 1 : 0;
   s->reals["am.P"] = std::vector<double>(P().data(), P().data() + kStateSize);
   s->reals["am.C"] = ToVector(C_);
   // Derivative history, oldest first: ticks and f rows.
@@ -364,6 +466,9 @@ AdamsMoultonIntegrator::AdamsMoultonIntegrator(IntegratedSystem* system, const S
   last_data_tick_ = integer("am.last_data_tick");
   next_data_tick_ = integer("am.next_data_tick");
   extrapolated_ = integer("am.extrapolated") != 0;
+  // Snapshots from before the option continue the scheme they were made with.
+  const auto locate = s.integers.find("am.locate_events");
+  locate_events_ = locate != s.integers.end() && locate->second != 0;
   const auto& P = real("am.P");
   if (P.size() != kStateSize) throw std::runtime_error("snapshot am.P has the wrong size");
   P_[p_].v = Eigen::Map<const StateVector>(P.data());

@@ -25,6 +25,7 @@ std::unique_ptr<TrajectoryIntegrator> MakeIntegrator(IntegratedSystem* system,
       o.dt_s = config.dt_s;
       o.kint = config.kint;
       o.sampling = config.sampling;
+      o.locate_events = config.locate_events;
       return std::make_unique<AdamsMoultonIntegrator>(system, o, t0, P0);
     }
     case IntegratorMethod::kCvodeAdams:

@@ -219,9 +219,9 @@ bool TrajectoryModel::EjectorActive(int piston, double t, double stroke,
   const bool cut = piston == 1 ? flags.ejector1_cut : flags.ejector2_cut;
   switch (e.mode) {
     case EjectMode::kNone: return false;
-    case EjectMode::kTime: return t < p.cutoff;
+    case EjectMode::kTime: return (flags.hold_switches ? flags.hold_t_s : t) < p.cutoff;
     case EjectMode::kStroke:
-    case EjectMode::kTimeForceStrokeCutoff: return !cut && stroke < p.cutoff;
+    case EjectMode::kTimeForceStrokeCutoff: return !cut && (flags.hold_switches || stroke < p.cutoff);
   }
   return false;
 }
@@ -272,21 +272,26 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
     L.F_TX_lb = thrust.F_B.x();
   } else {
     const ThrustConfig& th = config_.thrust;
+    // The time the switches are taken at (held on their side while an
+    // integrator steps up to an event, ModuleFlags::hold_switches).
+    const double t_switch = flags.hold_switches ? flags.hold_t_s : t;
     std::optional<double> t_t;  // time from thrust initiation
+    std::optional<double> t_t_switch;
     switch (th.mode) {
       case ThrustMode::kNone: break;
-      case ThrustMode::kNoDelay: t_t = t; break;
+      case ThrustMode::kNoDelay: t_t = t, t_t_switch = t_switch; break;
       case ThrustMode::kTimeDelay:
-        if (t >= th.delay_s) t_t = t - th.delay_s;
+        if (t_switch >= th.delay_s) t_t = t - th.delay_s, t_t_switch = t_switch - th.delay_s;
         break;
       case ThrustMode::kLanyardThenTime:
-        if (flags.lanyard_pull_s && t >= *flags.lanyard_pull_s + th.delay_s) {
+        if (flags.lanyard_pull_s && t_switch >= *flags.lanyard_pull_s + th.delay_s) {
           t_t = t - *flags.lanyard_pull_s - th.delay_s;
+          t_t_switch = t_switch - *flags.lanyard_pull_s - th.delay_s;
         }
         break;
     }
     if (t_t) {
-      const bool second = th.breakpoint_s && *t_t >= *th.breakpoint_s;
+      const bool second = th.breakpoint_s && *t_t_switch >= *th.breakpoint_s;
       L.F_TX_lb = EvaluatePoly5(second ? th.poly2_lb : th.poly1_lb, *t_t);
     }
     thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
@@ -308,7 +313,8 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
     auto piston_force = [&](int i, const EjectorPiston& piston, double stroke) {
       if (!EjectorActive(i, t, stroke, flags)) return 0.0;
       const double x = e.mode == EjectMode::kStroke ? stroke : t;
-      const bool second = piston.breakpoint && x >= *piston.breakpoint;
+      const double x_switch = e.mode == EjectMode::kStroke || !flags.hold_switches ? x : flags.hold_t_s;
+      const bool second = piston.breakpoint && x_switch >= *piston.breakpoint;
       return EvaluatePoly5(second ? piston.poly2_lb : piston.poly1_lb, x);
     };
     ejector.F_E1_lb = piston_force(1, e.forward, L.stroke1);

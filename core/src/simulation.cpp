@@ -37,6 +37,7 @@ std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunCon
       {"step", StepName(i.step)},
       {"zstep_ft", fmt::format("{:.17g}", i.zstep_ft)},
       {"record_every_step", i.record_every_step ? "true" : "false"},
+      {"locate_events", i.locate_events ? "true" : "false"},
   };
 }
 
@@ -142,6 +143,14 @@ void Simulation::Events(double t, const StateVector& P, double* g) {
                              ? Coefficients{}
                              : Sample(t, P).coefficients;
   model_.Events(t, P, C, flags_, g);
+}
+
+void Simulation::Events(double t, const StateVector& P, const Coefficients& Cx, double* g) {
+  model_.Events(t, P, Cx, flags_, g);
+}
+
+void Simulation::Latch(double t, const StateVector& P, const Coefficients& Cx) {
+  model_.Commit(t, P, Cx, &flags_);
 }
 
 bool Simulation::Step() {

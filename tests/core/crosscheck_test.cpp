@@ -11,6 +11,7 @@
 #include <hdf5.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <numbers>
@@ -188,10 +189,13 @@ TEST(CrosscheckTest, DiscontinuousSampleDecksStayWithinTheStepAllowance) {
 // times (t - t_c); at the first point after the jump the corrector's 15/24
 // weight on past derivatives may exceed it (dw <= 15/24 dt Da), which the
 // step allowance covers. For the time cutoff at a fixed phase the deviation
-// halves with dt.
-RunConfig EjectorAtTheCg(double dt, EjectMode mode) {
+// halves with dt. All of this for the report's scheme
+// (integration.locate_events = false); with the cut-off located inside its
+// step (the default) the deviation is a small fraction of that bound.
+RunConfig EjectorAtTheCg(double dt, EjectMode mode, bool locate_events = false) {
   RunConfig c = TwoThousandPoundStore();
   c.integration.dt_s = dt;
+  c.integration.locate_events = locate_events;
   c.ejector.mode = mode;
   c.ejector.x_fe_ft = c.store.x_cg_ft;
   c.ejector.dx_ae_ft = 0.0;
@@ -231,6 +235,18 @@ TEST(CrosscheckTest, EjectorCutoffDeviationWithinTheHalfStepBoundAndHalvingWithD
     }
     RecordProperty(mode == EjectMode::kTime ? "ejector_time_dz_ft" : "ejector_stroke_dz_ft",
                    Sci(dz[0]) + "," + Sci(dz[1]) + "," + Sci(dz[2]));
+    // Located: within 1 % of the half-step bound (measured: velocity to
+    // round-off for the time cut-off, the stroke's root found to 1e-9 of a
+    // step) and within the budget.
+    for (double dt : {0.002, 0.001, 0.0005}) {
+      const CrosscheckReport r = CrosscheckRun(EjectorAtTheCg(dt, mode, true), ZeroAero{}, {});
+      const double dv_bound = 0.5 * dt * aE;
+      std::printf("  %s cut-off located, dt %.4f s: dw %.2e ft/s, dz %.2e ft (bound %.2e ft/s)\n",
+                  mode == EjectMode::kTime ? "time" : "stroke", dt,
+                  State(r, Column::kW).final_abs, State(r, Column::kZ).final_abs, dv_bound);
+      EXPECT_LE(State(r, Column::kW).max_abs, 0.01 * dv_bound) << "dt " << dt;
+      EXPECT_TRUE(WithinBudget(r));
+    }
   }
 }
 

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 #include <fmt/core.h>
 
@@ -130,6 +132,47 @@ TEST(IntegratorTest, ResumedRunReproducesTheUninterruptedRun) {
       EXPECT_EQ(resumed.values[i], full.values[i]) << kColumns[i].name << " kint " << kint;
     }
   }
+}
+
+// The ejectors' stroke cut-off inside a step (integration.locate_events):
+// the cg height at 0.2 s as a function of the forward piston's force, over
+// 2,300-2,700 lb in 10-lb steps, is smooth, its second differences far
+// below what one integration step of ejector force makes (12,000 lb on 62
+// slug for 1 ms: 0.19 ft/s, ~0.03 ft by 0.2 s): bound 1e-4 ft (measured
+// 2e-5 at most). The report's scheme (latched at the next point) over the
+// same forces jumps where the cut-off passes a point (measured 0.02 ft);
+// the test checks the scan does see that, so that it can fail.
+TEST(IntegratorTest, ALocatedEjectorCutOffKeepsTheTrajectorySmoothInItsInputs) {
+  RunConfig c = SmoothCase();
+  c.initial.w_fps = 0.0;
+  c.initial.q_degps = 0.0;
+  c.ejector.mode = EjectMode::kStroke;
+  c.ejector.x_fe_ft = 3.41;
+  c.ejector.dx_ae_ft = 1.65;
+  c.ejector.aft.poly1_lb = {9600.0, 0, 0, 0, 0, 0};
+  c.ejector.forward.cutoff = c.ejector.aft.cutoff = 0.33;
+  c.termination.t_final_s = 0.2;
+  const ClosedFormAero aero(SmoothAero());
+  auto worst_second_difference = [&](bool locate) {
+    std::vector<double> z;
+    for (double force = 2300.0; force <= 2700.0; force += 10.0) {
+      RunConfig r = c;
+      r.integration.locate_events = locate;
+      r.ejector.forward.poly1_lb = {force, 0, 0, 0, 0, 0};
+      z.push_back(Final(r, aero)[Column::kZ]);
+    }
+    double worst = 0.0;
+    for (std::size_t i = 1; i + 1 < z.size(); ++i)
+      worst = std::max(worst, std::abs(z[i + 1] - 2.0 * z[i] + z[i - 1]));
+    return worst;
+  };
+  const double located = worst_second_difference(true);
+  const double latched = worst_second_difference(false);
+  std::printf("  largest second difference of z(0.2 s) over the force: located %.2e ft, "
+              "latched at the next point %.2e ft\n",
+              located, latched);
+  EXPECT_LT(located, 1e-4);
+  EXPECT_GT(latched, 1e-3);
 }
 
 // STEP = 1 (Fig. 14): once the lanyard length passes ZSTEP the integration and

@@ -72,7 +72,10 @@ TEST(StagedReleaseTest, PivotHoldsThePivotPointUntilTheCriterionThenFreesTheStor
   // Released at the criterion: the point before was short of 10 deg, this one past it.
   EXPECT_LT(std::abs(points[release - 1][Column::kPitchTravel]), 10.0);
   EXPECT_GE(std::abs(points[release][Column::kPitchTravel]), 10.0);
-  EXPECT_DOUBLE_EQ(points[release][Column::kT], s.release_s);
+  // The criterion is an event: Adams-Moulton locates it inside the step
+  // (integration.locate_events) and latches the release there.
+  EXPECT_GT(s.release_s, points[release - 1][Column::kT]);
+  EXPECT_LE(s.release_s, points[release][Column::kT]);
   // After release: free (no reactions) and continuous in position and velocity.
   const TrajectoryPoint& a = points[release - 1];
   const TrajectoryPoint& b = points[release];

@@ -31,6 +31,15 @@ struct AdamsMoultonOptions {
   double dt_s = 0.001;  ///< delta t, integration time increment at start
   int kint = 1;         ///< K_int, integrations per data cycle: 1 or even
   Sampling sampling = Sampling::kDataCycle;
+  /// An Adams-Moulton step across which an event function changes sign (an
+  /// ejector's stroke cut-off, thrust onset, a lanyard pull: the right-hand
+  /// side jumps) is taken again as two Runge-Kutta part steps split at the
+  /// event, the module flags latched there, and the derivative history moved
+  /// onto the new right-hand side (docs/integration.md, "Events inside a
+  /// step"). False: the report's scheme, flags latched at the next
+  /// integration point (the trajectory then jumps by up to one step of the
+  /// discontinuity when an input moves the event past a point).
+  bool locate_events = true;
   /// Empty if valid, else what is wrong.
   std::string Validate() const;
 };
@@ -134,6 +143,14 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   static Coefficients Extrapolate(const CoefficientStack& stack, double t);
   StepStatus RungeKutta(std::int64_t h_ticks);
   StepStatus AdamsMoulton();
+  /// One classical Runge-Kutta step of h (s, any length) from (t, P) with
+  /// derivative f there; stage coefficients as StageCoefficients.
+  StateVector RungeKuttaPart(double t, const StateVector& P, const StateVector& f, double h);
+  /// locate_events: if an event function changes sign between the current
+  /// point and `next` (the step's result at t + h), replaces `next` by the
+  /// two part steps split at the event (latched there) and moves the
+  /// derivative history onto the new right-hand side. True if it did.
+  bool SplitAtEvent(double h, StateVector* next);
   /// Accepts the integrated state the caller left in the spare state buffer.
   StepStatus Accept(std::int64_t tick);
   void Push(CoefficientStack* stack, std::int64_t tick, const Coefficients& c) const {
@@ -153,6 +170,7 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
 
   IntegratedSystem* system_;
   Sampling sampling_ = Sampling::kDataCycle;
+  bool locate_events_ = true;
   double t0_ = 0.0;
   double tick_s_ = 0.0;
   std::int64_t tick_ = 0;

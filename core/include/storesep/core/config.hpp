@@ -202,6 +202,8 @@ struct IntegrationConfig {
   StepOption step = StepOption::kNone;
   double zstep_ft = 0.0;  ///< ZSTEP, lanyard length at which STEP acts
   bool record_every_step = false;  ///< record every integration pass, not only data points
+  /// Adams-Moulton: split a step at an event inside it (AdamsMoultonOptions::locate_events).
+  bool locate_events = true;
 };
 
 struct TerminationConfig {

@@ -41,6 +41,22 @@ class IntegratedSystem {
   /// given the module flags latched so far. An integrator that locates roots
   /// stops there so that no step straddles a discontinuity.
   virtual void Events(double /*t*/, const StateVector& /*P*/, double* /*g*/) {}
+  /// The same with the coefficients in force given, so that nothing is
+  /// sampled (a rig would be asked to move): for an integrator that checks a
+  /// step's ends with its own extrapolated coefficients. Default: Events.
+  virtual void Events(double t, const StateVector& P, const Coefficients& /*Cx*/, double* g) {
+    Events(t, P, g);
+  }
+  /// Latches the module flags at (t, P), as at an accepted point, for an
+  /// integrator that stops inside a step where an event function changed
+  /// sign (the ejector's stroke cut-off, docs/integration.md). Default:
+  /// nothing to latch.
+  virtual void Latch(double /*t*/, const StateVector& /*P*/, const Coefficients& /*Cx*/) {}
+  /// While held, right-hand sides that switch by themselves at an event
+  /// (an ejector's force at its stroke cut-off, a switch in time) keep the
+  /// side they had at time t, so that a part step up to a located event
+  /// integrates one smooth function.
+  virtual void HoldSwitches(bool /*hold*/, double /*t*/) {}
 };
 
 enum class StepStatus { kOk, kNonFinite };

@@ -33,6 +33,14 @@ struct ModuleFlags {
   std::optional<double> initial_release_s;
   /// Time the restraint ended, s.
   std::optional<double> release_s;
+  /// Transient, not saved: an integrator is stepping up to an event located
+  /// inside its step (IntegratedSystem::HoldSwitches). Switches keep the side
+  /// they had: an ejector piston not yet cut keeps its force past the stroke
+  /// cut-off, and switches in time (a time cut-off, thrust onset, the force
+  /// polynomials' time breakpoints) are taken at hold_t_s, so that the step
+  /// up to the event integrates one smooth right-hand side.
+  bool hold_switches = false;
+  double hold_t_s = 0.0;  ///< while held: the time whose side the time switches keep, s
 };
 
 /// Conversion-module results (App. C) at one state.

@@ -95,6 +95,12 @@ class Simulation final : public IntegratedSystem {
                     StateVector* const* history, int n) override;
   int EventCount() const override { return TrajectoryModel::kEventCount; }
   void Events(double t, const StateVector& P, double* g) override;
+  void Events(double t, const StateVector& P, const Coefficients& Cx, double* g) override;
+  void Latch(double t, const StateVector& P, const Coefficients& Cx) override;
+  void HoldSwitches(bool hold, double t) override {
+    flags_.hold_switches = hold;
+    flags_.hold_t_s = t;
+  }
 
  private:
   /// Termination check at the current point; returns true and fills `out` if the run ends.
