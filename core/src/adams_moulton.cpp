@@ -182,10 +182,37 @@ StepStatus AdamsMoultonIntegrator::AdamsMoulton() {
   const double t_next = t() + h;
   StateVector fp;
   last_derivative_at_current_ = false;
-  system_->Derivative(t_next, next, StageCoefficients(t_next, next), &fp);
+  const Coefficients C_next = StageCoefficients(t_next, next);
+  system_->Derivative(t_next, next, C_next, &fp);
+  // Events (locate_events): the event functions at the predicted state, from
+  // the predictor derivative's own conversion, against those of the step
+  // before (at its predicted state; evaluated afresh after a split, a
+  // correction or a restore). A sign change: the step is split at the event.
+  // (Nothing of this runs once no event can happen any more.)
+  bool check = false, event = false;
+  if (locate_events_) {
+    const int m = system_->EventCount();
+    check = m > 0 && system_->EventsPending(t());
+    if (check) {
+      if (m > kMaxEvents) throw std::logic_error("Adams-Moulton: more event functions than it checks");
+      double* g_next = events_[events_slot_ ^ 1].data();
+      if (!system_->EventsAtLastDerivative(t_next, C_next, g_next)) {
+        system_->Events(t_next, next, C_next, g_next);
+      }
+      double* g_now = events_[events_slot_].data();
+      if (events_tick_ != tick_) system_->Events(t(), P, C_, g_now);
+      for (int i = 0; i < m && !event; ++i) event = (g_now[i] < 0.0) != (g_next[i] < 0.0);
+    } else {
+      events_tick_ = -1;
+    }
+  }
   // Corrector (fourth-order Adams-Moulton).
   Aligned(&next) = P + (h / 24.0) * (9.0 * fp + 19.0 * *f0 - 5.0 * *f1 + *f2);
-  if (locate_events_) SplitAtEvent(h, &next);
+  if (check) {
+    const bool split = event && SplitAtEvent(h, &next, events_[events_slot_].data());
+    events_slot_ ^= 1;
+    events_tick_ = split ? -1 : tick_ + step_ticks_;
+  }
   return Accept(tick_ + step_ticks_);
 }
 
@@ -201,27 +228,28 @@ StateVector AdamsMoultonIntegrator::RungeKuttaPart(double t, const StateVector& 
   return P + (h / 6.0) * (f + 2.0 * k2 + 2.0 * k3 + k4);
 }
 
-bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next) {
-  constexpr int kMaxEvents = 32;
+bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const double* g_start) {
   constexpr int kMaxSplits = 4;  // events located in one step; more are latched at its end
   const int m = system_->EventCount();
-  if (m <= 0) return false;
-  if (m > kMaxEvents) throw std::logic_error("Adams-Moulton: more event functions than it checks");
   const Derivative& newest = history_[head(history_count_, 0)];
   if (newest.tick != tick_) return false;  // no derivative at the current point
   const double t0 = t(), t_end = t0 + h;
   const StateVector P0 = P_[p_].v;
   const StateVector f0 = newest.f;
-  // Event functions at the part's start and the step's end, with the
-  // extrapolated coefficients (nothing is sampled: a rig would be asked to
-  // move). The first end state is the step's own result.
+  // Event functions at the part's start (the current point first) and at
+  // the step's end as the part's right-hand side reaches it, with the
+  // switches held on their side at the part's start and the extrapolated
+  // coefficients (nothing is sampled: a rig would be asked to move).
   std::array<double, kMaxEvents> ga{}, gb{}, g{};
-  system_->Events(t0, P0, C_, ga.data());
-  system_->Events(t_end, *next, Extrapolate(extrapolator_, t_end), gb.data());
+  std::copy(g_start, g_start + m, ga.begin());
   double ta = t0;
-  StateVector Pa = P0, fa = f0, Pb = *next;
+  StateVector Pa = P0, fa = f0, Pb;
   int splits = 0;
-  for (; splits < kMaxSplits; ++splits) {
+  for (;; ++splits) {
+    system_->HoldSwitches(true, ta);
+    Pb = RungeKuttaPart(ta, Pa, fa, t_end - ta);
+    system_->Events(t_end, Pb, Extrapolate(extrapolator_, t_end), gb.data());
+    system_->HoldSwitches(false, ta);
     int which = -1;
     double first = 2.0;  // fraction of the part at which the first sign change lies (linear)
     for (int i = 0; i < m; ++i) {
@@ -229,19 +257,19 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next) {
       const double at = ga[i] / (ga[i] - gb[i]);
       if (at < first) first = at, which = i;
     }
-    if (which < 0) break;
+    if (which < 0 || splits == kMaxSplits) break;
     // The part step's length s hr with g_which at its end on gb's side, s
     // as small as that allows: Illinois regula falsi on [lo, hi], each trial
-    // one Runge-Kutta part step from the part's start, the switches held on
-    // their side there (a self-switching force would otherwise switch at a
-    // stage, by an amount that jumps as the root moves past the stage). A
-    // located event within 1e-9 of the part (1e-12 s at dt = 1 ms).
+    // one Runge-Kutta part step from the part's start, the switches held (a
+    // self-switching force would otherwise switch at a stage, by an amount
+    // that jumps as the root moves past the stage). A located event within
+    // 1e-9 of the part (1e-12 s at dt = 1 ms).
     const double hr = t_end - ta;
     const bool crossed_negative = gb[which] < 0.0;
     double lo = 0.0, hi = 1.0, g_lo = ga[which], g_hi = gb[which];
-    system_->HoldSwitches(true, ta);
-    StateVector P_hi = RungeKuttaPart(ta, Pa, fa, hr);
+    StateVector P_hi = Pb;
     int kept = 0;  // +1: hi moved last, -1: lo moved last
+    system_->HoldSwitches(true, ta);
     for (int it = 0; it < 40 && hi - lo > 1e-9; ++it) {
       double s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
       if (!(s > lo && s < hi)) s = 0.5 * (lo + hi);
@@ -259,19 +287,15 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next) {
     }
     system_->HoldSwitches(false, ta);
     // Latch at the event; the rest of the step starts there on the new
-    // right-hand side (held, for the next event's search).
+    // right-hand side.
     ta += hi * hr;
     const Coefficients Ca = StageCoefficients(ta, P_hi);
     system_->Latch(ta, P_hi, Ca);
     Pa = P_hi;
     system_->Derivative(ta, Pa, Ca, &fa);
     system_->Events(ta, Pa, Extrapolate(extrapolator_, ta), ga.data());
-    system_->HoldSwitches(true, ta);
-    Pb = RungeKuttaPart(ta, Pa, fa, t_end - ta);
-    system_->HoldSwitches(false, ta);
-    system_->Events(t_end, Pb, Extrapolate(extrapolator_, t_end), gb.data());
   }
-  if (splits == 0) return false;
+  if (splits == 0) return false;  // the Runge-Kutta step did not see the predictor's event
   *next = Pb;
   // The derivative history onto the new right-hand side, by its change at
   // the current point (the history's states are not kept; over the three
@@ -333,6 +357,7 @@ StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick) {
 }
 
 bool AdamsMoultonIntegrator::Correct(double t, const AeroSample& sample, StateVector* P) {
+  events_tick_ = -1;  // a corrected state: its event functions afresh
   std::array<StateVector*, kHistory> history{};
   const int n = std::min(history_count_, kHistory);
   for (int back = 0; back < n; ++back) {

@@ -476,10 +476,39 @@ void TrajectoryModel::Commit(double t, const Kinematics& k, const Coefficients& 
   if (now == MotionOption::kFree) flags->release_s = t;
 }
 
+bool TrajectoryModel::EventsPending(double t, const ModuleFlags& flags) const {
+  // The cases of Events, each: can its function still change sign?
+  if (flags.motion != MotionOption::kFree) return true;  // restraint criteria
+  const EjectorConfig& e = config_.ejector;
+  if (e.mode != EjectMode::kNone && !overrides_.ejector) {
+    if (e.mode == EjectMode::kTime) {
+      for (const EjectorPiston* p : {&e.forward, &e.aft}) {
+        if (t <= p->cutoff || (p->breakpoint && t <= *p->breakpoint)) return true;
+      }
+    } else if (!flags.ejector1_cut || !flags.ejector2_cut) {
+      return true;  // a stroke cut-off (and the stroke breakpoints before it)
+    }
+  }
+  const ThrustConfig& th = config_.thrust;
+  if (!overrides_.thrust && th.mode != ThrustMode::kNone) {
+    if (th.mode == ThrustMode::kLanyardThenTime && !flags.lanyard_pull_s) return true;
+    const double onset = th.mode == ThrustMode::kNoDelay      ? 0.0
+                         : th.mode == ThrustMode::kTimeDelay ? th.delay_s
+                                                              : *flags.lanyard_pull_s + th.delay_s;
+    if (t <= onset + th.breakpoint_s.value_or(0.0)) return true;
+  }
+  const OffsetConfig& o = config_.offsets;
+  return o.axial_ramp_per_s != 0.0 && !overrides_.offsets && t <= o.axial_ramp_delay_s;
+}
+
 void TrajectoryModel::Events(double t, const StateVector& P, const Coefficients& Cx,
                              const ModuleFlags& flags, double* g) const {
+  Events(t, Convert(t, P), Cx, flags, g);
+}
+
+void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& Cx,
+                             const ModuleFlags& flags, double* g) const {
   for (int i = 0; i < kEventCount; ++i) g[i] = 1.0;
-  const Kinematics k = Convert(t, P);
   const EjectorConfig& e = config_.ejector;
   if (e.mode != EjectMode::kNone && !overrides_.ejector) {
     const auto [stroke1, stroke2] = EjectorStrokes(k);

@@ -149,6 +149,12 @@ void Simulation::Events(double t, const StateVector& P, const Coefficients& Cx, 
   model_.Events(t, P, Cx, flags_, g);
 }
 
+bool Simulation::EventsAtLastDerivative(double t, const Coefficients& Cx, double* g) {
+  if (!derivative_k_) return false;
+  model_.Events(t, *derivative_k_, Cx, flags_, g);
+  return true;
+}
+
 void Simulation::Latch(double t, const StateVector& P, const Coefficients& Cx) {
   model_.Commit(t, P, Cx, &flags_);
 }

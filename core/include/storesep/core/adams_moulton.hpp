@@ -146,11 +146,13 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   /// One classical Runge-Kutta step of h (s, any length) from (t, P) with
   /// derivative f there; stage coefficients as StageCoefficients.
   StateVector RungeKuttaPart(double t, const StateVector& P, const StateVector& f, double h);
-  /// locate_events: if an event function changes sign between the current
-  /// point and `next` (the step's result at t + h), replaces `next` by the
-  /// two part steps split at the event (latched there) and moves the
-  /// derivative history onto the new right-hand side. True if it did.
-  bool SplitAtEvent(double h, StateVector* next);
+  /// locate_events: the step to t + h is taken again as Runge-Kutta part
+  /// steps split at the events in it (latched there), starting from the
+  /// event functions `g_start` at the current point; `next` becomes its end
+  /// and the derivative history moves onto the new right-hand side. True if
+  /// an event was located.
+  bool SplitAtEvent(double h, StateVector* next, const double* g_start);
+  static constexpr int kMaxEvents = 32;  ///< event functions the check handles
   /// Accepts the integrated state the caller left in the spare state buffer.
   StepStatus Accept(std::int64_t tick);
   void Push(CoefficientStack* stack, std::int64_t tick, const Coefficients& c) const {
@@ -171,6 +173,12 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   IntegratedSystem* system_;
   Sampling sampling_ = Sampling::kDataCycle;
   bool locate_events_ = true;
+  /// Event functions at the last step's predicted state (events_[events_slot_])
+  /// and the next step's (the other), and the tick the former stand for
+  /// (-1: evaluate afresh). Not saved: a restored run evaluates them.
+  std::array<std::array<double, kMaxEvents>, 2> events_{};
+  int events_slot_ = 0;
+  std::int64_t events_tick_ = -1;
   double t0_ = 0.0;
   double tick_s_ = 0.0;
   std::int64_t tick_ = 0;

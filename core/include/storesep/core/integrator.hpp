@@ -41,6 +41,15 @@ class IntegratedSystem {
   /// given the module flags latched so far. An integrator that locates roots
   /// stops there so that no step straddles a discontinuity.
   virtual void Events(double /*t*/, const StateVector& /*P*/, double* /*g*/) {}
+  /// False once no event function can change sign after t (a cheap test:
+  /// an integrator may then skip the event functions). Default: any events.
+  virtual bool EventsPending(double /*t*/) const { return EventCount() > 0; }
+  /// Events at the state of the Derivative call just made, at its time t and
+  /// with coefficients Cx, from that call's conversion (no conversion of its
+  /// own). False if the system cannot (the caller then calls Events).
+  virtual bool EventsAtLastDerivative(double /*t*/, const Coefficients& /*Cx*/, double* /*g*/) {
+    return false;
+  }
   /// The same with the coefficients in force given, so that nothing is
   /// sampled (a rig would be asked to move): for an integrator that checks a
   /// step's ends with its own extrapolated coefficients. Default: Events.

@@ -139,6 +139,13 @@ class TrajectoryModel {
   /// release criteria (App. I). Events that cannot happen any more are 1.
   void Events(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,
               double* g) const;
+  /// The same from the state's conversion-module results (no conversion).
+  void Events(double t, const Kinematics& k, const Coefficients& Cx, const ModuleFlags& flags,
+              double* g) const;
+  /// False once no event function can change sign after t any more (every
+  /// one of them 1 or past its root for good): a cheap test, so that an
+  /// integrator checks the events only while one can still happen.
+  bool EventsPending(double t, const ModuleFlags& flags) const;
 
   /// Output processing (App. J, Section 3.6): every record column at an accepted point.
   void FillPoint(double t, const StateVector& P, const Coefficients& Cx, const ModuleFlags& flags,

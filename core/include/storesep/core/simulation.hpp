@@ -97,6 +97,8 @@ class Simulation final : public IntegratedSystem {
   void Events(double t, const StateVector& P, double* g) override;
   void Events(double t, const StateVector& P, const Coefficients& Cx, double* g) override;
   void Latch(double t, const StateVector& P, const Coefficients& Cx) override;
+  bool EventsPending(double t) const override { return model_.EventsPending(t, flags_); }
+  bool EventsAtLastDerivative(double t, const Coefficients& Cx, double* g) override;
   void HoldSwitches(bool hold, double t) override {
     flags_.hold_switches = hold;
     flags_.hold_t_s = t;
