@@ -268,8 +268,8 @@ TEST_P(FitFieldTest, RobustLossRejectsGrossOutliersAndLeastSquaresDoesNot) {
 // 0.004 (0.4 sigma) on this store (q A / m ~ 17 ft/s^2 per unit CN at
 // q ~ 475 psf, M 0.95 at 26,000 ft) moves the cg 0.5 a t^2 ~ 0.002 ft in
 // 0.25 s; the bound allows a factor 10 for attitude coupling. Attitude
-// bound: set from measurement, not derived. Measured: 0.00386 ft and
-// 0.021 deg (wing_pylon), 0.00049 ft and 0.022 deg (fuselage_tangent,
+// bound: set from measurement, not derived. Measured: 0.0031 ft and
+// 0.021 deg (wing_pylon), 0.00045 ft and 0.022 deg (fuselage_tangent,
 // through its shock at z ~ 2.6 ft). With local z functions on wing_pylon
 // (as many z functions as stations, an interpolant in z with no control
 // between the stations) it was 0.0066 ft and 0.29 deg: between z = 0 and 0.5 ft, where the store spends its
