@@ -138,18 +138,8 @@ StepStatus AdamsMoultonIntegrator::Step() {
 
 StepStatus AdamsMoultonIntegrator::RungeKutta(std::int64_t h_ticks) {
   const double h = static_cast<double>(h_ticks) * tick_s_;
-  const double t = this->t();
-  const StateVector& P = P_[p_].v;
-  const StateVector& k1 = history_[head(history_count_, 0)].f;
-  StateVector k2, k3, k4;
-  const StateVector P2 = P + 0.5 * h * k1;
   last_derivative_at_current_ = false;
-  system_->Derivative(t + 0.5 * h, P2, StageCoefficients(t + 0.5 * h, P2), &k2);
-  const StateVector P3 = P + 0.5 * h * k2;
-  system_->Derivative(t + 0.5 * h, P3, StageCoefficients(t + 0.5 * h, P3), &k3);
-  const StateVector P4 = P + h * k3;
-  system_->Derivative(t + h, P4, StageCoefficients(t + h, P4), &k4);
-  Aligned(&spare()) = P + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  Aligned(&spare()) = RungeKuttaPart(t(), P_[p_].v, history_[head(history_count_, 0)].f, h);
   return Accept(tick_ + h_ticks);
 }
 

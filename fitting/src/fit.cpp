@@ -376,13 +376,10 @@ class WaveScreen {
 
 /// `basis` with the oblique wave whose screening score is lowest, or
 /// unchanged if no wave beats the basis without one.
-/// With `always`, the best wave in place of the local z functions whatever
-/// its score (the caller compares).
 ExpansionBasis ChooseWave(const ExpansionBasis& basis,
                           const std::vector<flowfield::StorePose>& poses,
                           const Eigen::MatrixXd& Y, const flowfield::GridCoverage& cov,
-                          const std::array<std::vector<double>, 6>& stations,
-                          bool always = false) {
+                          const std::array<std::vector<double>, 6>& stations) {
   const auto& xa = cov.axis(flowfield::GridAxis::kX);
   const auto& za = cov.axis(flowfield::GridAxis::kZ);
   if (stations[0].size() < 2 || stations[2].size() < 3) return basis;
@@ -394,7 +391,7 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
   without_bumps.bump_widths_ft.clear();
   const WaveScreen screen(without_bumps, poses, Y);
   const double base_score =
-      always || basis.bump_centres_ft.empty() ? screen.base_score() : WaveScreen(basis, poses, Y).base_score();
+      basis.bump_centres_ft.empty() ? screen.base_score() : WaveScreen(basis, poses, Y).base_score();
   const double dx = xa.max - xa.min, zm = 0.5 * (za.min + za.max);
   // Variables: the front's x at mid-depth zm (ft), its slope dx/dz, and
   // log10 of its width (ft); bounds keep the front within half the x range
@@ -442,7 +439,7 @@ ExpansionBasis ChooseWave(const ExpansionBasis& basis,
   }
   // The lowest of the three: with the local functions, without them, and
   // with the wave in their place.
-  if (!always && !(best_score < base_score && best_score < screen.base_score()))
+  if (!(best_score < base_score && best_score < screen.base_score()))
     return screen.base_score() < base_score ? without_bumps : basis;
   ExpansionBasis b = without_bumps;
   b.wave = true;

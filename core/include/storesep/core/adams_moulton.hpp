@@ -144,7 +144,8 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   StepStatus RungeKutta(std::int64_t h_ticks);
   StepStatus AdamsMoulton();
   /// One classical Runge-Kutta step of h (s, any length) from (t, P) with
-  /// derivative f there; stage coefficients as StageCoefficients.
+  /// derivative f there; stage coefficients as StageCoefficients. The start's
+  /// passes (RungeKutta) and the part steps of SplitAtEvent.
   StateVector RungeKuttaPart(double t, const StateVector& P, const StateVector& f, double h);
   /// locate_events: the step to t + h is taken again as Runge-Kutta part
   /// steps split at the events in it (latched there), starting from the
