@@ -48,6 +48,16 @@ std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& 
     spread += fmt::format("{}\"{}\":{}", q ? "," : "", fitting::kBandQuantities[q], Number(width));
   }
   spread += "}";
+  // The readings' induced-attitude error at the hand-off (reading minus
+  // flight), per coefficient; null when the readings were not corrected.
+  std::string induced = "null";
+  if (r.induced_attitude_corrected) {
+    induced = "{";
+    const auto d = r.induced_attitude_error.ToArray();
+    for (std::size_t c = 0; c < 6; ++c)
+      induced += fmt::format("{}\"{}\":{}", c ? "," : "", core::kCoefficientNames[c], Number(d[c]));
+    induced += "}";
+  }
   auto termination = [](const core::Termination& t) {
     return fmt::format("{{\"kind\":{},\"reason\":{},\"t_s\":{}}}",
                        core::JsonQuoted(core::TerminationKindName(t.kind)),
@@ -56,11 +66,12 @@ std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& 
   return fmt::format(
       "{{\"record\":{},\"handoff_t_s\":{},\"captive\":{},\"extension\":{},"
       "\"captive_points\":{},\"extended_points\":{},\"handoff_bias\":{},\"bias_points\":{},"
-      "\"fade_length_ft\":{},\"extrapolated_from_s\":{},\"band\":{{\"members\":{},\"t_s\":{},"
+      "\"fade_length_ft\":{},\"induced_attitude\":{},\"extrapolated_from_s\":{},"
+      "\"band\":{{\"members\":{},\"t_s\":{},"
       "\"width_95\":{}}}}}\n",
       core::JsonQuoted(output), Number(r.handoff_t_s), termination(r.captive_termination),
       termination(r.termination), r.captive_points, r.extended_points, bias, r.bias.points,
-      Number(r.fade_length_ft), Number(r.first_extrapolated_t_s), band.members,
+      Number(r.fade_length_ft), induced, Number(r.first_extrapolated_t_s), band.members,
       Number(band.t_s.empty() ? std::nan("") : band.t_s.back()), spread);
 }
 
@@ -84,6 +95,15 @@ std::string ExtensionText(const fitting::ExtensionResult& r, const std::string& 
     text += "\n";
   } else {
     text += "  no hand-off correction\n";
+  }
+  if (r.induced_attitude_corrected) {
+    text += "  the rig read at the store's attitude to the wind; the model there minus at its "
+            "attitude in flight (the readings' error), at the hand-off:\n   ";
+    const auto d = r.induced_attitude_error.ToArray();
+    for (std::size_t c = 0; c < 6; ++c) {
+      text += fmt::format(" {} {:+.5f}", core::kCoefficientNames[c], d[c]);
+    }
+    text += "\n";
   }
   if (r.band.members > 0 && r.reading_scatter.ToArray() != std::array<double, 6>{}) {
     text += "  members re-fly the captive segment with the readings' scatter:";
@@ -162,6 +182,7 @@ int ExtendCommand(const ExtendArgs& args) {
   options.fade_length_ft = args.fade_length_ft;
   options.attitude_sigma_deg = args.attitude_sigma_deg;
   options.refly_captive = !args.no_captive_refly;
+  options.correct_induced_attitude = !args.no_induced_attitude;
   options.ensemble = args.ensemble;
   options.seed = args.seed;
   options.threads = args.threads;

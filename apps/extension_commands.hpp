@@ -27,6 +27,8 @@ struct ExtendArgs {
   double attitude_sigma_deg = 0.0;
   bool no_bias = false;
   bool no_captive_refly = false;  ///< members start from the recorded hand-off state
+  /// The rig readings are not moved from the CTS's attitude to the wind.
+  bool no_induced_attitude = false;
   bool free_stream_only = false;  ///< fly the model file's free stream alone (comparison)
   int threads = 0;
 };

@@ -123,6 +123,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   extend_cmd->add_flag("--no-captive-refly", extend.no_captive_refly, "band: every member starts from the "
                        "recorded hand-off state (default: re-flies the captive segment with the readings' scatter)");
+  extend_cmd->add_flag("--no-induced-attitude", extend.no_induced_attitude, "take the rig readings as if at the "
+                       "store's attitude relative to the aircraft (default: at its attitude to the wind, App. J)");
   extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
   extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");
   extend_cmd->add_option("--threads", extend.threads, "threads for the ensemble (0: all cores)")->capture_default_str()

@@ -57,25 +57,6 @@ class AttitudeDeltaSource final : public core::AeroSource {
   double dalpha_rad_, dbeta_rad_;
 };
 
-/// A captive record's coefficient history (core::RecordCoefficientSource)
-/// plus a member's own scatter: at each queried time one draw of
-/// N(0, sigma_c) per coefficient, a function of (seed, time) only, so that
-/// the multiple passes over a data point see the same reading.
-class ScatteredRecordSource final : public core::AeroSource {
- public:
-  ScatteredRecordSource(const core::RecordCoefficientSource& record, std::array<double, 6> sigma,
-                        std::uint64_t seed)
-      : record_(record), sigma_(sigma), seed_(seed) {}
-  core::AeroSample Evaluate(const core::AeroQuery& query) const override;
-  std::string Label() const override { return record_.Label(); }
-  std::string Describe() const override { return record_.Describe() + " with scatter"; }
-
- private:
-  const core::RecordCoefficientSource& record_;
-  std::array<double, 6> sigma_;
-  std::uint64_t seed_;
-};
-
 /// The measured coefficients' columns of a record, CN .. Cn order.
 constexpr std::array<const char*, 6> kMeasured = {"CN_x", "CY_x", "CA_x",
                                                   "Cl_x", "Cm_x", "Cn_x"};
@@ -152,17 +133,6 @@ std::uint64_t MemberSeed(std::uint64_t seed, int member) {
   return z ^ (z >> 31);
 }
 
-core::AeroSample ScatteredRecordSource::Evaluate(const core::AeroQuery& query) const {
-  core::AeroSample s = record_.Evaluate(query);
-  // The reading's draws: a stream seeded by (seed, time in microseconds).
-  const auto tick = static_cast<std::uint64_t>(std::llround(query.t_s * 1e6));
-  flowfield::GaussianNoise noise(MemberSeed(seed_, static_cast<int>(tick & 0x7fffffff)));
-  std::array<double, 6> c = s.coefficients.ToArray();
-  for (std::size_t k = 0; k < 6; ++k) c[k] += sigma_[k] * noise.Next();
-  s.coefficients = core::Coefficients::FromArray(c);
-  return s;
-}
-
 core::TrajectoryPoint PointOf(const core::TrajectoryRecord& record, std::size_t row) {
   core::TrajectoryPoint p;
   for (std::size_t c = 0; c < core::kNumColumns; ++c) {
@@ -205,12 +175,34 @@ core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::
   q.R_BF = core::Tme(core::DegToRad(At(record, "psi_deg", row)),
                      core::DegToRad(At(record, "theta_deg", row)),
                      core::DegToRad(At(record, "phi_deg", row)), core::Sequence::kEuler);
+  // Pitch-yaw-roll relative to the inertial axes (TME seq 1).
+  q.R_BI = core::Tme(core::DegToRad(At(record, "nu_deg", row)),
+                     core::DegToRad(At(record, "eta_deg", row)),
+                     core::DegToRad(At(record, "omega_deg", row)), core::Sequence::kPitchYawRoll);
   return q;
+}
+
+core::AeroQuery AtAttitudeToWind(const core::AeroQuery& q) {
+  // The relative wind's direction in body axes from alpha and beta (App. C:
+  // alpha = atan2(w_a, u_a), beta = asin(v_a / U_R)), in the inertial axes;
+  // only its direction enters the attitude to the wind.
+  const double ca = std::cos(q.alpha_rad), sa = std::sin(q.alpha_rad);
+  const double cb = std::cos(q.beta_rad), sb = std::sin(q.beta_rad);
+  const core::Vec3 wind_I = q.R_BI.transpose() * core::Vec3(ca * cb, sb, sa * cb);
+  const core::Mat3 R_BW = core::AttitudeToWindExact(q.R_BI, wind_I, 0.0);
+  core::AeroQuery out = q;
+  // In the tunnel the rig axes stand for the flight axes: R_BP = R_BW R_PF^T,
+  // R_PF^T = R_BF^T R_BP.
+  out.R_BP = R_BW * q.R_BF.transpose() * q.R_BP;
+  out.R_BF = R_BW;
+  out.R_BI = R_BW;
+  return out;
 }
 
 HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
                                 const core::AeroSource& model, int points,
-                                const std::array<double, 6>& prior_sigma) {
+                                const std::array<double, 6>& prior_sigma,
+                                bool readings_at_attitude_to_wind) {
   if (points < 2) throw std::invalid_argument("hand-off bias: at least 2 points are needed");
   const std::vector<double>& data = captive.column("data_point");
   std::vector<std::size_t> rows;
@@ -225,8 +217,10 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
   std::reverse(rows.begin(), rows.end());
   std::array<std::vector<double>, 6> d;
   for (const std::size_t row : rows) {
+    const core::AeroQuery q = QueryAtRecordedPoint(captive, row, mach);
     const std::array<double, 6> m =
-        model.Evaluate(QueryAtRecordedPoint(captive, row, mach)).coefficients.ToArray();
+        model.Evaluate(readings_at_attitude_to_wind ? AtAttitudeToWind(q) : q)
+            .coefficients.ToArray();
     for (std::size_t c = 0; c < 6; ++c) d[c].push_back(At(captive, kMeasured[c], row) - m[c]);
   }
   HandOffBias out;
@@ -280,6 +274,43 @@ core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive) {
   std::array<double, 6> sigma{};
   for (std::size_t c = 0; c < 6; ++c) sigma[c] = n > 0 ? std::sqrt(sum[c] / n) : 0.0;
   return core::Coefficients::FromArray(sigma);
+}
+
+RefliedReadingsSource::RefliedReadingsSource(const core::TrajectoryRecord& record,
+                                             const core::RecordCoefficientSource& readings,
+                                             const core::AeroSource& model, double mach,
+                                             bool at_attitude_to_wind, std::array<double, 6> sigma,
+                                             std::uint64_t seed)
+    : readings_(readings), model_(model), t_(record.column("t_s")), sigma_(sigma), seed_(seed) {
+  at_rec_.reserve(t_.size());
+  for (std::size_t row = 0; row < t_.size(); ++row) {
+    const core::AeroQuery q = QueryAtRecordedPoint(record, row, mach);
+    at_rec_.push_back(model_.Evaluate(at_attitude_to_wind ? AtAttitudeToWind(q) : q).coefficients);
+  }
+}
+
+core::AeroSample RefliedReadingsSource::Evaluate(const core::AeroQuery& query) const {
+  core::AeroSample s = readings_.Evaluate(query);
+  // The reading's draws: a stream seeded by (seed, time in microseconds).
+  const auto tick = static_cast<std::uint64_t>(std::llround(query.t_s * 1e6));
+  flowfield::GaussianNoise noise(MemberSeed(seed_, static_cast<int>(tick & 0x7fffffff)));
+  std::array<double, 6> c = s.coefficients.ToArray();
+  for (std::size_t k = 0; k < 6; ++k) c[k] += sigma_[k] * noise.Next();
+  // model_rec(t), linear between the record's points (held at the ends).
+  const auto it = std::upper_bound(t_.begin(), t_.end(), query.t_s);
+  core::Coefficients at_rec;
+  if (it == t_.begin()) {
+    at_rec = at_rec_.front();
+  } else if (it == t_.end()) {
+    at_rec = at_rec_.back();
+  } else {
+    const std::size_t j = static_cast<std::size_t>(it - t_.begin());
+    const double f = (query.t_s - t_[j - 1]) / (t_[j] - t_[j - 1]);
+    at_rec = (1.0 - f) * at_rec_[j - 1] + f * at_rec_[j];
+  }
+  s.coefficients =
+      core::Coefficients::FromArray(c) + model_.Evaluate(query).coefficients - at_rec;
+  return s;
 }
 
 HandOffCorrectedSource::HandOffCorrectedSource(const core::AeroSource& model,
@@ -339,6 +370,12 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
                           : config.store.l1_ft > 0.0          ? config.store.l1_ft
                                                               : 2.0;
   const double mach = config.flight.mach;
+  // A CTS took the captive readings at the store's attitude to the wind
+  // (App. J), not at its attitude relative to the aircraft (Vol. I Section
+  // 3.6 item 1; docs/extension.md, "The CTS's induced attitude"). A captive
+  // loop's record has the rig's own table.
+  result.induced_attitude_corrected =
+      options.correct_induced_attitude && captive.aux.count("rig") > 0;
   std::unique_ptr<flowfield::FlowFieldAeroSource> flow_field;
   if (!model.source) {
     flow_field = std::make_unique<flowfield::FlowFieldAeroSource>(model.free_stream,
@@ -351,9 +388,15 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     std::array<double, 6> prior{};
     for (std::size_t c = 0; c < 6; ++c)
       prior[c] = std::hypot(model.model_error[c], model.free_stream_error[c]);
-    result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points, prior);
+    result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points, prior,
+                                      result.induced_attitude_corrected);
   }
-  const core::Vec3 handoff_F = QueryAtRecordedPoint(captive, last, mach).p_cg_F_ft;
+  const core::AeroQuery handoff_query = QueryAtRecordedPoint(captive, last, mach);
+  if (result.induced_attitude_corrected) {
+    result.induced_attitude_error = nominal.Evaluate(AtAttitudeToWind(handoff_query)).coefficients -
+                                    nominal.Evaluate(handoff_query).coefficients;
+  }
+  const core::Vec3 handoff_F = handoff_query.p_cg_F_ft;
   const HandOffCorrectedSource corrected(nominal, result.bias.bias, handoff_F,
                                          result.fade_length_ft);
 
@@ -507,14 +550,16 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
         const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
                                             result.fade_length_ft);
         // Where this member's captive segment ends: re-flown through the
-        // recorded coefficients plus its own draw of their scatter and the
-        // same attitude offset (the readings share it), or the record's own.
+        // recorded readings plus its own draw of their scatter, moved by the
+        // member's model from where the rig read them (for a CTS: at the
+        // attitude to the wind) to the member's own state, with the same
+        // attitude offset (the readings share it); or the record's own.
         SeriesSink captive_part;
         if (record_source) {
-          const ScatteredRecordSource scattered(
-              *record_source, result.reading_scatter.ToArray(),
-              MemberSeed(options.seed ^ 0xC0FFEE5CA77E4ull, i));
-          const AttitudeDeltaSource tilted_readings(scattered, nominal, dalpha, dbeta);
+          const RefliedReadingsSource readings(
+              captive, *record_source, base, mach, result.induced_attitude_corrected,
+              result.reading_scatter.ToArray(), MemberSeed(options.seed ^ 0xC0FFEE5CA77E4ull, i));
+          const AttitudeDeltaSource tilted_readings(readings, nominal, dalpha, dbeta);
           core::Simulation(captive_config, tilted_readings).Run(&captive_part, header, true);
         }
         core::Simulation run(config, member, record_source ? captive_part.snapshot : captive.snapshot);

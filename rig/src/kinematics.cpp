@@ -220,17 +220,6 @@ GearMoments CtsKinematics::Moments(const RigPose& rig, const Deflections& d,
   return out;
 }
 
-Mat3 AttitudeToWindExact(const Mat3& R_BI, const Vec3& v_cg_I_fps, double U_A_fps) {
-  const Vec3 v = Vec3(U_A_fps, 0.0, 0.0) + v_cg_I_fps;
-  const double n = v.norm();
-  if (!(n > 0.0)) throw std::invalid_argument("attitude to the wind: zero air speed");
-  const Vec3 u = v / n;
-  // X of TME(a, b, 0, 1) in the reference axes is (cos a cos b, sin b, -sin a cos b).
-  const double b = std::asin(std::clamp(u.y(), -1.0, 1.0));
-  const double a = std::atan2(-u.z(), u.x());
-  return R_BI * Tme(a, b, 0.0, Sequence::kPitchYawRoll).transpose();
-}
-
 core::PitchYawRoll AttitudeToWindReport(const Mat3& R_BI, const Vec3& v_cg_I_fps, double U_A_fps) {
   const core::PitchYawRoll pyr = core::PitchYawRollFromMatrix(R_BI);
   const double Xd = v_cg_I_fps.x() + U_A_fps, Yd = v_cg_I_fps.y(), Zd = v_cg_I_fps.z();

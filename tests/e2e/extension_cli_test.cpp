@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -88,23 +89,43 @@ Errors Against(const TrajectoryRecord& ext, const TrajectoryRecord& ref, double 
   return e;
 }
 
-/// Fraction of the band's times at which `ref` lies inside the 95 % band,
-/// the worst of the six quantities.
-double BandCoverage(const TrajectoryRecord& ext, const TrajectoryRecord& ref) {
+/// Per band quantity (x, y, z, psi, theta, phi): the fraction of the band's
+/// times at which `ref` lies inside the 95 % band, and the largest distance
+/// of `ref` from the band's median in units of the band's half-width on that
+/// side (1: on the band's edge).
+struct Coverage {
+  std::array<double, 6> inside{};
+  std::array<double, 6> distance{};
+  double Worst() const { return *std::min_element(inside.begin(), inside.end()); }
+};
+
+Coverage BandCoverage(const TrajectoryRecord& ext, const TrajectoryRecord& ref) {
   const storesep::core::AuxTable& band = ext.aux.at("band");
-  double worst = 1.0;
-  for (const std::string q : {"x_ft", "y_ft", "z_ft", "psi_deg", "theta_deg", "phi_deg"}) {
-    const std::string stem = q.substr(0, q.rfind('_')), unit = q.substr(q.rfind('_') + 1);
+  Coverage c;
+  const std::array<std::string, 6> quantities = {"x_ft",    "y_ft",      "z_ft",
+                                                 "psi_deg", "theta_deg", "phi_deg"};
+  for (std::size_t q = 0; q < quantities.size(); ++q) {
+    const std::string& name = quantities[q];
+    const std::string stem = name.substr(0, name.rfind('_')), unit = name.substr(name.rfind('_') + 1);
     const auto& lo = band.column(stem + "_p025_" + unit);
+    const auto& mid = band.column(stem + "_p50_" + unit);
     const auto& hi = band.column(stem + "_p975_" + unit);
     int inside = 0;
     for (std::size_t k = 0; k < band.rows; ++k) {
-      const double v = At(ref, q, band.column("t_s")[k]);
+      const double v = At(ref, name, band.column("t_s")[k]);
       inside += (v >= lo[k] && v <= hi[k]) ? 1 : 0;
+      const double half = v >= mid[k] ? hi[k] - mid[k] : mid[k] - lo[k];
+      if (half > 0.0) c.distance[q] = std::max(c.distance[q], std::abs(v - mid[k]) / half);
     }
-    worst = std::min(worst, static_cast<double>(inside) / static_cast<double>(band.rows));
+    c.inside[q] = static_cast<double>(inside) / static_cast<double>(band.rows);
   }
-  return worst;
+  return c;
+}
+
+std::string Percent(const std::array<double, 6>& f) {
+  std::string s;
+  for (const double v : f) s += fmt::format(" {:.0f}", 100.0 * v);
+  return s;
 }
 
 struct FieldCase {
@@ -248,33 +269,46 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     const Errors tr = Against(tab, reference, t_handoff);
     const Errors mc = Against(e, cont, t_handoff);
     const Errors fc = Against(f, cont, t_handoff);
-    const double coverage = BandCoverage(e, cont);
-    const double coverage_ref = BandCoverage(e, reference);
+    const Errors cr = Against(cont, reference, t_handoff);
+    const Coverage coverage = BandCoverage(e, reference);
     std::printf("  %s%s: %.1f  %.3f s | %.4f %.3f | %.4f %.3f | %.4f %.3f | %.4f %.3f, %.4f %.3f | "
-                "%.0f %% (reference from release %.0f %%)\n",
+                "band holds the reference (%%, x y z psi theta phi):%s, at most %.2f half-widths "
+                "off\n",
                 field.c_str(), readout_error ? " (readout error)" : "", t_cut, t_handoff,
                 m.position_ft, m.attitude_deg, fr.position_ft, fr.attitude_deg, tr.position_ft,
                 tr.attitude_deg, mc.position_ft, mc.attitude_deg, fc.position_ft, fc.attitude_deg,
-                100.0 * coverage, 100.0 * coverage_ref);
-    // The bounds against the reference from release, and the band:
-    // the true field from the hand-off inside the 95 % band for 90 % of the
-    // extended time.
+                Percent(coverage.inside).c_str(),
+                *std::max_element(coverage.distance.begin(), coverage.distance.end()));
+    std::printf("    the true field from the hand-off against the reference: %.4f ft, %.3f deg\n",
+                cr.position_ft, cr.attitude_deg);
+    // The bounds against the reference from release.
     EXPECT_LE(m.position_ft, 0.5);
     EXPECT_LE(m.attitude_deg, 2.0);
-    EXPECT_GE(coverage, 0.9);
+    // The band against the reference from release, in this one captive
+    // realization: nowhere further from the band's median than twice its
+    // half-width (about 4 sigma: the band is not off by more than its own
+    // width). The 90 %-of-the-time coverage is a property of the band over
+    // captive realizations: BandHoldsTheReferenceOverCaptiveRealizations.
+    for (std::size_t q = 0; q < 6; ++q) EXPECT_LE(coverage.distance[q], 2.0) << q;
     // Three times better than the free stream alone, as the extension's own
-    // error (from the same hand-off state: against the reference from
-    // release the captive segment's own error, 0.02 ft and 0.08 deg at the
-    // hand-off from the balance scatter alone, is common to both and larger
-    // than what is left to gain at the later cuts). With the readout error
-    // the shared attitude error bounds the position at about 0.02 ft: there
-    // the fitted model must only beat the free stream, and the 3x is
-    // printed.
+    // error: against the true field from the same hand-off state. Against
+    // the reference from release the captive segment's own error (the
+    // balance scatter integrated to the hand-off) is common to every
+    // extension, and at the later cuts it is more than a third of the
+    // free-stream extension's: there even the true field continued from the
+    // hand-off is not 3x better than the free stream (printed). With the
+    // readout error the shared attitude error bounds the position at about
+    // 0.02 ft: there the fitted model must only beat the free stream, and
+    // the 3x is printed.
     const double gain_position = fc.position_ft / mc.position_ft;
     const double gain_attitude = fc.attitude_deg / mc.attitude_deg;
     if (gain_position < 3.0 || gain_attitude < 3.0)
       std::printf("    3x better than the free stream: not met (%.1fx, %.1fx)\n", gain_position,
                   gain_attitude);
+    if (3.0 * cr.position_ft > fr.position_ft || 3.0 * cr.attitude_deg > fr.attitude_deg)
+      std::printf("    against the reference from release no extension from this hand-off is "
+                  "3x better than the free stream: the true field reaches %.1fx, %.1fx\n",
+                  fr.position_ft / cr.position_ft, fr.attitude_deg / cr.attitude_deg);
     if (!readout_error) {
       EXPECT_GE(gain_position, 3.0);
       EXPECT_GE(gain_attitude, 3.0);
@@ -286,6 +320,62 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     const CliResult check = Storesep("crosscheck " + ext);
     EXPECT_EQ(check.exit_code, 0) << check.output;
   }
+  if (readout_error) return;
+
+  // The band over captive realizations: the installation's tunnel with 16
+  // other seeds (other balance scatter), cut at about 0.3 s and extended.
+  // For each band quantity, the fraction of the extended time the reference
+  // from release lies inside the 95 % band, averaged over the realizations.
+  // A calibrated band gives about 0.95 (the captive's hand-off error
+  // persists, so each realization is mostly all in or all out); one 1.5x
+  // too narrow about 0.8 (without the induced-attitude correction roll
+  // reached 0.58 on wing_pylon).
+  constexpr int kRealizations = 16;
+  std::array<double, 6> mean_inside{};
+  for (int seed = 2; seed < 2 + kRealizations; ++seed) {
+    std::string other = ReadFile(Path("vt3.toml"));
+    Replace(&other, "seed = 1\n", "seed = " + std::to_string(seed) + "\n");
+    const std::string vts = Write("vt3_" + std::to_string(seed) + ".toml", other);
+    const std::string cap = Path("captive3_" + std::to_string(seed) + ".h5");
+    Run("captive " + deck + " --rig sim:" + vts + " -o " + cap, 1);
+    const std::string ext = Path("ext3_" + std::to_string(seed) + ".h5");
+    Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 -o " + ext);
+    const Coverage c = BandCoverage(ReadTrajectoryRecord(ext), reference);
+    for (std::size_t q = 0; q < 6; ++q) mean_inside[q] += c.inside[q] / kRealizations;
+  }
+  double overall = 0.0;
+  for (const double v : mean_inside) overall += v / 6.0;
+  std::printf("  %s, %d captive realizations cut at 0.3 s: the band holds the reference for "
+              "(%%, x y z psi theta phi)%s of the extended time, %.0f %% overall\n",
+              field.c_str(), kRealizations, Percent(mean_inside).c_str(), 100.0 * overall);
+  for (std::size_t q = 0; q < 6; ++q) EXPECT_GE(mean_inside[q], 0.8) << q;
+  EXPECT_GE(overall, 0.9);
+
+  // The CTS's induced attitude against the virtual tunnel's own chain: an
+  // ideal installation (no scatter, rigid sting) read along the store's
+  // attitude to the wind. Its captive run ends off the flight in the field
+  // (roll: the wing/pylon field's rolling increment mixes through the
+  // induced pitch); re-flown with the field's readings moved to the flight,
+  // the band's median lands on the flight.
+  if (!wing) return;
+  std::string ideal = ReadFile(Data("rig/vt_ideal.toml"));
+  Replace(&ideal, "config = \"../flowfield/virtual_tunnel.toml\"",
+          "config = \"" + field_config + "\"");
+  const std::string vti = Write("vt_ideal.toml", ideal);
+  const std::string short_deck = Write("short.toml", "[termination]\nt_final_s = 0.4\n");
+  Run("captive " + deck + " " + short_deck + " --rig sim:" + vti + " -o " + Path("ideal.h5"));
+  Run("extend " + Path("ideal.h5") + " --aero " + deck + " " + truth +
+      " --no-bias --ensemble 8 --until 1.0 -o " + Path("ideal_ext.h5"));
+  const TrajectoryRecord ie = ReadTrajectoryRecord(Path("ideal_ext.h5"));
+  const storesep::core::AuxTable& band = ie.aux.at("band");
+  const double t0 = band.column("t_s").front();
+  const double phi_ref = At(reference, "phi_deg", t0);
+  const double captive_off = std::abs(At(ie, "phi_deg", t0) - phi_ref);
+  const double median_off = std::abs(band.column("phi_p50_deg").front() - phi_ref);
+  std::printf("  ideal tunnel at the hand-off (%.2f s): captive roll %.4f deg off the flight, "
+              "the band's median %.4f deg\n", t0, captive_off, median_off);
+  EXPECT_GT(captive_off, 0.05);
+  EXPECT_LT(median_off, 0.1 * captive_off);
 }
 
 // `storesep plot STUDY.h5` draws a sweep's envelope: one marker per case,

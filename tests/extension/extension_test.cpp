@@ -61,9 +61,11 @@ class ExtensionTest : public storesep::testing::ScratchDirTest {
                              kData + "/decks/wing_pylon_field.toml"});
   }
 
-  /// A run to t_final_s against `aero`, recorded to `name`.
+  /// A run to t_final_s against `aero`, recorded to `name`; `cts`: with a
+  /// /rig table, as a captive loop's record has (its readings are then taken
+  /// as a CTS's, at the attitude to the wind).
   core::TrajectoryRecord Record(const core::AeroSource& aero, double t_final_s,
-                                const std::string& name) {
+                                const std::string& name, bool cts = false) {
     core::Deck deck = deck_;
     deck.config.termination.t_final_s = t_final_s;
     // The stored deck keeps t_final = 1 s: the extension's default end time.
@@ -72,6 +74,7 @@ class ExtensionTest : public storesep::testing::ScratchDirTest {
     core::RecordHeader header;
     header.title = name;
     header.deck_text = deck.merged_toml;
+    if (cts) header.aux_tables.push_back({"rig", "test marker", {{"t_s", "s", "time"}}});
     sim.Run(writer.get(), header);
     return core::ReadTrajectoryRecord(Path(name));
   }
@@ -371,6 +374,99 @@ TEST_F(ExtensionTest, ReflyingTheCaptiveSegmentPutsItsOwnSpreadIntoTheBand) {
   const ExtensionResult without = ExtendCaptive(captive, ModelOf(f), nullptr, options);
   for (std::size_t q = 0; q < 6; ++q)
     EXPECT_EQ(without.band.hi[q].front(), without.band.lo[q].front()) << q;
+}
+
+// AtAttitudeToWind against the geometry of a CTS by hand: a store level
+// with the aircraft (R_BI = R_BP = 1) that sinks at w or slides right at v
+// meets the air at alpha = atan(w / U) or beta = asin(v / U_R). The CTS sets
+// the model so that the tunnel's wind (along X_R) comes from that body
+// direction: nose up by alpha, or nose left by beta, relative to the
+// aircraft model; the flight query is otherwise unchanged.
+TEST(AtAttitudeToWind, PitchesAndYawsTheModelByTheInducedAngles) {
+  core::AeroQuery q;
+  q.R_BI = q.R_BF = q.R_BP = core::Mat3::Identity();
+  q.p_cg_P_ft = core::Vec3(0.1, 0.2, 1.5);
+  const double U = 900.0;
+  for (const double w : {0.0, 20.0, -35.0}) {
+    q.alpha_rad = std::atan2(w, U);
+    q.beta_rad = 0.0;
+    const core::AeroQuery t = AtAttitudeToWind(q);
+    const core::Mat3 expected = core::Tme(0.0, std::atan2(w, U), 0.0, core::Sequence::kEuler);
+    EXPECT_LT((t.R_BP - expected).norm(), 1e-14) << w;
+    EXPECT_EQ(t.alpha_rad, q.alpha_rad);
+    EXPECT_EQ(t.p_cg_P_ft, q.p_cg_P_ft);
+  }
+  const double v = 15.0;
+  q.alpha_rad = 0.0;
+  q.beta_rad = std::asin(v / std::hypot(U, v));
+  const core::Mat3 yawed = core::Tme(-q.beta_rad, 0.0, 0.0, core::Sequence::kEuler);
+  EXPECT_LT((AtAttitudeToWind(q).R_BP - yawed).norm(), 1e-14);
+  // A store pitched and rolled in the carriage frame with the wind along its
+  // flight axes (no induced angles): the pose stays.
+  q.R_BI = q.R_BF = core::Tme(0.05, 0.08, 0.3, core::Sequence::kEuler);
+  q.R_BP = q.R_BF * core::Tme(0.0, -0.04, 0.0, core::Sequence::kEuler).transpose();
+  const core::Vec3 wind_B = q.R_BI * core::Vec3::UnitX();
+  q.alpha_rad = std::atan2(wind_B.z(), wind_B.x());
+  q.beta_rad = std::asin(wind_B.y());
+  EXPECT_LT((AtAttitudeToWind(q).R_BP - q.R_BP).norm(), 1e-14);
+}
+
+// A CTS's readings of the field (the field at the attitude to the wind, in a
+// record with a /rig table) differ from the field along the flight by the
+// induced attitude: the hand-off bias against the field is zero only where
+// the field is taken at the CTS's attitude, and the readings re-flown with
+// the field and no scatter give the flight in the field from release (the
+// model-driven run), to the integrator's round-off.
+TEST_F(ExtensionTest, ACtsReadingsReflownWithTheFieldGiveTheFlightInTheField) {
+  const Field f = WingPylon();
+  const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
+  class CtsOfField final : public core::AeroSource {
+   public:
+    explicit CtsOfField(const core::AeroSource& field) : field_(field) {}
+    core::AeroSample Evaluate(const core::AeroQuery& q) const override {
+      return field_.Evaluate(AtAttitudeToWind(q));
+    }
+    std::string Label() const override { return "rig"; }
+    std::string Describe() const override { return "the field as a CTS reads it"; }
+
+   private:
+    const core::AeroSource& field_;
+  };
+  constexpr double kHandOff = 0.4;
+  const CtsOfField cts(field);
+  const core::TrajectoryRecord captive = Record(cts, kHandOff, "captive.h5", true);
+  const core::TrajectoryRecord flight = Record(field, kHandOff, "flight.h5");
+  const double mach = deck_.config.flight.mach;
+
+  const HandOffBias at_wind = EstimateHandOffBias(captive, mach, field, 5, {}, true);
+  const HandOffBias at_pose = EstimateHandOffBias(captive, mach, field, 5, {}, false);
+  // Sampled at the predicted state, recorded at the corrected one: ~1e-11.
+  for (const double m : at_wind.mean.ToArray()) EXPECT_LT(std::abs(m), 1e-9);
+  EXPECT_GT(std::abs(at_pose.mean.CN), 1e-5);
+
+  const core::RecordCoefficientSource readings(captive);
+  const RefliedReadingsSource reflown(captive, readings, field, mach, true, {}, 1);
+  core::Deck deck = deck_;
+  deck.config.termination.t_final_s = kHandOff;
+  const auto writer = core::MakeHdf5RecordWriter(Path("reflown.h5"));
+  core::Simulation(deck.config, reflown).Run(writer.get(), core::RecordHeader{});
+  const core::TrajectoryRecord again = core::ReadTrajectoryRecord(Path("reflown.h5"));
+  const double phi_cts = std::abs(captive.column("phi_deg").back() - flight.column("phi_deg").back());
+  std::printf("  at %.2f s: the CTS's roll %.4f deg off the flight, re-flown %.2e deg\n", kHandOff,
+              phi_cts, MaxDeviation(again, flight, "phi_deg", 0.0));
+  EXPECT_GT(phi_cts, 0.05);
+  for (const char* c : {"x_ft", "y_ft", "z_ft"}) EXPECT_LT(MaxDeviation(again, flight, c, 0.0), 1e-9) << c;
+  for (const char* c : {"psi_deg", "theta_deg", "phi_deg"})
+    EXPECT_LT(MaxDeviation(again, flight, c, 0.0), 1e-7) << c;
+
+  // The extension finds the record a CTS's, and reports the readings' error.
+  ExtensionOptions options;
+  options.ensemble = 0;
+  const ExtensionResult r = ExtendCaptive(captive, ModelOf(f), nullptr, options);
+  EXPECT_TRUE(r.induced_attitude_corrected);
+  EXPECT_LT(std::abs(r.bias.mean.CN), 1e-9);
+  options.correct_induced_attitude = false;
+  EXPECT_FALSE(ExtendCaptive(captive, ModelOf(f), nullptr, options).induced_attitude_corrected);
 }
 
 TEST_F(ExtensionTest, ARecordThatCannotBeExtendedIsRefused) {

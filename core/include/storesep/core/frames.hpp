@@ -47,4 +47,12 @@ PitchYawRoll PitchYawRollFromMatrix(const Mat3& R_BRef);
 /// The skew matrix [w x] such that [w x] v = w x v.
 Mat3 Skew(const Vec3& w);
 
+/// Store attitude to the wind (App. J) with the induced angles of the cg
+/// velocity, exactly: R_BW = R_BI R_VI^T, where V is the pitch-yaw frame
+/// whose X is the store's velocity relative to the air, (U_A + Xdot_I,
+/// Ydot_I, Zdot_I). A CTS model at R_BR = R_BW in the tunnel sees the
+/// relative wind from the same body direction as the store in flight.
+/// Throws std::invalid_argument for a zero air speed.
+Mat3 AttitudeToWindExact(const Mat3& R_BI, const Vec3& v_cg_I_fps, double U_A_fps);
+
 }  // namespace storesep::core

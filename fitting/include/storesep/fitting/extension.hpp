@@ -23,6 +23,7 @@
 
 #include "storesep/core/aero_source.hpp"
 #include "storesep/core/config.hpp"
+#include "storesep/core/crosscheck.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/free_stream.hpp"
 #include "storesep/flowfield/interference.hpp"
@@ -45,10 +46,20 @@ struct HandOffBias {
 };
 
 /// The model's coefficients at a recorded point (row of `record`), from its
-/// recorded pose relative to the pylon (x_p_ft .. phi_p_deg), alpha, beta and
-/// dynamic pressure, at flight Mach `mach`.
+/// recorded pose relative to the pylon (x_p_ft .. phi_p_deg) and the flight
+/// and inertial axes, alpha, beta and dynamic pressure, at flight Mach `mach`.
 core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::size_t row,
                                      double mach);
+
+/// The query of the reading a CTS takes for the flight state `q`: the model
+/// is set at the store's attitude to the wind R_BW (App. J,
+/// core::AttitudeToWindExact), so the relative wind comes from the same body
+/// direction (alpha, beta, position, rates: q's), but its attitude relative
+/// to the aircraft model is R_BW R_PF^T instead of the store's R_BP: off by
+/// the induced angles of the cg velocity, an interference the CTS cannot
+/// simulate (Vol. I Section 3.6 item 1; docs/rig.md, "What a CTS cannot
+/// simulate").
+core::AeroQuery AtAttitudeToWind(const core::AeroQuery& q);
 
 /// The bias from the last `points` measured points of `captive` (rows with
 /// data_point = 1, the rig's readings): measured C_x minus the model's at the
@@ -60,9 +71,14 @@ core::AeroQuery QueryAtRecordedPoint(const core::TrajectoryRecord& record, std::
 /// is not carried in full); tau_c = 0: no prior, m itself (w = 1, sigma =
 /// se). docs/extension.md, "Hand-off correction". Throws
 /// std::invalid_argument if the record has fewer than two measured points.
+/// `readings_at_attitude_to_wind`: the readings are a CTS's, taken with the
+/// model at the store's attitude to the wind (App. J); the model is then
+/// evaluated where they were taken (AtAttitudeToWind), so that the bias is
+/// the model's error and not the CTS's induced-attitude error.
 HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
                                 const core::AeroSource& model, int points,
-                                const std::array<double, 6>& prior_sigma = {});
+                                const std::array<double, 6>& prior_sigma = {},
+                                bool readings_at_attitude_to_wind = false);
 
 /// The scatter of the captive record's measured coefficients (rows with
 /// data_point = 1 after release), per coefficient: the residual of each
@@ -72,6 +88,42 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
 /// history; sigma^2 = mean of r_k^2 / (1 + a^2 + b^2). Zero with fewer than
 /// three readings.
 core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive);
+
+/// A captive record's readings as a member re-flies them: the coefficient
+/// history (core::RecordCoefficientSource) plus the member's own scatter,
+/// one draw of N(0, sigma_c) per coefficient at each queried time (a
+/// function of (seed, time) only, so the multiple passes over a data point
+/// see the same reading), moved by the member's model from where the rig
+/// read to where the member is:
+///   C(q) = C_rec(t) + sigma N(0, 1) + model(q) - model_rec(t),
+/// model_rec(t) the model at the recorded states (at the CTS's attitude to
+/// the wind, AtAttitudeToWind, for a CTS's readings), linear in t between
+/// the record's points. The member's coefficients follow its own state, and
+/// a CTS's readings lose the induced-attitude error of Vol. I Section 3.6
+/// item 1 (docs/extension.md, "Uncertainty band"). With sigma = 0, a CTS's
+/// readings of a field re-flown with that field give the flight in it.
+class RefliedReadingsSource final : public core::AeroSource {
+ public:
+  /// `readings` (the coefficient history of `record`) and `model` must
+  /// outlive this source.
+  RefliedReadingsSource(const core::TrajectoryRecord& record,
+                        const core::RecordCoefficientSource& readings, const core::AeroSource& model,
+                        double mach, bool at_attitude_to_wind, std::array<double, 6> sigma,
+                        std::uint64_t seed);
+  core::AeroSample Evaluate(const core::AeroQuery& query) const override;
+  std::string Label() const override { return readings_.Label(); }
+  std::string Describe() const override {
+    return readings_.Describe() + " with scatter, moved to the member's state";
+  }
+
+ private:
+  const core::RecordCoefficientSource& readings_;
+  const core::AeroSource& model_;
+  std::vector<double> t_;                  ///< the record's times
+  std::vector<core::Coefficients> at_rec_;  ///< model_rec at them
+  std::array<double, 6> sigma_;
+  std::uint64_t seed_;
+};
 
 /// The model plus the hand-off bias faded with the distance d the cg has
 /// travelled from the hand-off point (flight axes):
@@ -121,6 +173,12 @@ struct ExtensionOptions {
   /// from where that lands: the band then holds the hand-off state's own
   /// uncertainty. Off: every member starts from the recorded hand-off.
   bool refly_captive = true;
+  /// The readings of a CTS's captive record (one with the captive loop's
+  /// /rig table) were taken at the store's attitude to the wind: the hand-off bias compares them with the
+  /// model there (AtAttitudeToWind), and the re-flown captive segments move
+  /// them to the store's attitude relative to the aircraft with the member's
+  /// model. Off: readings and model are compared at the recorded pose.
+  bool correct_induced_attitude = true;
   std::uint64_t seed = 1;
   int threads = 0;  ///< 0: all cores
   /// Progress of the nominal run (t, t_final) and of the ensemble (members
@@ -154,6 +212,13 @@ struct ExtensionResult {
   /// The captive readings' scatter the members re-flew with (zero if they
   /// did not).
   core::Coefficients reading_scatter;
+  /// Whether the readings were taken as a CTS's (correct_induced_attitude and
+  /// a rig record), and the model's coefficients at the last captive point
+  /// at the CTS's attitude to the wind minus at the store's attitude in
+  /// flight: the readings' error from the induced attitude (zero when not
+  /// corrected).
+  bool induced_attitude_corrected = false;
+  core::Coefficients induced_attitude_error;
   ExtensionBand band;
 };
 

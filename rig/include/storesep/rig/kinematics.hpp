@@ -159,12 +159,8 @@ class CtsKinematics {
   ReportRigParameters report_;
 };
 
-/// Store attitude to the wind (App. J) with the induced angles of the cg
-/// velocity, exactly: R_BW = R_BI R_VI^T, where V is the pitch-yaw frame
-/// whose X is the store's velocity relative to the air, (U_A + Xdot_I,
-/// Ydot_I, Zdot_I). A model at R_BR = R_BW in the tunnel sees the relative
-/// wind from the same body direction as the store in flight.
-Mat3 AttitudeToWindExact(const Mat3& R_BI, const Vec3& v_cg_I_fps, double U_A_fps);
+/// Store attitude to the wind (App. J), exactly: core/frames.hpp.
+using core::AttitudeToWindExact;
 /// App. J as written: nu_t = nu_I + atan(Zdot / (Xdot + U_A)),
 /// eta_t = eta_I - atan(Ydot / ((Xdot + U_A) cos nu_I - Zdot sin nu_I)), omega_t = omega_I.
 core::PitchYawRoll AttitudeToWindReport(const Mat3& R_BI, const Vec3& v_cg_I_fps, double U_A_fps);
