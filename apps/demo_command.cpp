@@ -114,10 +114,13 @@ int DemoCommand(const DemoArgs& args) {
   extend.captive = captive.output_h5;
   extend.model = fit.output;
   extend.until_s = 1.0;
-  // The demo installation's potentiometers read within 0.2 % of the 90-deg
-  // pitch and yaw travel (data/rig/vt_demo.toml, positioning_error): 0.18
-  // deg as 3 sigma of the rig data's attitude to the wind, in the band.
+  // The demo installation's potentiometers read within 0.2 % of full-scale
+  // travel (data/rig/vt_demo.toml, positioning_error), in the band as 3
+  // sigma: 0.18 deg of the 90-deg pitch and yaw travel for the rig data's
+  // attitude to the wind, 0.06 in. of the 30-in. lateral and vertical
+  // travel (0.1 ft full scale at 1/20) for their position.
   extend.attitude_sigma_deg = 0.06;
+  extend.position_sigma_ft = 0.033;
   extend.output_h5 = output("extension.h5");
   if (const int c = Step(quiet, "5/7 extension to 1 s with the fitted model",
                          [&] { return ExtendCommand(extend); }); c == 2) {
@@ -217,9 +220,11 @@ int DemoCommand(const DemoArgs& args) {
   for (std::size_t q = 0; q < 6; ++q) {
     std::printf(" %s %.3f", fitting::kBandQuantities[q], spread[q]);
   }
-  std::printf("\n  the true field from the hand-off lies inside the band for %.0f %% of the "
-              "extended time (all six quantities at once)\n",
-              100.0 * model_cont.band_coverage_all);
+  std::printf("\n  the reference lies inside the band for %.0f %% of the extended time (all six "
+              "quantities at once; x y z psi theta phi:",
+              100.0 * model_ref.band_coverage_all);
+  for (const double c : model_ref.band_coverage) std::printf(" %.0f", 100.0 * c);
+  std::printf(" %%)\n");
   std::printf("\nrecords and the figure (trajectory.svg) are in %s\n", out.string().c_str());
   return 0;
 }

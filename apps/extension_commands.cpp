@@ -181,6 +181,7 @@ int ExtendCommand(const ExtendArgs& args) {
   options.correct_bias = !args.no_bias;
   options.fade_length_ft = args.fade_length_ft;
   options.attitude_sigma_deg = args.attitude_sigma_deg;
+  options.position_sigma_ft = args.position_sigma_ft;
   options.refly_captive = !args.no_captive_refly;
   options.correct_induced_attitude = !args.no_induced_attitude;
   options.ensemble = args.ensemble;

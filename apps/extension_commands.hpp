@@ -25,6 +25,7 @@ struct ExtendArgs {
   int handoff_points = 5;
   double fade_length_ft = std::numeric_limits<double>::quiet_NaN();
   double attitude_sigma_deg = 0.0;
+  double position_sigma_ft = 0.0;  ///< band: the rig's position readout error, ft full scale
   bool no_bias = false;
   bool no_captive_refly = false;  ///< members start from the recorded hand-off state
   /// The rig readings are not moved from the CTS's attitude to the wind.

@@ -23,24 +23,26 @@ namespace storesep::fitting {
 
 namespace {
 
-/// `base` plus what `slope` changes by when the query's alpha and beta move
-/// by constant offsets (rad): base(q) + slope(q') - slope(q), q' the query
-/// at alpha + d_alpha, beta + d_beta. The coefficients the rig would have
-/// read with its attitude to the wind off by the offsets
-/// (ExtensionOptions::attitude_sigma_deg); the pose relative to the pylon
-/// stays, so for a flow-field source the change is the free stream's.
+/// `base` plus what `slope` changes by when the rig's readouts are off by
+/// constant offsets: base(q) + slope(q') - slope(q), q' the query at
+/// alpha + d_alpha, beta + d_beta (rad) and with the cg moved by dp (ft,
+/// pylon axes). The coefficients the rig would have read with its attitude
+/// to the wind and its position off by the offsets
+/// (ExtensionOptions::attitude_sigma_deg, position_sigma_ft).
 class AttitudeDeltaSource final : public core::AeroSource {
  public:
   /// `base` and `slope` must outlive this source.
   AttitudeDeltaSource(const core::AeroSource& base, const core::AeroSource& slope,
-                      double dalpha_rad, double dbeta_rad)
-      : base_(base), slope_(slope), dalpha_rad_(dalpha_rad), dbeta_rad_(dbeta_rad) {}
+                      double dalpha_rad, double dbeta_rad, core::Vec3 dp_P_ft = core::Vec3::Zero())
+      : base_(base), slope_(slope), dalpha_rad_(dalpha_rad), dbeta_rad_(dbeta_rad), dp_P_ft_(dp_P_ft) {}
   core::AeroSample Evaluate(const core::AeroQuery& query) const override {
     core::AeroSample s = base_.Evaluate(query);
-    if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0) return s;
+    if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0 && dp_P_ft_.isZero(0.0)) return s;
     core::AeroQuery q = query;
     q.alpha_rad += dalpha_rad_;
     q.beta_rad += dbeta_rad_;
+    q.p_cg_P_ft += dp_P_ft_;
+    q.p_cg_F_ft += (query.R_BF.transpose() * query.R_BP) * dp_P_ft_;
     s.coefficients =
         s.coefficients + slope_.Evaluate(q).coefficients - slope_.Evaluate(query).coefficients;
     return s;
@@ -55,6 +57,7 @@ class AttitudeDeltaSource final : public core::AeroSource {
   const core::AeroSource& base_;
   const core::AeroSource& slope_;
   double dalpha_rad_, dbeta_rad_;
+  core::Vec3 dp_P_ft_;
 };
 
 /// The measured coefficients' columns of a record, CN .. Cn order.
@@ -442,6 +445,12 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     handoff_columns.push_back({fmt::format("weight_{}", c), "1",
                                "tau^2 / (tau^2 + se^2), tau the model's own error; 1: no prior"});
   }
+  for (const char* c : core::kCoefficientNames) {
+    handoff_columns.push_back(
+        {fmt::format("induced_{}", c), "1",
+         "the readings' induced-attitude error: model at the CTS's attitude to the wind minus "
+         "at the store's (0: not a CTS's readings)"});
+  }
   const std::size_t handoff_table = header.aux_tables.size();
   header.aux_tables.push_back(
       {"handoff", "hand-off correction of the extension (docs/extension.md)", handoff_columns});
@@ -479,8 +488,9 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     for (std::size_t r = 0; r < captive.size(); ++r) sink->Append(PointOf(captive, r));
     std::vector<double> row = {t_handoff, static_cast<double>(result.bias.points),
                                result.bias.t_first_s, result.fade_length_ft};
-    for (const core::Coefficients* v : {&result.bias.bias, &result.bias.sigma, &result.bias.mean,
-                                        &result.bias.standard_error, &result.bias.weight})
+    for (const core::Coefficients* v :
+         {&result.bias.bias, &result.bias.sigma, &result.bias.mean, &result.bias.standard_error,
+          &result.bias.weight, &result.induced_attitude_error})
       for (const double x : v->ToArray()) row.push_back(x);
     sink->AppendAux(handoff_table, row);
   }
@@ -519,10 +529,11 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
       for (int i = next++; i < members; i = next++) {
         flowfield::GaussianNoise noise(MemberSeed(options.seed, i));
         // How much of the hand-off difference is the model's error (to be
-        // carried) and how much the captive segment's own (the CTS's attitude
-        // to the wind, deflections: not to be carried) is unknown: each
-        // member carries a fraction lambda ~ U(0, 1) of it, plus the
-        // estimate's own scatter (docs/extension.md, "Uncertainty band").
+        // carried) and how much the captive segment's own (sting deflections,
+        // positioning; the CTS's induced attitude is already out of it for a
+        // CTS's readings) is unknown: each member carries a fraction
+        // lambda ~ U(0, 1) of it, plus the estimate's own scatter
+        // (docs/extension.md, "Uncertainty band").
         const double lambda = 0.5 * (1.0 + std::erf(noise.Next() / std::sqrt(2.0)));
         std::array<double, 6> b = result.bias.bias.ToArray();
         const std::array<double, 6> s = result.bias.sigma.ToArray();
@@ -544,8 +555,12 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
           dalpha = core::DegToRad(options.attitude_sigma_deg) * noise.Next();
           dbeta = core::DegToRad(options.attitude_sigma_deg) * noise.Next();
         }
+        core::Vec3 dp = core::Vec3::Zero();
+        if (options.position_sigma_ft > 0.0) {
+          for (int k = 0; k < 3; ++k) dp[k] = options.position_sigma_ft * noise.Next();
+        }
         const core::AeroSource& base = sample ? *sample : nominal;
-        const AttitudeDeltaSource tilted(base, base, dalpha, dbeta);
+        const AttitudeDeltaSource tilted(base, base, dalpha, dbeta, dp);
         const core::OffsetAeroSource erring(tilted, core::Coefficients::FromArray(model_error));
         const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
                                             result.fade_length_ft);
@@ -559,7 +574,7 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
           const RefliedReadingsSource readings(
               captive, *record_source, base, mach, result.induced_attitude_corrected,
               result.reading_scatter.ToArray(), MemberSeed(options.seed ^ 0xC0FFEE5CA77E4ull, i));
-          const AttitudeDeltaSource tilted_readings(readings, nominal, dalpha, dbeta);
+          const AttitudeDeltaSource tilted_readings(readings, nominal, dalpha, dbeta, dp);
           core::Simulation(captive_config, tilted_readings).Run(&captive_part, header, true);
         }
         core::Simulation run(config, member, record_source ? captive_part.snapshot : captive.snapshot);

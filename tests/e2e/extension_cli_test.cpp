@@ -232,10 +232,12 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     EXPECT_NEAR(t_handoff, t_cut, 0.03);
 
     const std::string ext = Path("ext" + cut + ".h5");
-    // The band's attitude term: the readout error's 0.2 % of the 90-deg
-    // pitch and yaw travel (0.18 deg) as 3 sigma; none without it.
-    Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 --attitude-sigma " +
-        (readout_error ? "0.06" : "0") + " -o " + ext);
+    // The band's readout terms: the readout error's 0.2 % of full-scale
+    // travel as 3 sigma, of the 90-deg pitch and yaw travel (0.18 deg) and
+    // of the 30-in. lateral and vertical travel (0.06 in. at 1/20 scale:
+    // 0.1 ft); none without it.
+    Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 " +
+        (readout_error ? "--attitude-sigma 0.06 --position-sigma 0.033" : "") + " -o " + ext);
     Run("extend " + cap + " --model " + Path("model.h5") +
         " --free-stream-only --no-bias --ensemble 0 --until 1.0 -o " + Path("fs" + cut + ".h5"));
     Run("extend " + cap + " --aero " + deck + " " + tabulated +
@@ -284,12 +286,20 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     // The bounds against the reference from release.
     EXPECT_LE(m.position_ft, 0.5);
     EXPECT_LE(m.attitude_deg, 2.0);
-    // The band against the reference from release, in this one captive
-    // realization: nowhere further from the band's median than twice its
-    // half-width (about 4 sigma: the band is not off by more than its own
-    // width). The 90 %-of-the-time coverage is a property of the band over
-    // captive realizations: BandHoldsTheReferenceOverCaptiveRealizations.
-    for (std::size_t q = 0; q < 6; ++q) EXPECT_LE(coverage.distance[q], 2.0) << q;
+    // The band against the reference from release. With the readout error
+    // (the realistic installation) the error the band must hold is the
+    // shared readout error's: the reference inside the 95 % band for 90 %
+    // of the extended time, every quantity. With exact positioning what is
+    // left is this one captive realization's scatter (a 2-3 sigma draw in y
+    // and theta at the hand-off for the tunnel's seed 1): the reference
+    // nowhere further from the band's median than twice its half-width
+    // (about 4 sigma), and the 90 % over realizations below.
+    for (std::size_t q = 0; q < 6; ++q) {
+      EXPECT_LE(coverage.distance[q], 2.0) << q;
+      if (readout_error) {
+        EXPECT_GE(coverage.inside[q], 0.9) << q;
+      }
+    }
     // Three times better than the free stream alone, as the extension's own
     // error: against the true field from the same hand-off state. Against
     // the reference from release the captive segment's own error (the
@@ -322,8 +332,9 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
   }
   if (readout_error) return;
 
-  // The band over captive realizations: the installation's tunnel with 16
-  // other seeds (other balance scatter), cut at about 0.3 s and extended.
+  // The band over captive realizations (exact positioning): the
+  // installation's tunnel with 16 other seeds (other balance scatter), cut
+  // at about 0.3 s and extended.
   // For each band quantity, the fraction of the extended time the reference
   // from release lies inside the 95 % band, averaged over the realizations.
   // A calibrated band gives about 0.95 (the captive's hand-off error

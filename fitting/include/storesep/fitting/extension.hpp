@@ -167,6 +167,10 @@ struct ExtensionOptions {
   /// Each member then flies its source at alpha + d_alpha, beta + d_beta,
   /// both ~ N(0, attitude_sigma_deg), constant along its path. 0: none.
   double attitude_sigma_deg = 0.0;
+  /// The same for the rig's position readouts, ft full scale: each member's
+  /// readings and model taken with the cg moved by dp ~ N(0, sigma) per
+  /// pylon axis, constant along its path. 0: none.
+  double position_sigma_ft = 0.0;
   /// Each member first re-flies the captive segment from release through
   /// the record's coefficient history plus its own draw of the readings'
   /// scatter (ReadingScatter) and the attitude offset above, and extends
