@@ -29,12 +29,16 @@ namespace {
 /// pylon axes). The coefficients the rig would have read with its attitude
 /// to the wind and its position off by the offsets
 /// (ExtensionOptions::attitude_sigma_deg, position_sigma_ft).
-class AttitudeDeltaSource final : public core::AeroSource {
+class ReadoutOffsetSource final : public core::AeroSource {
  public:
   /// `base` and `slope` must outlive this source.
-  AttitudeDeltaSource(const core::AeroSource& base, const core::AeroSource& slope,
-                      double dalpha_rad, double dbeta_rad, core::Vec3 dp_P_ft = core::Vec3::Zero())
-      : base_(base), slope_(slope), dalpha_rad_(dalpha_rad), dbeta_rad_(dbeta_rad), dp_P_ft_(dp_P_ft) {}
+  ReadoutOffsetSource(const core::AeroSource& base, const core::AeroSource& slope,
+                      double dalpha_rad, double dbeta_rad, const core::Vec3& dp_P_ft)
+      : base_(base),
+        slope_(slope),
+        dalpha_rad_(dalpha_rad),
+        dbeta_rad_(dbeta_rad),
+        dp_P_ft_(dp_P_ft) {}
   core::AeroSample Evaluate(const core::AeroQuery& query) const override {
     core::AeroSample s = base_.Evaluate(query);
     if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0 && dp_P_ft_.isZero(0.0)) return s;
@@ -42,6 +46,7 @@ class AttitudeDeltaSource final : public core::AeroSource {
     q.alpha_rad += dalpha_rad_;
     q.beta_rad += dbeta_rad_;
     q.p_cg_P_ft += dp_P_ft_;
+    // R_FP = R_BF^T R_BP takes the offset to the flight axes.
     q.p_cg_F_ft += (query.R_BF.transpose() * query.R_BP) * dp_P_ft_;
     s.coefficients =
         s.coefficients + slope_.Evaluate(q).coefficients - slope_.Evaluate(query).coefficients;
@@ -49,8 +54,9 @@ class AttitudeDeltaSource final : public core::AeroSource {
   }
   std::string Label() const override { return base_.Label(); }
   std::string Describe() const override {
-    return fmt::format("{} at alpha {:+.3f}, beta {:+.3f} deg", base_.Describe(),
-                       core::RadToDeg(dalpha_rad_), core::RadToDeg(dbeta_rad_));
+    return fmt::format("{} at alpha {:+.3f}, beta {:+.3f} deg, cg {:+.3f} {:+.3f} {:+.3f} ft",
+                       base_.Describe(), core::RadToDeg(dalpha_rad_), core::RadToDeg(dbeta_rad_),
+                       dp_P_ft_.x(), dp_P_ft_.y(), dp_P_ft_.z());
   }
 
  private:
@@ -549,7 +555,7 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
               model.free_stream,
               model.samples[static_cast<std::size_t>(i) % model.samples.size()]);
         }
-        // Drawn last, and only if asked for: a band without it keeps its draws.
+        // Drawn last, and only if asked for: a band without them keeps its draws.
         double dalpha = 0.0, dbeta = 0.0;
         if (options.attitude_sigma_deg > 0.0) {
           dalpha = core::DegToRad(options.attitude_sigma_deg) * noise.Next();
@@ -560,22 +566,22 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
           for (int k = 0; k < 3; ++k) dp[k] = options.position_sigma_ft * noise.Next();
         }
         const core::AeroSource& base = sample ? *sample : nominal;
-        const AttitudeDeltaSource tilted(base, base, dalpha, dbeta, dp);
-        const core::OffsetAeroSource erring(tilted, core::Coefficients::FromArray(model_error));
+        const ReadoutOffsetSource offset(base, base, dalpha, dbeta, dp);
+        const core::OffsetAeroSource erring(offset, core::Coefficients::FromArray(model_error));
         const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
                                             result.fade_length_ft);
         // Where this member's captive segment ends: re-flown through the
         // recorded readings plus its own draw of their scatter, moved by the
         // member's model from where the rig read them (for a CTS: at the
         // attitude to the wind) to the member's own state, with the same
-        // attitude offset (the readings share it); or the record's own.
+        // readout offsets (the readings share them); or the record's own.
         SeriesSink captive_part;
         if (record_source) {
           const RefliedReadingsSource readings(
               captive, *record_source, base, mach, result.induced_attitude_corrected,
               result.reading_scatter.ToArray(), MemberSeed(options.seed ^ 0xC0FFEE5CA77E4ull, i));
-          const AttitudeDeltaSource tilted_readings(readings, nominal, dalpha, dbeta, dp);
-          core::Simulation(captive_config, tilted_readings).Run(&captive_part, header, true);
+          const ReadoutOffsetSource offset_readings(readings, nominal, dalpha, dbeta, dp);
+          core::Simulation(captive_config, offset_readings).Run(&captive_part, header, true);
         }
         core::Simulation run(config, member, record_source ? captive_part.snapshot : captive.snapshot);
         run.Run(&series[static_cast<std::size_t>(i)], header, true);
