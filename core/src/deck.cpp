@@ -22,6 +22,7 @@
 
 #include "storesep/core/atmosphere.hpp"
 #include "storesep/core/frames.hpp"
+#include "storesep/core/json.hpp"
 #include "storesep/core/units.hpp"
 
 namespace storesep::core {
@@ -552,37 +553,6 @@ void CopyField(FieldRef to, FieldRef from) {
 // ---------------------------------------------------------------------------
 // Writing the merged document as TOML, in schema order.
 
-std::string TomlString(std::string_view s) {
-  std::string out = "\"";
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      default:
-        if (c < 0x20 || c == 0x7f) {
-          out += fmt::format("\\u{:04X}", c);
-        } else {
-          out += ch;
-        }
-    }
-  }
-  return out + "\"";
-}
-
 std::string TomlFloat(double v) {
   if (std::isnan(v)) return "nan";
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
@@ -600,7 +570,8 @@ std::string TomlValue(const toml::node& node) {
     }
     return out + "]";
   }
-  if (const auto* s = node.as_string()) return TomlString(s->get());
+  // JSON's string escapes are TOML basic-string escapes.
+  if (const auto* s = node.as_string()) return JsonQuoted(s->get());
   if (const auto* i = node.as_integer()) return fmt::format("{}", i->get());
   if (const auto* f = node.as_floating_point()) return TomlFloat(f->get());
   if (const auto* b = node.as_boolean()) return b->get() ? "true" : "false";

@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/json.hpp"
 
 namespace storesep::flowfield {
 
@@ -152,37 +153,11 @@ internal::Checker ReadChecker(const std::string& path, std::string column = {}) 
 }
 
 // ---------------------------------------------------------------------------
-// CSV quoting of metadata strings.
+// CSV quoting of metadata strings: core::JsonQuoted writes them.
 
-std::string QuoteString(const std::string& s) {
-  std::string out = "\"";
-  for (char ch : s) {
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        out += ch;
-    }
-  }
-  out += '"';
-  return out;
-}
-
-/// Parses a metadata value: a quoted string with the escapes QuoteString
-/// writes, or the raw trimmed text.
+/// Parses a metadata value: a quoted string with the escapes core::JsonQuoted
+/// writes (\u00XX for control characters; any \uXXXX is read as UTF-8), or
+/// the raw trimmed text.
 bool UnquoteString(std::string_view text, std::string* out) {
   if (text.empty() || text.front() != '"') {
     *out = std::string(text);
@@ -211,6 +186,31 @@ bool UnquoteString(std::string_view text, std::string* out) {
         case 't':
           ch = '\t';
           break;
+        case 'u': {
+          if (i + 5 >= text.size()) return false;
+          unsigned code = 0;
+          for (int k = 0; k < 4; ++k) {
+            const char h = text[++i];
+            const int v = h >= '0' && h <= '9'   ? h - '0'
+                          : h >= 'a' && h <= 'f' ? h - 'a' + 10
+                          : h >= 'A' && h <= 'F' ? h - 'A' + 10
+                                                 : -1;
+            if (v < 0) return false;
+            code = code * 16 + static_cast<unsigned>(v);
+          }
+          // UTF-8 of a code point of the basic plane.
+          if (code < 0x80) {
+            *out += static_cast<char>(code);
+          } else if (code < 0x800) {
+            *out += static_cast<char>(0xC0 | (code >> 6));
+            *out += static_cast<char>(0x80 | (code & 0x3F));
+          } else {
+            *out += static_cast<char>(0xE0 | (code >> 12));
+            *out += static_cast<char>(0x80 | ((code >> 6) & 0x3F));
+            *out += static_cast<char>(0x80 | (code & 0x3F));
+          }
+          continue;
+        }
         default:
           return false;
       }
@@ -772,16 +772,16 @@ void WriteGridCsv(const GridSet& set, const std::string& path) {
     buf.append(text.data(), text.data() + text.size());
     buf.push_back('\n');
   };
-  line(fmt::format("# format = {}", QuoteString(std::string(kFormatName))));
+  line(fmt::format("# format = {}", core::JsonQuoted(std::string(kFormatName))));
   line(fmt::format("# format_version = {}", kFormatVersion));
-  line(fmt::format("# aircraft_configuration = {}", QuoteString(m.aircraft_configuration)));
+  line(fmt::format("# aircraft_configuration = {}", core::JsonQuoted(m.aircraft_configuration)));
   line(fmt::format("# aircraft_alpha_deg = {:.17g}", m.aircraft_alpha_deg));
   line(fmt::format("# mach = {:.17g}", m.mach));
-  line(fmt::format("# axis_system = {}", QuoteString(GridAxisSystemName(m.axis_system))));
+  line(fmt::format("# axis_system = {}", core::JsonQuoted(GridAxisSystemName(m.axis_system))));
   line(fmt::format("# synthetic = {}", m.synthetic ? "true" : "false"));
   line(fmt::format("# free_air = {}", m.free_air ? "true" : "false"));
-  line(fmt::format("# content = {}", QuoteString(GridContentName(m.content))));
-  line(fmt::format("# description = {}", QuoteString(m.description)));
+  line(fmt::format("# content = {}", core::JsonQuoted(GridContentName(m.content))));
+  line(fmt::format("# description = {}", core::JsonQuoted(m.description)));
   for (std::size_t col = 0; col < kNumGridColumns; ++col) {
     if (col > 0) buf.push_back(',');
     fmt::format_to(std::back_inserter(buf), "{}", kGridColumns[col].name);

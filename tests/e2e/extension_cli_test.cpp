@@ -8,12 +8,15 @@
 // reference trajectories in the tunnel's true field: from release
 // (`storesep run`) and from the hand-off state (`storesep extend --aero`,
 // which isolates the extension's own error from the captive segment's).
-// Two installations per field: the CTS with exact positioning readout (the
-// acceptance case: balance scatter and sting deflections as in a test) and
-// with the potentiometers' readout error of up to 0.2 % of full-scale
-// travel (Section 2.2.3): a constant attitude error of about 0.065 deg that
-// the grid and the captive readings share, so no extension can remove it
-// (docs/extension.md, "Accuracy (measured)").
+// Two installations per field: the CTS with exact positioning readout
+// (balance scatter and sting deflections as in a test) and with the
+// potentiometers' readout error of up to 0.2 % of full-scale travel
+// (Section 2.2.3): an attitude and position error that the grid and the
+// captive readings share, so no extension can remove it and the band must
+// hold it (`--attitude-sigma`, `--position-sigma`). With exact positioning
+// the band is also checked over 16 captive realizations, and the CTS's
+// induced-attitude correction against an ideal tunnel (docs/extension.md,
+// "Accuracy (measured)").
 #include <fmt/core.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

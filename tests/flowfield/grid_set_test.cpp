@@ -81,7 +81,8 @@ GridSet SampleSet() {
   s.metadata.synthetic = true;
   s.metadata.free_air = false;
   s.metadata.content = GridContent::kCoefficients;
-  s.metadata.description = "line one\nline two with a \\ backslash, tab\there; Mach \u2248 0.95";
+  s.metadata.description =
+      "line one\nline two with a \\ backslash, tab\there; Mach \u2248 0.95; bell \x07, DEL \x7f";
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   std::int64_t ndx = 0;
@@ -126,6 +127,21 @@ TEST(GridSetTest, CsvRoundTripIsLosslessAndStable) {
   EXPECT_EQ(ReadText(dir / "g.csv"), ReadText(dir / "g2.csv"));
 }
 
+// A \uXXXX escape of any code point of the basic plane reads as its UTF-8
+// (a hand-edited file may carry one; the writer escapes only control
+// characters).
+TEST(GridSetTest, CsvReadsUnicodeEscapesAsUtf8) {
+  const fs::path dir = TestDir();
+  WriteGridCsv(SampleSet(), (dir / "g.csv").string());
+  std::string text = ReadText(dir / "g.csv");
+  const std::size_t at = text.find("# description = ");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, text.find('\n', at) - at, "# description = \"Mach \\u2248 0.95, \\u00e9t\\u00E9\"");
+  std::ofstream(dir / "u.csv") << text;
+  EXPECT_EQ(ReadGridCsv((dir / "u.csv").string()).metadata.description,
+            "Mach \u2248 0.95, \u00e9t\u00e9");
+}
+
 TEST(GridSetTest, CsvHasMetadataCommentsThenTheHeader) {
   const fs::path dir = TestDir();
   WriteGridCsv(SampleSet(), (dir / "g.csv").string());
@@ -133,6 +149,8 @@ TEST(GridSetTest, CsvHasMetadataCommentsThenTheHeader) {
   EXPECT_EQ(text.rfind("# format = \"storesep-grid\"\n# format_version = 1\n", 0), 0u);
   EXPECT_NE(text.find("# synthetic = true\n"), std::string::npos);
   EXPECT_NE(text.find("# axis_system = \"pylon\"\n"), std::string::npos);
+  // Control characters as JSON writes them; UTF-8 as it is.
+  EXPECT_NE(text.find("Mach \u2248 0.95; bell \\u0007, DEL \\u007f\"\n"), std::string::npos);
   EXPECT_NE(
       text.find("\nx_ft,y_ft,z_ft,dpsi_deg,dtheta_deg,dphi_deg,alpha_deg,beta_deg,CN,CY,CA,Cl,Cm,"
                 "Cn,mach,q_psf,run,ndx\n"),

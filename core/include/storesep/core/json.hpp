@@ -7,6 +7,10 @@
 
 namespace storesep::core {
 
+/// `text` quoted, with \" \\ \n \r \t and \u00XX for the other control
+/// characters and DEL: valid JSON and a valid TOML basic string alike (the
+/// deck writer and the grid CSV header use it too). Other bytes, UTF-8
+/// included, are copied.
 void AppendJsonString(std::string& out, std::string_view text);
 void AppendJsonNumber(std::string& out, double value);
 /// `text` as a quoted JSON string.
