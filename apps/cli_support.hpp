@@ -32,20 +32,35 @@ class Progress {
   Progress& operator=(const Progress&) = delete;
 
   void operator()(double done, double total) {
-    if (!tty_) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100)) {
-      return;
-    }
-    last_ = now;
-    shown_ = true;
-    std::fprintf(stderr, "\r  %s   ", fmt::format(fmt::runtime(format_), done, total).c_str());
+    if (Due()) Show(fmt::format(fmt::runtime(format_), done, total));
   }
-  ~Progress() {
+  /// The line `text` in place of the last one, if one is due (after the
+  /// first second, at most ten a second).
+  void operator()(const std::string& text) {
+    if (Due()) Show(text);
+  }
+  /// Ends the line (before anything else is printed).
+  void Done() {
     if (shown_) std::fputc('\n', stderr);
+    shown_ = false;
   }
+  ~Progress() { Done(); }
 
  private:
+  bool Due() {
+    if (!tty_) return false;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - start_ < std::chrono::seconds(1) || now - last_ < std::chrono::milliseconds(100)) {
+      return false;
+    }
+    last_ = now;
+    return true;
+  }
+  void Show(const std::string& text) {
+    shown_ = true;
+    std::fprintf(stderr, "\r  %s   ", text.c_str());
+  }
+
   std::string format_;
   std::chrono::steady_clock::time_point start_, last_{};
   bool tty_;

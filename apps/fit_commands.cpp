@@ -1,8 +1,5 @@
 #include "fit_commands.hpp"
 
-#include <unistd.h>
-
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -20,34 +17,6 @@
 namespace storesep::apps {
 
 namespace {
-
-/// One progress line on stderr, only on a terminal, at most ten a second.
-class FitProgress {
- public:
-  FitProgress() : tty_(isatty(STDERR_FILENO) == 1) {}
-  void operator()(double fraction, const std::string& stage) {
-    if (!tty_) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (shown_ && now - last_ < std::chrono::milliseconds(100) && fraction < 1.0) return;
-    last_ = now;
-    shown_ = true;
-    std::fprintf(stderr, "\r  %s: %3.0f %%  %-60s", phase_.c_str(), 100.0 * fraction,
-                 stage.c_str());
-  }
-  void Phase(std::string phase) { phase_ = std::move(phase); }
-  /// Ends the line (before anything else is printed).
-  void Done() {
-    if (shown_) std::fputc('\n', stderr);
-    shown_ = false;
-  }
-  ~FitProgress() { Done(); }
-
- private:
-  bool tty_;
-  bool shown_ = false;
-  std::string phase_ = "fit";
-  std::chrono::steady_clock::time_point last_{};
-};
 
 std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {
   std::string s = "{\"model\":";
@@ -203,8 +172,10 @@ int FitCommand(const FitArgs& a) {
     return FitBadInput(e.what());
   }
 
-  FitProgress progress;
-  options.progress = [&](double f, const std::string& stage) { progress(f, stage); };
+  Progress progress;
+  options.progress = [&](double f, const std::string& stage) {
+    progress(fmt::format("fit: {:3.0f} %  {:<60}", 100.0 * f, stage));
+  };
   fitting::FitResult result;
   try {
     // The basis selection (closed-form ridge cross-validation, NLopt over
