@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
-#include <cstring>
 #include <stdexcept>
+#include <string>
 #include <vector>
+
+#include "storesep/core/hdf5_util.hpp"
 
 namespace storesep::fitting {
 namespace {
@@ -14,46 +16,37 @@ constexpr const char* kFormat = "storesep-model";
 constexpr const char* kFormatVersion = "2";
 constexpr const char* kFamily = "direct-expansion";
 
+namespace h5 = core::hdf5;
+
+/// A model file open for writing or reading: double datasets (one or two
+/// dimensions, groups created on the way) and string attributes, every
+/// HDF5 call checked through core::hdf5 (errors name the file and carry
+/// HDF5's own detail), HDF5's error printing off while it is open.
 class File {
  public:
-  File(hid_t id, std::string path) : id_(id), path_(std::move(path)) {
-    if (id_ < 0) Fail("open");
-  }
-  ~File() {
-    if (id_ >= 0) H5Fclose(id_);
-  }
-  /// HDF5's own error printing off while the file is open (errors are
-  /// reported by the exceptions here).
-  static void Quiet(bool on) {
-    static H5E_auto2_t saved = nullptr;
-    static void* data = nullptr;
-    if (on) {
-      H5Eget_auto2(H5E_DEFAULT, &saved, &data);
-      H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    } else {
-      H5Eset_auto2(H5E_DEFAULT, saved, data);
-    }
-  }
-  File(const File&) = delete;
-  File& operator=(const File&) = delete;
-  [[noreturn]] void Fail(const std::string& what) const {
-    throw std::runtime_error(fmt::format("model file '{}': {} failed", path_, what));
-  }
+  /// `open` is H5Fcreate or H5Fopen of `path`, called with the printing off.
+  template <typename Open>
+  File(const std::string& path, Open open)
+      : check_(path, "model file",
+               [path](const std::string& message) {
+                 throw std::runtime_error(fmt::format("model file '{}': {}", path, message));
+               }),
+        file_(h5::File(open(), check_, "opening")) {}
+  [[noreturn]] void Fail(const std::string& what) const { check_.Fail(what); }
 
   void Write(const std::string& name, const double* data, hsize_t rows, hsize_t cols = 0) {
+    const std::string op = "writing " + name;
     const hsize_t dims[2] = {rows, cols};
-    const hid_t space = H5Screate_simple(cols == 0 ? 1 : 2, dims, nullptr);
-    const hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
-    H5Pset_create_intermediate_group(lcpl, 1);
-    const hid_t ds =
-        H5Dcreate2(id_, name.c_str(), H5T_IEEE_F64LE, space, lcpl, H5P_DEFAULT, H5P_DEFAULT);
-    H5Pclose(lcpl);
-    H5Sclose(space);
-    if (ds < 0) Fail("creating " + name);
-    const bool ok = rows * (cols == 0 ? 1 : cols) == 0 ||
-                    H5Dwrite(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) >= 0;
-    H5Dclose(ds);
-    if (!ok) Fail("writing " + name);
+    h5::Handle space = h5::Space(H5Screate_simple(cols == 0 ? 1 : 2, dims, nullptr), check_, op);
+    h5::Handle lcpl = h5::Plist(H5Pcreate(H5P_LINK_CREATE), check_, op);
+    check_(H5Pset_create_intermediate_group(lcpl.get(), 1), op);
+    h5::Handle ds = h5::Dataset(H5Dcreate2(file_.get(), name.c_str(), H5T_IEEE_F64LE, space.get(),
+                                           lcpl.get(), H5P_DEFAULT, H5P_DEFAULT),
+                                check_, "creating " + name);
+    if (rows * (cols == 0 ? 1 : cols) > 0) {
+      check_(H5Dwrite(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), op);
+    }
+    ds.Close(check_, op);
   }
   void Write(const std::string& name, const std::vector<double>& v) {
     Write(name, v.data(), v.size());
@@ -61,22 +54,22 @@ class File {
   void Scalar(const std::string& name, double v) { Write(name, &v, 1); }
 
   /// True if the dataset exists (its group must).
-  bool Has(const std::string& name) const { return H5Lexists(id_, name.c_str(), H5P_DEFAULT) > 0; }
+  bool Has(const std::string& name) const { return h5::HasLink(file_.get(), name.c_str(), check_); }
   std::vector<double> Read(const std::string& name, hsize_t* rows = nullptr,
                            hsize_t* cols = nullptr) const {
-    if (H5Lexists(id_, name.c_str(), H5P_DEFAULT) <= 0) Fail("finding dataset " + name);
-    const hid_t ds = H5Dopen2(id_, name.c_str(), H5P_DEFAULT);
-    if (ds < 0) Fail("opening " + name);
-    const hid_t space = H5Dget_space(ds);
+    if (!Has(name)) Fail("finding dataset " + name);
+    const std::string op = "reading " + name;
+    h5::Handle ds = h5::Dataset(H5Dopen2(file_.get(), name.c_str(), H5P_DEFAULT), check_, op);
+    h5::Handle space = h5::Space(H5Dget_space(ds.get()), check_, op);
+    const int rank = check_(H5Sget_simple_extent_ndims(space.get()), op);
+    if (rank < 1 || rank > 2) Fail(op + " (not 1 or 2 dimensions)");
     hsize_t dims[2] = {0, 0};
-    const int rank = H5Sget_simple_extent_dims(space, dims, nullptr);
-    H5Sclose(space);
+    check_(H5Sget_simple_extent_dims(space.get(), dims, nullptr), op);
     const hsize_t n = rank == 2 ? dims[0] * dims[1] : dims[0];
     std::vector<double> v(n);
-    const bool ok = n == 0 || H5Dread(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                                      v.data()) >= 0;
-    H5Dclose(ds);
-    if (!ok || rank < 1) Fail("reading " + name);
+    if (n > 0) {
+      check_(H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), op);
+    }
     if (rows) *rows = dims[0];
     if (cols) *cols = rank == 2 ? dims[1] : 0;
     return v;
@@ -90,49 +83,26 @@ class File {
   /// A string attribute of the object `on` ("/" the root, or a group that
   /// exists).
   void SetAttribute(const char* name, const std::string& value, const char* on = "/") {
-    const hid_t type = H5Tcopy(H5T_C_S1);
-    H5Tset_size(type, value.size() + 1);
-    const hid_t space = H5Screate(H5S_SCALAR);
-    const hid_t a =
-        H5Acreate_by_name(id_, on, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-    const bool ok = a >= 0 && H5Awrite(a, type, value.c_str()) >= 0;
-    if (a >= 0) H5Aclose(a);
-    H5Sclose(space);
-    H5Tclose(type);
-    if (!ok) Fail(std::string("writing attribute ") + name);
+    h5::WriteStringAttribute(Object(on).get(), name, value, check_);
   }
   std::string Attribute(const char* name, const char* on = "/") const {
-    const std::string where = std::string(on) == "/" ? name : std::string(on) + "@" + name;
-    if ((where != name && H5Lexists(id_, on, H5P_DEFAULT) <= 0) ||
-        H5Aexists_by_name(id_, on, name, H5P_DEFAULT) <= 0)
-      Fail("finding attribute " + where);
-    const hid_t a = H5Aopen_by_name(id_, on, name, H5P_DEFAULT, H5P_DEFAULT);
-    const hid_t type = H5Aget_type(a);
-    const std::size_t size = H5Tget_size(type);
-    std::string s(size, '\0');
-    const hid_t mem = H5Tcopy(H5T_C_S1);
-    H5Tset_size(mem, size);
-    const bool ok = H5Aread(a, mem, s.data()) >= 0;
-    H5Tclose(mem);
-    H5Tclose(type);
-    H5Aclose(a);
-    if (!ok) Fail("reading attribute " + where);
-    s.resize(std::strlen(s.c_str()));
-    return s;
+    const bool root = std::string(on) == "/";
+    const std::string where = root ? name : std::string(on) + "@" + name;
+    if (!root && !Has(on)) Fail("finding attribute " + where);
+    const h5::Handle object = Object(on);
+    if (!h5::HasAttribute(object.get(), name, check_)) Fail("finding attribute " + where);
+    return h5::ReadStringAttribute(object.get(), name, check_);
   }
 
  private:
-  hid_t id_;
-  std::string path_;
-};
+  h5::Handle Object(const char* on) const {
+    return {check_(H5Oopen(file_.get(), on, H5P_DEFAULT), std::string("opening ") + on),
+            H5Oclose};
+  }
 
-/// HDF5's own error printing off while a model file is read (errors are
-/// reported by the exceptions here).
-struct QuietGuard {
-  QuietGuard() { File::Quiet(true); }
-  ~QuietGuard() { File::Quiet(false); }
-  QuietGuard(const QuietGuard&) = delete;
-  QuietGuard& operator=(const QuietGuard&) = delete;
+  h5::QuietHdf5Errors quiet_;  // first: printing off before the file is opened
+  h5::Checker check_;
+  h5::Handle file_;
 };
 
 // The embedded free-air set: free_air/points (n x 18, the columns of
@@ -219,7 +189,7 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
                                "the free-stream data to embed is not a free-air set");
   // A set the reader could not turn into a table is refused before writing.
   flowfield::FreeStreamTable::FromFreeAir(free_air, free_stream_options, "free-air set");
-  File f(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path);
+  File f(path, [&] { return H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT); });
   f.SetAttribute("format", kFormat);
   f.SetAttribute("format_version", kFormatVersion);
   f.SetAttribute("family", kFamily);
@@ -268,8 +238,7 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
 }
 
 ModelFile ReadModelFile(const std::string& path) {
-  const QuietGuard quiet;
-  File f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), path);
+  const File f(path, [&] { return H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT); });
   if (f.Attribute("format") != kFormat) f.Fail("checking format (not \"storesep-model\")");
   const std::string version = f.Attribute("format_version");
   if (version != kFormatVersion)
