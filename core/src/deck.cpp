@@ -884,11 +884,11 @@ class DeckBuilder {
   std::set<std::string> problem_keys_;  ///< keys already reported
 };
 
-Deck LoadSources(const std::vector<DeckSource>& sources) {
+/// Parses each source's TOML; throws DeckError naming every syntax error.
+std::vector<toml::table> ParseSources(const std::vector<DeckSource>& sources) {
   std::vector<std::string> names;
   for (const DeckSource& s : sources) names.push_back(s.name);
   DeckBuilder builder(names);
-  if (sources.empty()) throw DeckError({{"", 0, "", "no deck files given"}});
   std::vector<toml::table> docs;
   for (const DeckSource& s : sources) {
     try {
@@ -899,11 +899,61 @@ Deck LoadSources(const std::vector<DeckSource>& sources) {
     }
   }
   builder.ThrowIfProblems();  // nothing to merge past a syntax error
-  for (size_t i = 0; i < docs.size(); ++i) builder.Merge(docs[i], sources[i].name);
+  return docs;
+}
+
+/// Merges parsed documents in order (names: the files they stand for), fills
+/// and validates.
+Deck BuildFromDocuments(const std::vector<std::string>& names,
+                        const std::vector<const toml::table*>& docs) {
+  DeckBuilder builder(names);
+  for (size_t i = 0; i < docs.size(); ++i) builder.Merge(*docs[i], names[i]);
   return builder.Build();
 }
 
+Deck LoadSources(const std::vector<DeckSource>& sources) {
+  if (sources.empty()) throw DeckError({{"", 0, "", "no deck files given"}});
+  const std::vector<toml::table> docs = ParseSources(sources);
+  std::vector<std::string> names;
+  std::vector<const toml::table*> pointers;
+  for (size_t i = 0; i < docs.size(); ++i) {
+    names.push_back(sources[i].name);
+    pointers.push_back(&docs[i]);
+  }
+  return BuildFromDocuments(names, pointers);
+}
+
 }  // namespace
+
+struct ParsedDecks::Documents {
+  std::vector<std::string> names;
+  std::vector<toml::table> docs;
+};
+
+ParsedDecks::ParsedDecks(const std::vector<DeckText>& decks) {
+  std::vector<DeckSource> sources;
+  auto d = std::make_shared<Documents>();
+  for (const DeckText& t : decks) {
+    sources.push_back({t.name, t.text});
+    d->names.push_back(t.name);
+  }
+  d->docs = ParseSources(sources);
+  documents_ = std::move(d);
+}
+
+Deck LoadDeckTexts(const ParsedDecks& base, const DeckText& extra) {
+  const ParsedDecks::Documents* d = base.documents();
+  const std::vector<toml::table> more = ParseSources({{extra.name, extra.text}});
+  std::vector<std::string> names;
+  std::vector<const toml::table*> docs;
+  if (d != nullptr) {
+    names = d->names;
+    for (const toml::table& t : d->docs) docs.push_back(&t);
+  }
+  names.push_back(extra.name);
+  docs.push_back(&more.front());
+  return BuildFromDocuments(names, docs);
+}
 
 Deck LoadDecks(const std::vector<std::string>& paths) {
   std::vector<DeckSource> sources;

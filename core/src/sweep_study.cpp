@@ -261,17 +261,25 @@ class StudyReader {
     }
     if (!problems_.empty()) return;
     try {
+      study_.parsed_base = ParsedDecks(study_.base_decks);
       study_.base = LoadDeckTexts(study_.base_decks);
     } catch (const DeckError& e) {
       for (const DeckProblem& p : e.problems()) problems_.push_back(p);
     }
   }
 
-  /// The base decks' number at `key` (element `element` of an array), if set.
-  std::optional<double> BaseValue(const std::string& key, int element) const {
+  /// The base decks' number at `key` (element `element` of an array), if
+  /// set; `array`: the whole array there (element parameters).
+  std::optional<double> BaseValue(const std::string& key, int element,
+                                  std::vector<double>* array) const {
     const toml::table merged = toml::parse(study_.base.merged_toml, std::string_view("merged base deck"));
     toml::node_view<const toml::node> node = merged.at_path(key);
-    if (element >= 0) node = node[static_cast<size_t>(element)];
+    if (element >= 0) {
+      if (const toml::array* a = node.as_array()) {
+        for (const toml::node& n : *a) array->push_back(n.value<double>().value_or(0.0));
+      }
+      node = node[static_cast<size_t>(element)];
+    }
     if (auto v = node.value<double>()) return *v;
     return std::nullopt;
   }
@@ -325,7 +333,7 @@ class StudyReader {
       p.relative = Boolean(t, "relative", where + ".relative").value_or(false);
       ReadValues(t, where, &p);
       if (p.relative || p.element >= 0) {
-        const std::optional<double> base = BaseValue(p.deck_key, p.element);
+        const std::optional<double> base = BaseValue(p.deck_key, p.element, &p.base_array);
         if (!base) {
           Problem(p.line, where,
                   p.element >= 0
@@ -714,10 +722,7 @@ std::string CaseOverrideToml(const Study& study, const std::vector<double>& inpu
     }
     auto [it, added] = arrays.try_emplace(p.deck_key);
     if (added) {
-      const toml::table merged = toml::parse(study.base.merged_toml, std::string_view("merged base deck"));
-      if (const toml::array* a = merged.at_path(p.deck_key).as_array()) {
-        for (const toml::node& n : *a) it->second.push_back(TomlFloat(n.value<double>().value_or(0.0)));
-      }
+      for (const double v : p.base_array) it->second.push_back(TomlFloat(v));
     }
     if (it->second.size() <= static_cast<size_t>(p.element)) {
       it->second.resize(static_cast<size_t>(p.element) + 1, "0.0");
@@ -733,10 +738,8 @@ std::string CaseOverrideToml(const Study& study, const std::vector<double>& inpu
 }
 
 Deck CaseDeck(const Study& study, std::int64_t case_index, const std::vector<double>& inputs) {
-  std::vector<DeckText> decks = study.base_decks;
-  decks.push_back({fmt::format("{} [case {}]", study.file, case_index),
-                   CaseOverrideToml(study, inputs)});
-  return LoadDeckTexts(decks);
+  return LoadDeckTexts(study.parsed_base, {fmt::format("{} [case {}]", study.file, case_index),
+                                           CaseOverrideToml(study, inputs)});
 }
 
 }  // namespace storesep::core

@@ -204,6 +204,40 @@ TEST(DeckMerge, MergedTomlRoundTripsToTheSameConfig) {
   EXPECT_THAT(first.merged_toml, StartsWith("title = "));
 }
 
+// Base decks parsed once (a sweep's) merge with an override exactly as the
+// texts do, and errors still name the file and line they are in.
+TEST(DeckMerge, ParsedBaseDecksMergeAsTheirTexts) {
+  const std::vector<DeckText> base = {{"base.toml", kMinimalDeck},
+                                      {"more.toml", "[integration]\nkint = 4\n"}};
+  const DeckText extra = {"case.toml", "flight.mach = 0.8\nstore.weight_lb = 1500.0\n"};
+  const ParsedDecks parsed(base);
+  std::vector<DeckText> all = base;
+  all.push_back(extra);
+  const Deck from_texts = LoadDeckTexts(all);
+  for (int repeat = 0; repeat < 2; ++repeat) {  // the parsed base is not consumed
+    const Deck from_parsed = LoadDeckTexts(parsed, extra);
+    EXPECT_EQ(from_parsed.merged_toml, from_texts.merged_toml);
+    EXPECT_EQ(from_parsed.files, from_texts.files);
+    EXPECT_EQ(from_parsed.config.flight.mach, 0.8);
+    EXPECT_EQ(from_parsed.config.store.weight_lb, 1500.0);
+    EXPECT_EQ(from_parsed.config.integration.kint, 4);
+  }
+  // A bad value in the override names the override and its line.
+  try {
+    LoadDeckTexts(parsed, {"case.toml", "\nstore.weight_lb = -1.0\n"});
+    ADD_FAILURE() << "a negative weight loaded";
+  } catch (const DeckError& e) {
+    EXPECT_THAT(std::string(e.what()), HasSubstr("case.toml:2"));
+  }
+  // A syntax error in a base deck is found when it is parsed.
+  try {
+    ParsedDecks({{"base.toml", kMinimalDeck}, {"broken.toml", "\n[store\n"}});
+    ADD_FAILURE() << "a broken base deck parsed";
+  } catch (const DeckError& e) {
+    EXPECT_THAT(std::string(e.what()), HasSubstr("broken.toml:2"));
+  }
+}
+
 // ---------------------------------------------------------------------------
 // Defaults and enumerations.
 

@@ -4,6 +4,7 @@
 // merge". A deck fills a RunConfig (config.hpp); every key, its unit and its
 // report symbol are listed in docs/deck-reference.md. The key schema lives in
 // one table in deck.cpp.
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -70,6 +71,24 @@ struct DeckText {
 /// LoadDecks for decks held in memory, merged in order: a sweep's base decks,
 /// read once, plus the small override deck of each case (sweep.hpp).
 Deck LoadDeckTexts(const std::vector<DeckText>& decks);
+
+/// Deck texts parsed once (TOML syntax only), to be merged again and again
+/// with small override decks: a sweep's base decks. Copies share the parsed
+/// documents, which are only read: one may serve several threads.
+class ParsedDecks {
+ public:
+  ParsedDecks() = default;
+  /// Throws DeckError for a TOML syntax error (file and line).
+  explicit ParsedDecks(const std::vector<DeckText>& decks);
+  struct Documents;  ///< the parsed TOML documents (deck.cpp)
+  const Documents* documents() const { return documents_.get(); }
+
+ private:
+  std::shared_ptr<const Documents> documents_;
+};
+
+/// LoadDeckTexts(base texts + {extra}), without parsing the base again.
+Deck LoadDeckTexts(const ParsedDecks& base, const DeckText& extra);
 
 /// The `storesep deck` printout, after the reports' constants tabulation: input
 /// files, the merged deck, and the staging and once-only calculations of

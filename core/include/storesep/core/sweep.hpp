@@ -62,6 +62,9 @@ struct SweepParameter {
   /// study is a relative uniform draw on [0.5, 1.5]).
   bool relative = false;
   double base_value = 0.0;      ///< the base decks' value (relative parameters)
+  /// The base decks' array at deck_key (element parameters): the elements a
+  /// case keeps.
+  std::vector<double> base_array;
   std::vector<double> values;   ///< grid values; empty for a distribution
   std::optional<Distribution> distribution;
   bool integer = false;  ///< grid of integers (written to the case deck as TOML integers)
@@ -106,6 +109,7 @@ struct Study {
   std::string text;  ///< the study file as read
   std::string name;
   std::vector<DeckText> base_decks;  ///< read once; each case merges its override after them
+  ParsedDecks parsed_base;           ///< base_decks parsed, once
   Deck base;                         ///< the base decks merged
   std::vector<SweepParameter> parameters;
   std::uint64_t seed = 0;
