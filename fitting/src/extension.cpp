@@ -74,6 +74,12 @@ double At(const core::TrajectoryRecord& record, const char* column, std::size_t 
   return record.column(column).at(row);
 }
 
+/// Whether the point was a rig's reading: in a record extended before, the
+/// extension's points are the model's (source "extension"), not the CTS's.
+bool ReadByRig(const core::TrajectoryRecord& record, std::size_t row) {
+  return record.sources.at(row) == "rig";
+}
+
 /// Feeds a run's points on to a sink that has already begun (the combined
 /// record), keeping the run's own Begin and Finish.
 class ContinuationSink final : public core::RecordSink {
@@ -227,9 +233,9 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
   std::array<std::vector<double>, 6> d;
   for (const std::size_t row : rows) {
     const core::AeroQuery q = QueryAtRecordedPoint(captive, row, mach);
+    const bool by_rig = readings_at_attitude_to_wind && ReadByRig(captive, row);
     const std::array<double, 6> m =
-        model.Evaluate(readings_at_attitude_to_wind ? AtAttitudeToWind(q) : q)
-            .coefficients.ToArray();
+        model.Evaluate(by_rig ? AtAttitudeToWind(q) : q).coefficients.ToArray();
     for (std::size_t c = 0; c < 6; ++c) d[c].push_back(At(captive, kMeasured[c], row) - m[c]);
   }
   HandOffBias out;
@@ -294,7 +300,8 @@ RefliedReadingsSource::RefliedReadingsSource(const core::TrajectoryRecord& recor
   at_rec_.reserve(t_.size());
   for (std::size_t row = 0; row < t_.size(); ++row) {
     const core::AeroQuery q = QueryAtRecordedPoint(record, row, mach);
-    at_rec_.push_back(model_.Evaluate(at_attitude_to_wind ? AtAttitudeToWind(q) : q).coefficients);
+    const bool by_rig = at_attitude_to_wind && ReadByRig(record, row);
+    at_rec_.push_back(model_.Evaluate(by_rig ? AtAttitudeToWind(q) : q).coefficients);
   }
 }
 
@@ -401,7 +408,7 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
                                       result.induced_attitude_corrected);
   }
   const core::AeroQuery handoff_query = QueryAtRecordedPoint(captive, last, mach);
-  if (result.induced_attitude_corrected) {
+  if (result.induced_attitude_corrected && ReadByRig(captive, last)) {
     result.induced_attitude_error = nominal.Evaluate(AtAttitudeToWind(handoff_query)).coefficients -
                                     nominal.Evaluate(handoff_query).coefficients;
   }

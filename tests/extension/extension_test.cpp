@@ -465,8 +465,25 @@ TEST_F(ExtensionTest, ACtsReadingsReflownWithTheFieldGiveTheFlightInTheField) {
   const ExtensionResult r = ExtendCaptive(captive, ModelOf(f), nullptr, options);
   EXPECT_TRUE(r.induced_attitude_corrected);
   EXPECT_LT(std::abs(r.bias.mean.CN), 1e-9);
+  EXPECT_GT(std::abs(r.induced_attitude_error.CN), 1e-6);
   options.correct_induced_attitude = false;
   EXPECT_FALSE(ExtendCaptive(captive, ModelOf(f), nullptr, options).induced_attitude_corrected);
+
+  // Extended again: the earlier extension's points are the model's, read
+  // at the store's own pose. The bias of the field against itself there is
+  // zero and no induced-attitude error is reported at the new hand-off.
+  options.correct_induced_attitude = true;
+  options.until_s = 0.6;
+  {
+    const auto writer = core::MakeHdf5RecordWriter(Path("extended.h5"));
+    ExtendCaptive(captive, ModelOf(f), writer.get(), options);
+  }
+  const core::TrajectoryRecord extended = core::ReadTrajectoryRecord(Path("extended.h5"));
+  options.until_s = 1.0;
+  const ExtensionResult twice = ExtendCaptive(extended, ModelOf(f), nullptr, options);
+  EXPECT_TRUE(twice.induced_attitude_corrected);
+  for (const double e : twice.induced_attitude_error.ToArray()) EXPECT_EQ(e, 0.0);
+  for (const double m : twice.bias.mean.ToArray()) EXPECT_LT(std::abs(m), 1e-9);
 }
 
 TEST_F(ExtensionTest, ARecordThatCannotBeExtendedIsRefused) {

@@ -72,9 +72,11 @@ core::AeroQuery AtAttitudeToWind(const core::AeroQuery& q);
 /// se). docs/extension.md, "Hand-off correction". Throws
 /// std::invalid_argument if the record has fewer than two measured points.
 /// `readings_at_attitude_to_wind`: the readings are a CTS's, taken with the
-/// model at the store's attitude to the wind (App. J); the model is then
-/// evaluated where they were taken (AtAttitudeToWind), so that the bias is
-/// the model's error and not the CTS's induced-attitude error.
+/// model at the store's attitude to the wind (App. J); at the points of
+/// source "rig" the model is then evaluated where they were taken
+/// (AtAttitudeToWind), so that the bias is the model's error and not the
+/// CTS's induced-attitude error (the points of an earlier extension stay at
+/// the recorded pose).
 HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double mach,
                                 const core::AeroSource& model, int points,
                                 const std::array<double, 6>& prior_sigma = {},
@@ -97,8 +99,8 @@ core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive);
 /// read to where the member is:
 ///   C(q) = C_rec(t) + sigma N(0, 1) + model(q) - model_rec(t),
 /// model_rec(t) the model at the recorded states (at the CTS's attitude to
-/// the wind, AtAttitudeToWind, for a CTS's readings), linear in t between
-/// the record's points. The member's coefficients follow its own state, and
+/// the wind, AtAttitudeToWind, for a CTS's readings: points of source "rig"
+/// when `at_attitude_to_wind`), linear in t between the record's points. The member's coefficients follow its own state, and
 /// a CTS's readings lose the induced-attitude error of Vol. I Section 3.6
 /// item 1 (docs/extension.md, "Uncertainty band"). With sigma = 0, a CTS's
 /// readings of a field re-flown with that field give the flight in it.
