@@ -27,6 +27,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 #include "storesep/core/record.hpp"
@@ -332,6 +333,20 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
 
     const CliResult check = Storesep("crosscheck " + ext);
     EXPECT_EQ(check.exit_code, 0) << check.output;
+
+    // --json reports the readings' induced-attitude error at the hand-off as
+    // the record's /handoff holds it (a CTS's record: not null).
+    const CliResult json = Storesep("extend " + cap + " --model " + Path("model.h5") +
+                                    " --ensemble 0 --until 1.0 --json -o " + Path("json.h5"));
+    ASSERT_EQ(json.exit_code, 0) << json.output;
+    std::smatch found;
+    ASSERT_TRUE(std::regex_search(json.output, found,
+                                  std::regex("\"induced_attitude\":\\{\"CN\":([-+0-9.eE]+),")))
+        << json.output;
+    const TrajectoryRecord jr = ReadTrajectoryRecord(Path("json.h5"));
+    EXPECT_EQ(std::stod(found[1].str()), jr.aux.at("handoff").column("induced_CN").front());
+    EXPECT_EQ(e.aux.at("handoff").column("induced_CN").front(),
+              jr.aux.at("handoff").column("induced_CN").front());
   }
   if (readout_error) return;
 
