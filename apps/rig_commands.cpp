@@ -144,13 +144,13 @@ int CaptiveCommand(const CaptiveArgs& args) {
     // The command line overrides the deck's [rig] choices, which override the
     // setup's; RunCaptive applies config.rig.
     if (!args.prediction.empty()) {
-      if (args.prediction != "fixed" && args.prediction != "adaptive") {
+      if (!rig::PredictionModeFromName(args.prediction)) {
         throw std::invalid_argument("--prediction must be fixed or adaptive");
       }
       deck.config.rig.prediction.mode = args.prediction;
     }
     if (!args.kinematics.empty()) {
-      if (args.kinematics != "exact" && args.kinematics != "report") {
+      if (!rig::KinematicsModeFromName(args.kinematics)) {
         throw std::invalid_argument("--kinematics must be exact or report");
       }
       deck.config.rig.kinematics = args.kinematics;

@@ -187,10 +187,8 @@ RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& de
   // The deck validated the values (core::ValidateRunConfig); unknown names
   // cannot reach here from a deck, but can from a RunConfig built in code.
   std::vector<std::string> problems;
-  if (deck.kinematics == "exact") {
-    loop.kinematics = KinematicsMode::kExact;
-  } else if (deck.kinematics == "report") {
-    loop.kinematics = KinematicsMode::kReport;
+  if (const auto mode = KinematicsModeFromName(deck.kinematics)) {
+    loop.kinematics = *mode;
   } else if (!deck.kinematics.empty()) {
     problems.push_back(
         fmt::format("rig.kinematics must be 'exact' or 'report' (got '{}')", deck.kinematics));
@@ -205,10 +203,8 @@ RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& de
   }
   const core::RigRunConfig::Prediction& dp = deck.prediction;
   PredictionConfig& p = loop.prediction;
-  if (dp.mode == "fixed") {
-    p.mode = PredictionMode::kFixed;
-  } else if (dp.mode == "adaptive") {
-    p.mode = PredictionMode::kAdaptive;
+  if (const auto mode = PredictionModeFromName(dp.mode)) {
+    p.mode = *mode;
   } else if (!dp.mode.empty()) {
     problems.push_back(
         fmt::format("rig.prediction.mode must be 'fixed' or 'adaptive' (got '{}')", dp.mode));

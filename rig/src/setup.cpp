@@ -24,6 +24,16 @@ const char* KinematicsModeName(KinematicsMode m) {
 const char* PredictionModeName(PredictionMode m) {
   return m == PredictionMode::kFixed ? "fixed" : "adaptive";
 }
+std::optional<KinematicsMode> KinematicsModeFromName(std::string_view name) {
+  for (const KinematicsMode m : {KinematicsMode::kExact, KinematicsMode::kReport})
+    if (name == KinematicsModeName(m)) return m;
+  return std::nullopt;
+}
+std::optional<PredictionMode> PredictionModeFromName(std::string_view name) {
+  for (const PredictionMode m : {PredictionMode::kFixed, PredictionMode::kAdaptive})
+    if (name == PredictionModeName(m)) return m;
+  return std::nullopt;
+}
 
 namespace {
 
@@ -355,10 +365,8 @@ void ReadSetup(const toml::table& root, const std::string& path, Problems* probl
     LoopConfig& l = s->loop;
     std::string kin = KinematicsModeName(l.kinematics);
     t.String("kinematics", &kin);
-    if (kin == "exact") {
-      l.kinematics = KinematicsMode::kExact;
-    } else if (kin == "report") {
-      l.kinematics = KinematicsMode::kReport;
+    if (const auto mode = KinematicsModeFromName(kin)) {
+      l.kinematics = *mode;
     } else {
       problems->Add(t.line(), t.Key("kinematics"),
                     fmt::format("'{}' is not \"exact\" or \"report\"", kin));
@@ -387,10 +395,8 @@ void ReadSetup(const toml::table& root, const std::string& path, Problems* probl
       PredictionConfig& pc = l.prediction;
       std::string mode = PredictionModeName(pc.mode);
       p.String("mode", &mode);
-      if (mode == "fixed") {
-        pc.mode = PredictionMode::kFixed;
-      } else if (mode == "adaptive") {
-        pc.mode = PredictionMode::kAdaptive;
+      if (const auto m = PredictionModeFromName(mode)) {
+        pc.mode = *m;
       } else {
         problems->Add(p.line(), p.Key("mode"),
                       fmt::format("'{}' is not \"fixed\" or \"adaptive\"", mode));

@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "storesep/rig/types.hpp"
@@ -294,5 +295,8 @@ std::vector<std::string> ValidateRigSetup(const RigSetup& setup);
 
 const char* KinematicsModeName(KinematicsMode m);  ///< "exact", "report"
 const char* PredictionModeName(PredictionMode m);  ///< "fixed", "adaptive"
+/// The mode a name stands for (the names above); nullopt for another name.
+std::optional<KinematicsMode> KinematicsModeFromName(std::string_view name);
+std::optional<PredictionMode> PredictionModeFromName(std::string_view name);
 
 }  // namespace storesep::rig
