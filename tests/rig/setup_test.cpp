@@ -70,6 +70,20 @@ TEST(Setup, MistakesNameFileLineAndKey) {
   } catch (const SetupError& e) {
     EXPECT_THAT(e.what(), HasSubstr("store_reference: required table is missing"));
   }
+  // Mode names: the known ones read, another is named with its key.
+  std::string t3 = Sample();
+  t3.replace(t3.find("kinematics = \"exact\""), 20, "kinematics = \"report\"");
+  t3.replace(t3.find("mode = \"fixed\""), 14, "mode = \"adaptive\"");
+  const RigSetup modes = LoadRigSetup(Write("modes.toml", t3));
+  EXPECT_EQ(modes.loop.kinematics, KinematicsMode::kReport);
+  EXPECT_EQ(modes.loop.prediction.mode, PredictionMode::kAdaptive);
+  t3.replace(t3.find("kinematics = \"report\""), 21, "kinematics = \"exakt\"");
+  try {
+    LoadRigSetup(Write("bad3.toml", t3));
+    ADD_FAILURE();
+  } catch (const SetupError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("loop.kinematics: 'exakt' is not \"exact\" or \"report\""));
+  }
   EXPECT_THROW(LoadRigSetup("/no/such/file.toml"), SetupError);
   try {
     LoadRigSetup(Write("syntax.toml", "title = \n"));
