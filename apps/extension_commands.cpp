@@ -75,7 +75,8 @@ std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& 
       Number(band.t_s.empty() ? std::nan("") : band.t_s.back()), spread);
 }
 
-std::string ExtensionText(const fitting::ExtensionResult& r, const std::string& output) {
+std::string ExtensionText(const fitting::ExtensionResult& r, const ExtendArgs& args) {
+  const std::string& output = args.output_h5;
   std::string text = fmt::format(
       "captive segment: {} points to t = {:.4f} s: {}\n"
       "extension: {} points: {}\n",
@@ -116,6 +117,11 @@ std::string ExtensionText(const fitting::ExtensionResult& r, const std::string& 
     text += fmt::format("  the model extrapolates beyond its grid from t = {:.4f} s (points "
                         "flagged `extrapolated`)\n",
                         r.first_extrapolated_t_s);
+  }
+  if (!r.band.t_s.empty() && r.induced_attitude_corrected && args.attitude_sigma_deg == 0.0 &&
+      args.position_sigma_ft == 0.0) {
+    text += "  the band holds no readout error of the rig (--attitude-sigma, --position-sigma: "
+            "docs/extension.md)\n";
   }
   if (!r.band.t_s.empty()) {
     text += fmt::format("  95 % band at t = {:.4f} s ({} members):", r.band.t_s.back(),
@@ -209,7 +215,7 @@ int ExtendCommand(const ExtendArgs& args) {
     return BadInput(fmt::format("{}: the stored deck: {}", args.captive, e.what()));
   }
   std::fputs((args.json ? ExtensionJson(result, args.output_h5)
-                        : ExtensionText(result, args.output_h5))
+                        : ExtensionText(result, args))
                  .c_str(),
              stdout);
   return core::IsNormalTermination(result.termination.kind) ? kExitOk : kExitAbnormal;
