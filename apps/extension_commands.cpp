@@ -5,6 +5,7 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -168,6 +169,14 @@ int ExtendCommand(const ExtendArgs& args) {
         for (std::size_t c = 0; c < 6; ++c) {
           model.free_stream_error[c] =
               smoothed ? table->smoothing().value_sigma[c] : file.fit.stats[c].noise_sigma;
+        }
+        // The band's split of the total into free stream and interference:
+        // tables rebuilt from the free-air readings with their scatter.
+        if (args.ensemble > 0 && smoothed && !args.no_free_stream_samples) {
+          model.free_stream_samples = fitting::MakeFreeStreamSamples(
+              file.free_air, *table, file.free_stream_options, table->smoothing().noise_sigma,
+              args.seed,
+              std::min(args.ensemble, 100));
         }
         if (args.ensemble > 0) {
           for (fitting::ExpansionInterference& m :

@@ -28,6 +28,8 @@ struct ExtendArgs {
   double position_sigma_ft = 0.0;  ///< band: the rig's position readout error, ft full scale
   bool no_bias = false;
   bool no_captive_refly = false;  ///< members start from the recorded hand-off state
+  /// Members keep the model file's free-stream table (no resampled split).
+  bool no_free_stream_samples = false;
   /// The rig readings are not moved from the CTS's attitude to the wind.
   bool no_induced_attitude = false;
   bool free_stream_only = false;  ///< fly the model file's free stream alone (comparison)

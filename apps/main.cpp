@@ -128,6 +128,9 @@ int main(int argc, char** argv) {
                        "recorded hand-off state (default: re-flies the captive segment with the readings' scatter)");
   extend_cmd->add_flag("--no-induced-attitude", extend.no_induced_attitude, "take the rig readings as if at the "
                        "store's attitude relative to the aircraft (default: at its attitude to the wind, App. J)");
+  extend_cmd->add_flag("--no-free-stream-samples", extend.no_free_stream_samples, "band: every member keeps the "
+                       "model file's free-stream table (default: tables rebuilt from the free-air readings with "
+                       "their scatter)");
   extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
   extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");
   extend_cmd->add_option("--threads", extend.threads, "threads for the ensemble (0: all cores)")->capture_default_str()

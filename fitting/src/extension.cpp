@@ -66,6 +66,40 @@ class ReadoutOffsetSource final : public core::AeroSource {
   core::Vec3 dp_P_ft_;
 };
 
+/// `base` with the member's split of the total into free stream and
+/// interference (ExtensionModel::free_stream_samples):
+///   C(q) = base(q) + d(alpha, beta) - d(alpha_g, beta_g),  d = sample - nominal,
+/// alpha_g, beta_g the angles of the body X axis against the flight axes
+/// (the wind a grid or a CTS sets the model in).
+class FreeStreamSplitSource final : public core::AeroSource {
+ public:
+  /// `base`, `nominal` and `sample` must outlive this source.
+  FreeStreamSplitSource(const core::AeroSource& base, const flowfield::FreeStreamModel& nominal,
+                        const flowfield::FreeStreamModel& sample)
+      : base_(base), nominal_(nominal), sample_(sample) {}
+  core::AeroSample Evaluate(const core::AeroQuery& query) const override {
+    core::AeroSample s = base_.Evaluate(query);
+    const core::Vec3 x_B = query.R_BF * core::Vec3::UnitX();  // flight X in body axes
+    const double alpha_g = std::atan2(x_B.z(), x_B.x());
+    const double beta_g = std::asin(std::clamp(x_B.y(), -1.0, 1.0));
+    const double mach = query.mach;
+    s.coefficients = s.coefficients + Delta(query.alpha_rad, query.beta_rad, mach) -
+                     Delta(alpha_g, beta_g, mach);
+    return s;
+  }
+  std::string Label() const override { return base_.Label(); }
+  std::string Describe() const override { return base_.Describe() + ", free stream resampled"; }
+
+ private:
+  core::Coefficients Delta(double alpha, double beta, double mach) const {
+    return sample_.Evaluate(alpha, beta, mach).coefficients -
+           nominal_.Evaluate(alpha, beta, mach).coefficients;
+  }
+  const core::AeroSource& base_;
+  const flowfield::FreeStreamModel& nominal_;
+  const flowfield::FreeStreamModel& sample_;
+};
+
 /// The measured coefficients' columns of a record, CN .. Cn order.
 constexpr std::array<const char*, 6> kMeasured = {"CN_x", "CY_x", "CA_x",
                                                   "Cl_x", "Cm_x", "Cn_x"};
@@ -572,7 +606,15 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
         if (options.position_sigma_ft > 0.0) {
           for (int k = 0; k < 3; ++k) dp[k] = options.position_sigma_ft * noise.Next();
         }
-        const core::AeroSource& base = sample ? *sample : nominal;
+        const core::AeroSource& interference_sample = sample ? *sample : nominal;
+        std::unique_ptr<FreeStreamSplitSource> split;
+        if (!model.free_stream_samples.empty() && model.free_stream) {
+          split = std::make_unique<FreeStreamSplitSource>(
+              interference_sample, *model.free_stream,
+              *model.free_stream_samples[static_cast<std::size_t>(i) %
+                                         model.free_stream_samples.size()]);
+        }
+        const core::AeroSource& base = split ? *split : interference_sample;
         const ReadoutOffsetSource offset(base, base, dalpha, dbeta, dp);
         const core::OffsetAeroSource erring(offset, core::Coefficients::FromArray(model_error));
         const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
@@ -653,6 +695,28 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     sink->Finish(combined, forward.snapshot_);
   }
   return result;
+}
+
+std::vector<std::shared_ptr<const flowfield::FreeStreamModel>> MakeFreeStreamSamples(
+    const flowfield::GridSet& free_air, const flowfield::FreeStreamModel& table,
+    const flowfield::FreeStreamTableOptions& options, const std::array<double, 6>& noise_sigma,
+    std::uint64_t seed, int count) {
+  std::vector<std::shared_ptr<const flowfield::FreeStreamModel>> out;
+  for (int k = 0; k < count; ++k) {
+    flowfield::GridSet set = free_air;
+    flowfield::GaussianNoise noise(MemberSeed(seed ^ 0xF5EE57AB1Eull, k));
+    for (flowfield::GridPoint& p : set.points) {
+      std::array<double, 6> c =
+          table
+              .Evaluate(core::DegToRad(p.alpha_deg), core::DegToRad(p.beta_deg), p.mach)
+              .coefficients.ToArray();
+      for (std::size_t j = 0; j < 6; ++j) c[j] += noise_sigma[j] * noise.Next();
+      p.coefficients = core::Coefficients::FromArray(c);
+    }
+    out.push_back(std::make_shared<flowfield::FreeStreamTable>(
+        flowfield::FreeStreamTable::FromFreeAir(set, options, "free-air sample")));
+  }
+  return out;
 }
 
 ExtensionAccuracy CompareWithReference(const core::TrajectoryRecord& extended,

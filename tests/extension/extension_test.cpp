@@ -18,6 +18,7 @@
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/simulation.hpp"
+#include "storesep/core/units.hpp"
 #include "storesep/flowfield/analytic.hpp"
 #include "storesep/flowfield/flow_field_source.hpp"
 #include "storesep/flowfield/synthetic.hpp"
@@ -484,6 +485,67 @@ TEST_F(ExtensionTest, ACtsReadingsReflownWithTheFieldGiveTheFlightInTheField) {
   EXPECT_TRUE(twice.induced_attitude_corrected);
   for (const double e : twice.induced_attitude_error.ToArray()) EXPECT_EQ(e, 0.0);
   for (const double m : twice.bias.mean.ToArray()) EXPECT_LT(std::abs(m), 1e-9);
+}
+
+// MakeFreeStreamSamples against an independent Monte Carlo: smoothed tables
+// from 30 free-air sets of the same truth with their own scatter, about the
+// truth, against 30 samples rebuilt from one set, about that set's table,
+// in value and in slope (C_m_alpha, what the induced-attitude correction
+// feels). Measured: the samples spread 0.48 (CN), 0.59 (Cm) and 0.66
+// (C_m_alpha) times as much. The bootstrap data are the smoothed table plus
+// noise, smoother than the truth plus noise, and the smoothing's degree and
+// ridge choice follows them: the band's free-stream term is a lower bound.
+// Asserted: between 0.35 and 1.25 times (each spread from 30 draws is good
+// to about 13 %); samples without the noise, or with three times it, fail.
+TEST(FreeStreamSamples, SpreadAsTheTableSpreadsAboutTheTruth) {
+  const flowfield::FinnedStoreFreeStream truth;
+  std::vector<double> alpha, beta;
+  for (double a = -12.0; a <= 20.0; a += 4.0) alpha.push_back(a);
+  for (double b = -8.0; b <= 8.0; b += 4.0) beta.push_back(b);
+  const auto pairs = flowfield::AlphaBetaProduct(alpha, beta);
+  flowfield::FreeStreamTableOptions options;
+  options.smoothing = true;
+  const double a0 = core::DegToRad(2.0), b0 = core::DegToRad(2.0), h = 1e-5;
+  // CN and Cm at (a0, b0), and C_m_alpha there (central difference).
+  auto probe = [&](const flowfield::FreeStreamModel& m) {
+    const auto c = m.Evaluate(a0, b0, 0.95).coefficients;
+    const double cma = (m.Evaluate(a0 + h, b0, 0.95).coefficients.Cm -
+                        m.Evaluate(a0 - h, b0, 0.95).coefficients.Cm) /
+                       (2 * h);
+    return std::array<double, 3>{c.CN, c.Cm, cma};
+  };
+  auto spread = [](const std::vector<std::array<double, 3>>& v,
+                   const std::array<double, 3>& centre) {
+    std::array<double, 3> sd{};
+    for (const auto& x : v)
+      for (std::size_t k = 0; k < 3; ++k) sd[k] += (x[k] - centre[k]) * (x[k] - centre[k]);
+    for (double& d : sd) d = std::sqrt(d / static_cast<double>(v.size()));
+    return sd;
+  };
+  constexpr int kDraws = 30;
+  std::vector<std::array<double, 3>> independent;
+  for (int seed = 0; seed < kDraws; ++seed) {
+    const flowfield::GridSet set = flowfield::SampleFreeAir(
+        truth, flowfield::FlowConditions{}, pairs, {0.95}, flowfield::ScatterSigma{},
+        200 + seed, "free air");
+    independent.push_back(probe(flowfield::FreeStreamTable::FromFreeAir(set, options)));
+  }
+  const flowfield::GridSet one = flowfield::SampleFreeAir(
+      truth, flowfield::FlowConditions{}, pairs, {0.95}, flowfield::ScatterSigma{}, 7, "free air");
+  const flowfield::FreeStreamTable table = flowfield::FreeStreamTable::FromFreeAir(one, options);
+  std::vector<std::array<double, 3>> boot;
+  for (const auto& m :
+       MakeFreeStreamSamples(one, table, options, table.smoothing().noise_sigma, 1, kDraws))
+    boot.push_back(probe(*m));
+  const std::array<double, 3> sd_mc = spread(independent, probe(truth));
+  const std::array<double, 3> sd_boot = spread(boot, probe(table));
+  const char* names[] = {"CN", "Cm", "C_m_alpha"};
+  for (std::size_t k = 0; k < 3; ++k) {
+    std::printf("    %s: spread about the truth %.3g, of the samples about the table %.3g\n",
+                names[k], sd_mc[k], sd_boot[k]);
+    EXPECT_GT(sd_boot[k], 0.35 * sd_mc[k]) << names[k];
+    EXPECT_LT(sd_boot[k], 1.25 * sd_mc[k]) << names[k];
+  }
 }
 
 TEST_F(ExtensionTest, ARecordThatCannotBeExtendedIsRefused) {

@@ -26,6 +26,7 @@
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/free_stream.hpp"
+#include "storesep/flowfield/grid_set.hpp"
 #include "storesep/flowfield/interference.hpp"
 
 namespace storesep::fitting {
@@ -247,7 +248,29 @@ struct ExtensionModel {
   /// a free-stream table interpolates scattered free-air readings): each
   /// member adds one draw of it, constant along its path.
   std::array<double, 6> free_stream_error{};
+  /// Free-stream tables rebuilt from the free-air readings plus a new draw of
+  /// their scatter (MakeFreeStreamSamples; empty: none). Member i takes
+  /// sample i (cycled) for the split of the total into free stream and
+  /// interference, which the grid does not fix: the grid measured
+  /// FS(alpha_g) + I at each pose, alpha_g the pose's geometric angle of
+  /// attack (body X against the flight axes), so the member flies
+  ///   C = model(q) + d(alpha, beta) - d(alpha_g, beta_g),  d = FS_i - FS,
+  /// the same total wherever the store is at its geometric angles (in the
+  /// grid, and a CTS's readings), another where the cg velocity's induced
+  /// angles tilt the wind (the flight, and the induced-attitude correction).
+  std::vector<std::shared_ptr<const flowfield::FreeStreamModel>> free_stream_samples;
 };
+
+/// `count` free-stream tables read with `options` from the points of
+/// `free_air` whose coefficients are `table`'s there plus N(0, noise_sigma_c)
+/// (the free-air data's scatter, FreeStreamSmoothing::noise_sigma): a
+/// parametric bootstrap of the table, whose samples spread about it as it
+/// spreads about the truth (the same noise, so the smoothing chooses as it
+/// did). Seeded by (seed, sample).
+std::vector<std::shared_ptr<const flowfield::FreeStreamModel>> MakeFreeStreamSamples(
+    const flowfield::GridSet& free_air, const flowfield::FreeStreamModel& table,
+    const flowfield::FreeStreamTableOptions& options, const std::array<double, 6>& noise_sigma,
+    std::uint64_t seed, int count);
 
 /// An extended record against a reference trajectory (e.g. the true field's).
 struct ExtensionAccuracy {
