@@ -4,6 +4,7 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <cassert>
 #include <atomic>
 #include <cmath>
 #include <mutex>
@@ -153,9 +154,12 @@ class SeriesSink final : public core::RecordSink {
   core::StateSnapshot snapshot;
 };
 
-/// Linear interpolation of (t, y) at time s (held at the ends; t ascending).
-double Interpolate(const std::vector<double>& t, const std::vector<double>& y, double s) {
-  if (t.empty()) return std::numeric_limits<double>::quiet_NaN();
+/// Linear interpolation of (t, y) at time s (held at the ends; t ascending,
+/// not empty): numbers, or anything with + and a scalar product
+/// (core::Coefficients).
+template <typename V>
+V Interpolate(const std::vector<double>& t, const std::vector<V>& y, double s) {
+  assert(!t.empty() && t.size() == y.size());
   if (s <= t.front()) return y.front();
   if (s >= t.back()) return y.back();
   const auto it = std::upper_bound(t.begin(), t.end(), s);
@@ -347,19 +351,8 @@ core::AeroSample RefliedReadingsSource::Evaluate(const core::AeroQuery& query) c
   std::array<double, 6> c = s.coefficients.ToArray();
   for (std::size_t k = 0; k < 6; ++k) c[k] += sigma_[k] * noise.Next();
   // model_rec(t), linear between the record's points (held at the ends).
-  const auto it = std::upper_bound(t_.begin(), t_.end(), query.t_s);
-  core::Coefficients at_rec;
-  if (it == t_.begin()) {
-    at_rec = at_rec_.front();
-  } else if (it == t_.end()) {
-    at_rec = at_rec_.back();
-  } else {
-    const std::size_t j = static_cast<std::size_t>(it - t_.begin());
-    const double f = (query.t_s - t_[j - 1]) / (t_[j] - t_[j - 1]);
-    at_rec = (1.0 - f) * at_rec_[j - 1] + f * at_rec_[j];
-  }
-  s.coefficients =
-      core::Coefficients::FromArray(c) + model_.Evaluate(query).coefficients - at_rec;
+  s.coefficients = core::Coefficients::FromArray(c) + model_.Evaluate(query).coefficients -
+                   Interpolate(t_, at_rec_, query.t_s);
   return s;
 }
 
