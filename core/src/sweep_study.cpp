@@ -639,7 +639,8 @@ class StudyReader {
         std::vector<double> inputs = case0;
         inputs[j] = v;
         try {
-          (void)LoadDeckTexts(CaseDecks(inputs));
+          (void)LoadDeckTexts(study_.parsed_base, {study_.file + " [case overrides]",
+                                                   CaseOverrideToml(study_, inputs)});
         } catch (const DeckError& e) {
           std::string text;
           for (const DeckProblem& dp : e.problems()) {
@@ -659,12 +660,6 @@ class StudyReader {
     hash(study_.text);
     for (const DeckText& d : study_.base_decks) hash(d.text);
     study_.fingerprint = h;
-  }
-
-  std::vector<DeckText> CaseDecks(const std::vector<double>& inputs) const {
-    std::vector<DeckText> decks = study_.base_decks;
-    decks.push_back({study_.file + " [case overrides]", CaseOverrideToml(study_, inputs)});
-    return decks;
   }
 
   Study study_;
