@@ -171,12 +171,13 @@ int ExtendCommand(const ExtendArgs& args) {
               smoothed ? table->smoothing().value_sigma[c] : file.fit.stats[c].noise_sigma;
         }
         // The band's split of the total into free stream and interference:
-        // tables rebuilt from the free-air readings with their scatter.
+        // tables rebuilt from the free-air readings with their scatter. Each
+        // is a smoothing fit, so at most 100 (members cycle through them).
         if (args.ensemble > 0 && smoothed && !args.no_free_stream_samples) {
+          constexpr int kMaxFreeStreamSamples = 100;
           model.free_stream_samples = fitting::MakeFreeStreamSamples(
               file.free_air, *table, file.free_stream_options, table->smoothing().noise_sigma,
-              args.seed,
-              std::min(args.ensemble, 100));
+              args.seed, std::min(args.ensemble, kMaxFreeStreamSamples));
         }
         if (args.ensemble > 0) {
           for (fitting::ExpansionInterference& m :
