@@ -1,5 +1,6 @@
 #include "fit_commands.hpp"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -17,6 +18,74 @@
 namespace storesep::apps {
 
 namespace {
+
+constexpr std::array<const char*, 6> kAxes = {"x_ft", "y_ft", "z_ft",
+                                              "dpsi_deg", "dtheta_deg", "dphi_deg"};
+
+const char* GrowthSourceName(fitting::GrowthSource g) {
+  switch (g) {
+    case fitting::GrowthSource::kHeldOutBlocks: return "held-out blocks";
+    case fitting::GrowthSource::kRotationBound: return "rotation bound (axis not swept)";
+    case fitting::GrowthSource::kPositionAxes: return "swept position axes (axis not swept)";
+    case fitting::GrowthSource::kNone: return "none";
+  }
+  return "none";
+}
+
+/// `model_form`: the error model (docs/fitting.md, "Model-form error"), null
+/// without one.
+void AppendModelFormJson(std::string& s, const fitting::FitResult& r) {
+  const fitting::ModelFormError& m = r.model_form;
+  if (m.empty()) {
+    s += "null";
+    return;
+  }
+  auto per_axis = [&](const std::array<double, 6>& v) {
+    s += "{";
+    for (int d = 0; d < 6; ++d) {
+      s += fmt::format("{}\"{}\":", d ? "," : "", kAxes[d]);
+      core::AppendJsonNumber(s, v[d]);
+    }
+    s += "}";
+  };
+  s += "{\"inside\":{";
+  for (int c = 0; c < 6; ++c) {
+    s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
+    core::AppendJsonNumber(s, m.inside[c]);
+  }
+  for (const auto& [name, table] : {std::pair{"growth", &m.growth}, std::pair{"cap", &m.cap}}) {
+    s += fmt::format("}},\"{}\":{{", name);
+    for (int c = 0; c < 6; ++c) {
+      s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
+      per_axis((*table)[c]);
+    }
+  }
+  s += "},\"source\":{";
+  for (int d = 0; d < 6; ++d) {
+    s += fmt::format("{}\"{}\":", d ? "," : "", kAxes[d]);
+    core::AppendJsonString(s, GrowthSourceName(m.source[d]));
+  }
+  s += "},\"resolution\":";
+  per_axis(m.resolution);
+  s += ",\"correlation_length\":";
+  per_axis(m.correlation_length);
+  s += fmt::format(",\"support_points\":{},\"held_out\":[", m.support.size());
+  for (std::size_t k = 0; k < r.held_out.size(); ++k) {
+    const fitting::HeldOutBlock& b = r.held_out[k];
+    s += fmt::format("{}{{\"axis\":\"{}\",\"side\":\"{}\",\"stations\":{},\"points\":{},"
+                     "\"mean_distance\":",
+                     k ? "," : "", kAxes[b.axis], b.side < 0 ? "low" : "high", b.stations,
+                     b.points);
+    core::AppendJsonNumber(s, b.mean_distance);
+    s += ",\"rms\":{";
+    for (int c = 0; c < 6; ++c) {
+      s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
+      core::AppendJsonNumber(s, b.rms[c]);
+    }
+    s += "}}";
+  }
+  s += "]}";
+}
 
 std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {
   std::string s = "{\"model\":";
@@ -56,6 +125,10 @@ std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, cons
     core::AppendJsonNumber(s, st.cv_rms);  // null without cross-validation
     s += ",\"noise_sigma\":";
     core::AppendJsonNumber(s, st.noise_sigma);
+    s += ",\"model_error\":";
+    core::AppendJsonNumber(s, st.model_error);
+    s += fmt::format(",\"misfit_kept\":{},\"misfit_max\":", st.misfit_kept);
+    core::AppendJsonNumber(s, st.misfit_max);
     s += ",\"outliers\":[";
     bool first = true;
     for (const auto& out : r.outliers) {
@@ -69,7 +142,9 @@ std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, cons
     }
     s += "]}";
   }
-  s += "}}\n";
+  s += "},\"model_form\":";
+  AppendModelFormJson(s, r);
+  s += "}\n";
   return s;
 }
 
@@ -83,11 +158,36 @@ std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, cons
     s += fmt::format("  basis selection: {} candidates in {:.1f} s ({}), score {:.3f}: {}\n",
                      r.selection.candidates, r.selection.seconds, r.selection.termination,
                      r.selection.score, r.selection.chosen);
-  s += "  coefficient   rms residual   cv rms     noise sigma   outliers\n";
+  s += "  coefficient   rms residual   cv rms     noise sigma   model error   outliers   "
+       "misfit kept\n";
   for (int c = 0; c < 6; ++c) {
     const auto& st = r.stats[c];
-    s += fmt::format("  {:<11} {:>12.5f} {:>10.5f} {:>13.5f} {:>10}\n", core::kCoefficientNames[c],
-                     st.rms_residual, st.cv_rms, st.noise_sigma, st.outliers);
+    s += fmt::format("  {:<11} {:>12.5f} {:>10.5f} {:>13.5f} {:>13.5f} {:>10} {:>13}\n",
+                     core::kCoefficientNames[c], st.rms_residual, st.cv_rms, st.noise_sigma,
+                     st.model_error, st.outliers, st.misfit_kept);
+  }
+  s += fmt::format("  outliers: beyond {:g} sigma of the noise and of the local model-form misfit "
+                   "their neighbours share; \"misfit kept\": beyond {:g} sigma of the noise "
+                   "alone, kept as the model family's misfit\n",
+                   o.outlier_threshold_sigma, o.outlier_threshold_sigma);
+  if (!r.model_form.empty()) {
+    const fitting::ModelFormError& m = r.model_form;
+    s += "  model-form error growth away from the data (per ft or deg; source):\n";
+    s += "  coefficient";
+    for (const char* ax : kAxes) s += fmt::format(" {:>11}", ax);
+    s += "\n";
+    for (int c = 0; c < 6; ++c) {
+      s += fmt::format("  {:<11}", core::kCoefficientNames[c]);
+      for (int d = 0; d < 6; ++d) s += fmt::format(" {:>11.5f}", m.growth[c][d]);
+      s += "\n";
+    }
+    s += "  source:    ";
+    for (int d = 0; d < 6; ++d)
+      s += fmt::format(" {:>11}", m.source[d] == fitting::GrowthSource::kHeldOutBlocks ? "held out"
+                                  : m.source[d] == fitting::GrowthSource::kRotationBound ? "rotation"
+                                  : m.source[d] == fitting::GrowthSource::kPositionAxes ? "position"
+                                                                                       : "none");
+    s += "\n";
   }
   for (const auto& out : r.outliers)
     s += fmt::format("  outlier: row {} {} residual {:+.5f} ({:+.1f} sigma)\n", out.row,

@@ -18,6 +18,7 @@
 #include "storesep/core/units.hpp"
 #include "storesep/fitting/internal/costs.hpp"
 #include "storesep/fitting/internal/ridge_cv.hpp"
+#include "storesep/fitting/model_form_error.hpp"
 #include "storesep/flowfield/interference.hpp"
 
 namespace storesep::fitting {
@@ -142,8 +143,77 @@ struct SingleFit {
   Eigen::MatrixXd covariance;  ///< empty unless asked for
   double scale = 1.0;          ///< the noise scale s the residuals were divided by
   double sigma = 0.0;          ///< noise estimate from inliers
+  /// Per grid row (all rows; 0 where not fitted or without neighbours): the
+  /// local model-form misfit m_r its neighbours' residuals show
+  /// (LocalMisfit).
+  std::vector<double> misfit;
   std::string report;
 };
+
+double Median(std::vector<double> v);
+
+/// The nearest grid neighbours of every row, in station units (each axis
+/// divided by its station spacing; an unswept axis does not count): the
+/// 2 per swept axis a product grid's cell has, at least 2.
+using Neighbours = std::vector<std::vector<int>>;
+Neighbours NearestNeighbours(const std::vector<flowfield::StorePose>& poses,
+                             const std::array<std::vector<double>, 6>& stations) {
+  const int n = static_cast<int>(poses.size());
+  std::array<double, 6> scale{};
+  int swept = 0;
+  for (int d = 0; d < 6; ++d) {
+    const std::vector<double>& s = stations[d];
+    scale[d] = 0.0;
+    if (s.size() >= 2) {
+      scale[d] = 1.0 / ((s.back() - s.front()) / static_cast<double>(s.size() - 1));
+      ++swept;
+    }
+  }
+  const int k = std::clamp(2 * swept, 2, std::max(2, n - 1));
+  std::vector<PoseVector> v(n);
+  for (int i = 0; i < n; ++i) {
+    v[i] = PoseVectorOf(poses[i]);
+    for (int d = 0; d < 6; ++d) v[i][d] *= scale[d];
+  }
+  Neighbours out(n);
+  std::vector<std::pair<double, int>> dist(n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      double d2 = 0.0;
+      for (int d = 0; d < 6; ++d) d2 += (v[i][d] - v[j][d]) * (v[i][d] - v[j][d]);
+      dist[j] = {j == i ? std::numeric_limits<double>::infinity() : d2, j};
+    }
+    const int m = std::min(k, n - 1);
+    if (m <= 0) continue;
+    std::partial_sort(dist.begin(), dist.begin() + m, dist.end());
+    for (int t = 0; t < m; ++t) out[i].push_back(dist[t].second);
+  }
+  return out;
+}
+
+/// Local model-form misfit at each fitted row: what its neighbours'
+/// residuals hold beyond the noise, m_r^2 = max(0, (median |e_j| / 0.6745)^2
+/// - s^2) (0.6745 s is the median |e| of N(0, s^2) noise). A point the model
+/// family cannot follow has neighbours that share the misfit; a wild point
+/// has neighbours that do not (docs/fitting.md, "Outliers").
+std::vector<double> LocalMisfit(const RowMatrix& F, const Eigen::VectorXd& y,
+                                const Eigen::VectorXd& a, const std::vector<int>& rows,
+                                const Neighbours* neighbours, double s) {
+  std::vector<double> m(F.rows(), 0.0);
+  if (neighbours == nullptr) return m;
+  std::vector<double> e(F.rows(), std::numeric_limits<double>::quiet_NaN());
+  for (int r : rows) e[r] = y[r] - F.row(r).dot(a);
+  std::vector<double> absn;
+  for (int r : rows) {
+    absn.clear();
+    for (int j : (*neighbours)[r])
+      if (!std::isnan(e[j])) absn.push_back(std::abs(e[j]));
+    if (absn.empty()) continue;
+    const double spread = Median(absn) / 0.6745;
+    m[r] = std::sqrt(std::max(0.0, spread * spread - s * s));
+  }
+  return m;
+}
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -155,9 +225,11 @@ double Median(std::vector<double> v) {
 // Fits one coefficient on `rows` of (F, y).
 // A warm start (`start`) is a cross-validation fold: its rows come without
 // the full fit's outliers, so the hard-rejection pass is skipped.
+// `neighbours` (optional): rows beyond the threshold are rejected only if
+// they also stand out from their neighbours' misfit (LocalMisfit).
 SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector<int>& rows,
                  const Eigen::VectorXd& weights, const FitOptions& o, bool covariance,
-                 const SingleFit* start = nullptr) {
+                 const SingleFit* start = nullptr, const Neighbours* neighbours = nullptr) {
   const int p = static_cast<int>(F.cols());
   const int n = static_cast<int>(rows.size());
   if (n <= p)
@@ -226,12 +298,16 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   // outliers is removed).
   ceres::Problem* last = &problem;
   std::unique_ptr<ceres::Problem> again;
+  auto limit = [&](int r) {
+    return o.outlier_threshold_sigma * std::hypot(out.scale, out.misfit[r]);
+  };
+  out.misfit.assign(F.rows(), 0.0);
   if (o.loss != Loss::kLeastSquares && start == nullptr) {
+    out.misfit = LocalMisfit(F, y, out.a, rows, neighbours, out.scale);
     std::vector<int> kept;
     kept.reserve(n);
     for (int r : rows)
-      if (std::abs(y[r] - F.row(r).dot(out.a)) < o.outlier_threshold_sigma * out.scale)
-        kept.push_back(r);
+      if (std::abs(y[r] - F.row(r).dot(out.a)) < limit(r)) kept.push_back(r);
     if (kept.size() < rows.size() && static_cast<int>(kept.size()) > p) {
       again = std::make_unique<ceres::Problem>(po);
       last = again.get();
@@ -729,6 +805,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     }
   }
   const Eigen::VectorXd w = basis.SmoothnessWeights();
+  const Neighbours neighbours = NearestNeighbours(poses, stations);
   std::vector<int> all(n);
   std::iota(all.begin(), all.end(), 0);
 
@@ -751,7 +828,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   for (int c = 0; c < 6; ++c) {
     report(c, core::kCoefficientNames[c]);
     const Eigen::VectorXd y = Y.col(c);
-    SingleFit f = FitOne(F, y, all, w, fo, options.compute_covariance);
+    SingleFit f = FitOne(F, y, all, w, fo, options.compute_covariance, nullptr, &neighbours);
     params[c] = f.a;
     full[c].a = f.a;
     full[c].scale = f.scale;
@@ -763,10 +840,18 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     int in = 0;
     for (int i = 0; i < n; ++i) {
       const double e = y[i] - F.row(i).dot(f.a);
-      if (std::abs(e) > options.outlier_threshold_sigma * f.sigma) {
+      // An outlier stands out from the noise and from its neighbours'
+      // model-form misfit; beyond the noise alone but shared by its
+      // neighbours it is the model family's misfit, and kept.
+      const double beyond_noise = options.outlier_threshold_sigma * f.sigma;
+      if (std::abs(e) > options.outlier_threshold_sigma * std::hypot(f.sigma, f.misfit[i])) {
         outlier[c][i] = 1;
         result.outliers.push_back({static_cast<std::size_t>(i + 1), c, e, e / f.sigma});
       } else {
+        if (std::abs(e) > beyond_noise) {
+          ++st.misfit_kept;
+          st.misfit_max = std::max(st.misfit_max, f.misfit[i]);
+        }
         ss += e * e;
         ++in;
       }
@@ -854,6 +939,21 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
       if (pure) st.model_error = std::max(st.model_error, std::sqrt(lof.bias_variance[c]));
       model_error[c] = st.model_error;
     }
+    // The model-form error away from the data: blocks of stations held out.
+    ModelFormInputs mf;
+    mf.features = &F;
+    mf.ridge = (fo.regularisation * w.array().square()).matrix();
+    mf.values = &Y;
+    for (const auto& pose : poses) mf.poses.push_back(PoseVectorOf(pose));
+    mf.outlier = outlier;
+    mf.stations = stations;
+    mf.z_reference_ft = basis.z_origin_ft;
+    for (int c = 0; c < 6; ++c) {
+      const double s0 = lof.pure_noise_variance[c];
+      mf.noise_variance[c] = std::isfinite(s0) ? s0 : std::pow(result.stats[c].noise_sigma, 2);
+      mf.inside[c] = model_error[c];
+    }
+    result.model_form = EstimateModelFormError(mf, &result.held_out);
   }
   result.model = std::make_shared<ExpansionInterference>(basis, std::move(params), std::move(covs),
                                                          box, set.metadata.mach, model_error);

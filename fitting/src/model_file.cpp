@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -178,6 +180,85 @@ flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
   return set;
 }
 
+/// The model-form error (model_form_error.hpp), group model_form: inside
+/// (6), growth and cap (6 x 6, a row per coefficient, a column per pose
+/// axis), source (6), deep (6), z_ft (z_deepest, z_reference), resolution
+/// (6), correlation_length (6), support (n x 6).
+void WriteModelForm(File& f, const ModelFormError& m) {
+  if (m.empty()) return;
+  auto matrix = [](const std::array<std::array<double, 6>, 6>& a) {
+    std::vector<double> v;
+    for (const auto& row : a) v.insert(v.end(), row.begin(), row.end());
+    return v;
+  };
+  f.Write("model_form/inside", std::vector<double>(m.inside.begin(), m.inside.end()));
+  const std::vector<double> growth = matrix(m.growth), cap = matrix(m.cap);
+  f.Write("model_form/growth", growth.data(), 6, 6);
+  f.Write("model_form/cap", cap.data(), 6, 6);
+  std::vector<double> source;
+  for (const GrowthSource g : m.source) source.push_back(static_cast<double>(g));
+  f.Write("model_form/source", source);
+  f.Write("model_form/deep", std::vector<double>(m.deep.begin(), m.deep.end()));
+  f.Write("model_form/z_ft", {m.z_deepest_ft, m.z_reference_ft});
+  f.Write("model_form/resolution", std::vector<double>(m.resolution.begin(), m.resolution.end()));
+  f.Write("model_form/correlation_length",
+          std::vector<double>(m.correlation_length.begin(), m.correlation_length.end()));
+  std::vector<double> support;
+  for (const PoseVector& p : m.support) support.insert(support.end(), p.begin(), p.end());
+  f.Write("model_form/support", support.data(), m.support.size(), 6);
+}
+
+/// Empty for a file written before the model-form error was estimated.
+ModelFormError ReadModelForm(const File& f) {
+  ModelFormError m;
+  if (!f.Has("model_form")) return m;
+  auto vec6 = [&](const std::string& name) {
+    const std::vector<double> v = f.Read("model_form/" + name);
+    if (v.size() != 6) f.Fail("reading model_form/" + name + " (not 6 values)");
+    std::array<double, 6> a{};
+    std::copy(v.begin(), v.end(), a.begin());
+    return a;
+  };
+  auto mat6 = [&](const std::string& name) {
+    hsize_t rows = 0, cols = 0;
+    const std::vector<double> v = f.Read("model_form/" + name, &rows, &cols);
+    if (rows != 6 || cols != 6) f.Fail("reading model_form/" + name + " (not 6 x 6)");
+    std::array<std::array<double, 6>, 6> a{};
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) a[i][j] = v[6 * i + j];
+    return a;
+  };
+  m.inside = vec6("inside");
+  m.growth = mat6("growth");
+  m.cap = mat6("cap");
+  const std::array<double, 6> source = vec6("source");
+  for (int d = 0; d < 6; ++d) {
+    if (source[d] != std::floor(source[d]) || source[d] < 0 || source[d] > 3)
+      f.Fail("reading model_form/source (not a growth source 0..3)");
+    m.source[d] = static_cast<GrowthSource>(static_cast<int>(source[d]));
+  }
+  m.deep = vec6("deep");
+  const std::vector<double> z = f.Read("model_form/z_ft");
+  if (z.size() != 2) f.Fail("reading model_form/z_ft (not 2 values)");
+  m.z_deepest_ft = z[0], m.z_reference_ft = z[1];
+  m.resolution = vec6("resolution");
+  m.correlation_length = vec6("correlation_length");
+  hsize_t rows = 0, cols = 0;
+  const std::vector<double> support = f.Read("model_form/support", &rows, &cols);
+  if (cols != 6 || rows == 0) f.Fail("reading model_form/support (not n x 6, n > 0)");
+  for (hsize_t i = 0; i < rows; ++i) {
+    PoseVector p{};
+    std::copy(support.begin() + 6 * i, support.begin() + 6 * i + 6, p.begin());
+    m.support.push_back(p);
+  }
+  try {
+    m.Validate();
+  } catch (const std::invalid_argument& e) {
+    f.Fail(std::string("checking model_form (") + e.what() + ")");
+  }
+  return m;
+}
+
 }  // namespace
 
 void WriteModelFile(const std::string& path, const FitResult& r, const FitOptions& o,
@@ -228,12 +309,13 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
     f.Write("covariance/" + name, C.data(), C.rows(), C.cols());
     const auto& s = r.stats[c];
     f.Write("statistics/" + name, {s.rms_residual, s.cv_rms, s.noise_sigma, double(s.outliers),
-                                   m.model_error()[c]});
+                                   m.model_error()[c], double(s.misfit_kept), s.misfit_max});
   }
   std::vector<double> out;
   for (const auto& x : r.outliers)
     out.insert(out.end(), {double(x.row), double(x.coefficient), x.residual, x.residual_sigmas});
   f.Write("outliers", out.data(), r.outliers.size(), 4);
+  WriteModelForm(f, r.model_form);
   WriteFreeAir(f, free_air, free_stream_options);
 }
 
@@ -312,8 +394,12 @@ ModelFile ReadModelFile(const std::string& path) {
       f.Fail(fmt::format("reading covariance/{} (not {} x {})", name, p, p));
     covs[c] = Eigen::Map<const Eigen::MatrixXd>(C.data(), C.empty() ? 0 : p, C.empty() ? 0 : p);
     const auto s = f.Read("statistics/" + name);
-    if (s.size() != 5) f.Fail("reading statistics/" + name);
-    r.stats[c] = {s[0], s[1], s[2], static_cast<std::size_t>(s[3]), s[4]};
+    // 5 values before the misfit counts (issue 15), 7 since.
+    if (s.size() != 5 && s.size() != 7) f.Fail("reading statistics/" + name);
+    CoefficientStats& st = r.stats[c];
+    st.rms_residual = s[0], st.cv_rms = s[1], st.noise_sigma = s[2];
+    st.outliers = static_cast<std::size_t>(s[3]), st.model_error = s[4];
+    if (s.size() == 7) st.misfit_kept = static_cast<std::size_t>(s[5]), st.misfit_max = s[6];
     model_error[c] = s[4];
   }
   hsize_t rows = 0, cols = 0;
@@ -338,6 +424,7 @@ ModelFile ReadModelFile(const std::string& path) {
     r.selection.candidates = int(ch[3]);
     r.selection.seconds = ch[4];
   }
+  r.model_form = ReadModelForm(f);
   r.termination = "read from " + path;
   file.free_air = ReadFreeAir(f, path, &file.free_stream_options);
   try {

@@ -96,6 +96,41 @@ TEST(ModelFileTest, RoundTripsTheModelAndItsFreeStreamBitForBit) {
   EXPECT_EQ(source->Label(), "fitted");
 }
 
+// The model-form error (issue 15) is written and read back bit for bit; a
+// file without it (fitted without cross-validation, or written before it was
+// estimated) reads with an empty one.
+TEST(ModelFileTest, RoundTripsTheModelFormErrorAndReadsFilesWithoutIt) {
+  const Written& w = Model();
+  EXPECT_TRUE(ReadModelFile(w.path).fit.model_form.empty());
+  FitResult with = w.fit;
+  ModelFormError& m = with.model_form;
+  m.inside = {0.001, 0.002, 0.0, 0.0, 0.003, 0.0};
+  for (int c = 0; c < 6; ++c)
+    for (int d = 0; d < 6; ++d) m.growth[c][d] = 0.001 * (c + 1) * (d + 1), m.cap[c][d] = 0.1;
+  m.deep = {0.01, 0.02, 0.0, 0.0, 0.01, 0.0};
+  m.z_deepest_ft = 4.0, m.z_reference_ft = -0.5;
+  m.source = {GrowthSource::kHeldOutBlocks, GrowthSource::kPositionAxes,
+              GrowthSource::kHeldOutBlocks, GrowthSource::kRotationBound,
+              GrowthSource::kHeldOutBlocks, GrowthSource::kRotationBound};
+  m.resolution = {1.0, 0.0, 0.25, 0.0, 5.0, 0.0};
+  m.correlation_length = {2.0, 1.0, 4.0, 10.0, 20.0, 10.0};
+  m.support = {{-1, 0, 0, 0, -10, 0}, {1, 0, 4, 0, 10, 0}};
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "storesep_fitting_model_form.h5").string();
+  WriteModelFile(path, with, w.options, flowfield::ReadGridSet(kFreeAir));
+  const ModelFormError back = ReadModelFile(path).fit.model_form;
+  EXPECT_EQ(back.inside, m.inside);
+  EXPECT_EQ(back.growth, m.growth);
+  EXPECT_EQ(back.cap, m.cap);
+  EXPECT_EQ(back.deep, m.deep);
+  EXPECT_EQ(back.source, m.source);
+  EXPECT_EQ(back.resolution, m.resolution);
+  EXPECT_EQ(back.correlation_length, m.correlation_length);
+  EXPECT_EQ(back.support, m.support);
+  const PoseVector q = {0.3, 0.2, 9.0, 2.0, 15.0, 7.0};
+  EXPECT_EQ(back.Sigma(q).ToArray(), m.Sigma(q).ToArray());
+}
+
 TEST(ModelFileTest, CarriesTheFreeStreamSmoothingAndReadsOlderFilesAsOff) {
   const Written& w = Model();
   const flowfield::GridSet free_air = flowfield::ReadGridSet(kFreeAir);

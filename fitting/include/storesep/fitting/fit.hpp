@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 
 #include "storesep/fitting/expansion_model.hpp"
+#include "storesep/fitting/model_form_error.hpp"
 #include "storesep/flowfield/free_stream.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 
@@ -101,7 +102,15 @@ struct CoefficientStats {
   double rms_residual = 0.0;  ///< RMS training residual over inliers
   double cv_rms = 0.0;        ///< k-fold cross-validated RMS over inliers (NaN: no CV)
   double noise_sigma = 0.0;   ///< estimated noise: inlier residuals with dof correction
+  /// Points flagged: beyond outlier_threshold_sigma x sqrt(noise^2 + m^2),
+  /// m the local model-form misfit their grid neighbours' residuals share
+  /// (docs/fitting.md, "Outliers"). Listed in FitResult::outliers.
   std::size_t outliers = 0;
+  /// Points beyond the threshold in noise sigmas alone, kept because their
+  /// neighbours share the misfit (the model family's, not wild points), and
+  /// the largest such local misfit m.
+  std::size_t misfit_kept = 0;
+  double misfit_max = 0.0;
   /// Model (bias) error: the larger of sqrt(max(0, cv_rms^2 - mean_i
   /// sigma_0^2 / (1 - h_i k/(k-1)))), h_i the leverage of point i, and the
   /// lack of fit at the data poses against a basis that contains the chosen
@@ -142,6 +151,11 @@ struct FitResult {
   /// one with select_basis; the decay length is the basis's).
   double regularisation = 0.0;
   BasisSelectionSummary selection;
+  /// The model's own error as a function of the query pose (empty without
+  /// cross-validation, and in model files written before it was estimated).
+  ModelFormError model_form;
+  /// What each held-out block of stations measured (not in model files).
+  std::vector<HeldOutBlock> held_out;
 };
 
 /// The basis a grid's coverage calls for (centres, scales, swept axes; the
