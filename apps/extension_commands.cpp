@@ -64,13 +64,27 @@ std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& 
                        core::JsonQuoted(core::TerminationKindName(t.kind)),
                        core::JsonQuoted(t.reason), Number(t.t_s));
   };
+  // Where the nominal extension leaves the grid's box, per coordinate;
+  // null without a box (an --aero source).
+  std::string coverage = "null";
+  if (!r.coverage.t_s.empty()) {
+    coverage = "{";
+    for (std::size_t d = 0; d < 6; ++d) {
+      coverage += fmt::format(
+          "{}\"{}\":{{\"first_outside_t_s\":{},\"max_excursion\":{},\"max_excursion_t_s\":{}}}",
+          d ? "," : "", fitting::kCoverageCoordinates[d], Number(r.coverage.first_outside_t_s[d]),
+          Number(r.coverage.max_excursion[d]), Number(r.coverage.max_excursion_t_s[d]));
+    }
+    coverage += "}";
+  }
   return fmt::format(
-      "{{\"record\":{},\"handoff_t_s\":{},\"captive\":{},\"extension\":{},"
+      "{{\"record\":{},\"coverage\":{},\"model_form_in_band\":{},\"handoff_t_s\":{},\"captive\":{},\"extension\":{},"
       "\"captive_points\":{},\"extended_points\":{},\"handoff_bias\":{},\"bias_points\":{},"
       "\"fade_length_ft\":{},\"induced_attitude\":{},\"extrapolated_from_s\":{},"
       "\"band\":{{\"members\":{},\"t_s\":{},"
       "\"width_95\":{}}}}}\n",
-      core::JsonQuoted(output), Number(r.handoff_t_s), termination(r.captive_termination),
+      core::JsonQuoted(output), coverage, r.model_form_in_band ? "true" : "false",
+      Number(r.handoff_t_s), termination(r.captive_termination),
       termination(r.termination), r.captive_points, r.extended_points, bias, r.bias.points,
       Number(r.fade_length_ft), induced, Number(r.first_extrapolated_t_s), band.members,
       Number(band.t_s.empty() ? std::nan("") : band.t_s.back()), spread);
@@ -119,6 +133,32 @@ std::string ExtensionText(const fitting::ExtensionResult& r, const ExtendArgs& a
                         "flagged `extrapolated`)\n",
                         r.first_extrapolated_t_s);
   }
+  if (!r.coverage.t_s.empty()) {
+    if (std::isnan(r.coverage.FirstOutside())) {
+      text += "  the extension stays inside the model grid's pose box\n";
+    } else {
+      text += fmt::format("  the extension leaves the model grid's pose box from t = {:.4f} s; "
+                          "beyond it (pylon axes, first t, largest excursion):\n   ",
+                          r.coverage.FirstOutside());
+      for (std::size_t d = 0; d < 6; ++d) {
+        if (std::isnan(r.coverage.first_outside_t_s[d])) continue;
+        text += fmt::format(" {} from {:.3f} s by up to {:.2f} {} (t = {:.3f} s);",
+                            fitting::kCoverageCoordinates[d], r.coverage.first_outside_t_s[d],
+                            r.coverage.max_excursion[d], d < 3 ? "ft" : "deg",
+                            r.coverage.max_excursion_t_s[d]);
+      }
+      text += "\n";
+    }
+  }
+  if (r.band.members > 0 && !args.model.empty() && !args.free_stream_only) {
+    text += r.model_form_in_band
+                ? "  the band draws the model's model-form error (correlated along the path)\n"
+            : args.no_model_form
+                ? "  the band lacks the model's model-form error (--no-model-form)\n"
+                : "  the band lacks the model's model-form error: the model file holds none "
+                  "(written before it was estimated, or fitted without cross-validation; fit "
+                  "again)\n";
+  }
   if (!r.band.t_s.empty() && r.induced_attitude_corrected && args.attitude_sigma_deg == 0.0 &&
       args.position_sigma_ft == 0.0) {
     text += "  the band holds no readout error of the rig (--attitude-sigma, --position-sigma: "
@@ -160,6 +200,9 @@ int ExtendCommand(const ExtendArgs& args) {
       } else {
         model.interference = file.fit.model;
         model.model_error = file.fit.model->model_error();
+        model.grid_box = file.fit.model->coverage();
+        if (!args.no_model_form)
+          model.model_form = std::make_shared<const fitting::ModelFormError>(file.fit.model_form);
         // A table that interpolates the free-air readings carries their
         // scatter: read on the same balance at the same dynamic pressure as
         // the grid, they scatter as the grid's do. A smoothed table carries

@@ -30,6 +30,8 @@ struct ExtendArgs {
   bool no_captive_refly = false;  ///< members start from the recorded hand-off state
   /// Members keep the model file's free-stream table (no resampled split).
   bool no_free_stream_samples = false;
+  /// Members do not draw the model file's model-form error.
+  bool no_model_form = false;
   /// The rig readings are not moved from the CTS's attitude to the wind.
   bool no_induced_attitude = false;
   bool free_stream_only = false;  ///< fly the model file's free stream alone (comparison)

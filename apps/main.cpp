@@ -145,6 +145,8 @@ int main(int argc, char** argv) {
   extend_cmd->add_flag("--no-free-stream-samples", extend.no_free_stream_samples, "band: every member keeps the "
                        "model file's free-stream table (default: tables rebuilt from the free-air readings with "
                        "their scatter)");
+  extend_cmd->add_flag("--no-model-form", extend.no_model_form, "band: no draw of the model file's "
+                       "model-form error (default: each member draws its error field, docs/extension.md)");
   extend_cmd->add_flag("--no-bias", extend.no_bias, "no hand-off correction");
   extend_cmd->add_flag("--free-stream-only", extend.free_stream_only, "fly the model file's free stream alone (comparison)");
   extend_cmd->add_option("--threads", extend.threads, "threads for the ensemble (0: all cores)")->capture_default_str()

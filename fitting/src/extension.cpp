@@ -124,12 +124,18 @@ class ContinuationSink final : public core::RecordSink {
   void Append(const core::TrajectoryPoint& point) override {
     if (out_) out_->Append(point);
     ++points_;
+    using C = core::Column;
+    t_.push_back(point[C::kT]);
+    pose_.push_back({point[C::kXP], point[C::kYP], point[C::kZP], point[C::kPsiP],
+                     point[C::kThetaP], point[C::kPhiP]});
   }
   void Finish(const core::Termination& termination, const core::StateSnapshot& snapshot) override {
     termination_ = termination;
     snapshot_ = snapshot;
   }
   std::size_t points_ = 0;
+  std::vector<double> t_;
+  std::vector<PoseVector> pose_;  ///< pylon axes, for the coverage report
   core::Termination termination_;
   core::StateSnapshot snapshot_;
 
@@ -429,8 +435,14 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
     // Prior of the true bias: the model's own error (its model error and the
     // free-stream data's), what it says it may be off by at the hand-off.
     std::array<double, 6> prior{};
-    for (std::size_t c = 0; c < 6; ++c)
-      prior[c] = std::hypot(model.model_error[c], model.free_stream_error[c]);
+    std::array<double, 6> own = model.model_error;
+    if (model.model_form && !model.model_form->empty()) {
+      const core::AeroQuery at = QueryAtRecordedPoint(captive, last, mach);
+      own = model.model_form
+                ->Sigma(PoseVectorOf(flowfield::StorePose::FromMatrix(at.p_cg_P_ft, at.R_BP)))
+                .ToArray();
+    }
+    for (std::size_t c = 0; c < 6; ++c) prior[c] = std::hypot(own[c], model.free_stream_error[c]);
     result.bias = EstimateHandOffBias(captive, mach, nominal, options.handoff_points, prior,
                                       result.induced_attitude_corrected);
   }
@@ -514,6 +526,18 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
   const std::size_t band_table = header.aux_tables.size();
   header.aux_tables.push_back(
       {"band", "uncertainty band of the extension (95 %), ensemble percentiles", band_columns});
+  std::vector<core::AuxColumn> coverage_columns = Columns({{"t_s", "s", "time"}});
+  for (std::size_t d = 0; d < 6; ++d) {
+    const std::string unit = d < 3 ? "ft" : "deg";
+    coverage_columns.push_back({fmt::format("{}_excursion_{}", kCoverageCoordinates[d], unit), unit,
+                                "beyond the model grid's pose box (pylon axes); 0: inside"});
+  }
+  const std::size_t coverage_table = header.aux_tables.size();
+  if (model.grid_box) {
+    header.aux_tables.push_back(
+        {"coverage", "the extension against the model grid's coverage (docs/extension.md)",
+         coverage_columns});
+  }
 
   if (sink) {
     sink->Begin(header);
@@ -547,6 +571,16 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
   result.termination = summary.termination;
   result.extended_points = forward.points_;
   result.first_extrapolated_t_s = summary.first_extrapolated_t_s;
+  if (model.grid_box) {
+    result.coverage = CoverageOf(forward.t_, forward.pose_, *model.grid_box);
+    for (std::size_t k = 0; sink && k < result.coverage.t_s.size(); ++k) {
+      std::vector<double> row = {result.coverage.t_s[k]};
+      for (std::size_t d = 0; d < 6; ++d) row.push_back(result.coverage.excursion[d][k]);
+      sink->AppendAux(coverage_table, row);
+    }
+  }
+  const bool draw_model_form = model.model_form && !model.model_form->empty();
+  result.model_form_in_band = draw_model_form && options.ensemble > 0;
 
   // The ensemble: member i flies sample i of the model (cycled if there are
   // fewer) with the bias drawn from N(b, sigma_b), from the same snapshot.
@@ -580,8 +614,9 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
         std::array<double, 6> model_error{};
         for (std::size_t c = 0; c < 6; ++c) {
           b[c] = lambda * b[c] + s[c] * noise.Next();
-          model_error[c] = std::hypot(model.model_error[c], model.free_stream_error[c]) *
-                           noise.Next();
+          // With the model-form error the model's own part is its field.
+          const double own = draw_model_form ? 0.0 : model.model_error[c];
+          model_error[c] = std::hypot(own, model.free_stream_error[c]) * noise.Next();
         }
         std::unique_ptr<flowfield::FlowFieldAeroSource> sample;
         if (!model.samples.empty()) {
@@ -610,8 +645,17 @@ ExtensionResult ExtendCaptive(const core::TrajectoryRecord& captive, const Exten
         const core::AeroSource& base = split ? *split : interference_sample;
         const ReadoutOffsetSource offset(base, base, dalpha, dbeta, dp);
         const core::OffsetAeroSource erring(offset, core::Coefficients::FromArray(model_error));
-        const HandOffCorrectedSource member(erring, core::Coefficients::FromArray(b), handoff_F,
-                                            result.fade_length_ft);
+        // The model-form error field (its own stream: the other draws stay).
+        std::optional<ModelFormErrorField> field;
+        std::optional<ModelFormErrorSource> formed;
+        if (draw_model_form) {
+          field.emplace(*model.model_form, MemberSeed(options.seed ^ 0x3F0E11D5ull, i));
+          formed.emplace(erring, *field);
+        }
+        const core::AeroSource& erring_all =
+            formed ? static_cast<const core::AeroSource&>(*formed) : erring;
+        const HandOffCorrectedSource member(erring_all, core::Coefficients::FromArray(b),
+                                            handoff_F, result.fade_length_ft);
         // Where this member's captive segment ends: re-flown through the
         // recorded readings plus its own draw of their scatter, moved by the
         // member's model from where the rig read them (for a CTS: at the

@@ -18,6 +18,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,9 @@
 #include "storesep/core/config.hpp"
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/record.hpp"
+#include "storesep/fitting/expansion_model.hpp"
+#include "storesep/fitting/grid_coverage.hpp"
+#include "storesep/fitting/model_form_error.hpp"
 #include "storesep/flowfield/free_stream.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/flowfield/interference.hpp"
@@ -227,6 +231,10 @@ struct ExtensionResult {
   bool induced_attitude_corrected = false;
   core::Coefficients induced_attitude_error;
   ExtensionBand band;
+  /// Whether the band's members drew the model-form error.
+  bool model_form_in_band = false;
+  /// Where the nominal extension leaves the grid's box (empty t_s: no box).
+  TrajectoryCoverage coverage;
 };
 
 /// What the extension flies against: the free stream plus an interference
@@ -259,6 +267,13 @@ struct ExtensionModel {
   /// grid, and a CTS's readings), another where the cg velocity's induced
   /// angles tilt the wind (the flight, and the induced-attitude correction).
   std::vector<std::shared_ptr<const flowfield::FreeStreamModel>> free_stream_samples;
+  /// The model's model-form error (model_form_error.hpp; null or empty: the
+  /// band lacks it): each member adds one draw of its error field, correlated
+  /// along the path, in place of the constant model_error draw; the hand-off
+  /// bias's prior takes its sigma at the hand-off pose.
+  std::shared_ptr<const ModelFormError> model_form;
+  /// The pose box of the model's grid, for the coverage report (unset: none).
+  std::optional<PoseBox> grid_box;
 };
 
 /// `count` free-stream tables read with `options` from the points of
