@@ -6,8 +6,10 @@
 #include <algorithm>
 #include <cmath>
 #include <span>
+#include <type_traits>
 #include <vector>
 
+#include "analytic_internal.hpp"
 #include "storesep/core/units.hpp"
 
 namespace storesep::flowfield {
@@ -91,17 +93,8 @@ InterferenceSample AnalyticField::Evaluate(const StorePose& pose, double) const 
   return {Interference(pose.p_cg_P_ft, pose.R_BP), false};
 }
 
-namespace {
-
-/// D(z; z0, L) = (z0^2 + L^2) / ((z + z0)^2 + L^2): 1 at carriage, ~ 1 / z^2 far below.
-double Decay(double z, double z0, double L) {
-  const double zz = z + z0;
-  return (z0 * z0 + L * L) / (zz * zz + L * L);
-}
-/// E(z; lam) = 2 / (1 + exp(z / lam)): 1 at carriage with slope -1 / (2 lam), 0 far below.
-double NearDecay(double z, double lam) { return 2.0 / (1.0 + std::exp(z / lam)); }
-
-}  // namespace
+using internal::Decay;
+using internal::NearDecay;
 
 WingPylonField::WingPylonField(std::string name, const WingPylonParams& params)
     : AnalyticField(std::move(name), params.slopes), p_(params) {}
@@ -305,7 +298,6 @@ std::vector<NumberKey> WingPylonKeys(WingPylonParams* p) {
       {"daxial_carriage", &p->daxial_carriage},
       {"daxial_decay_ft", &p->daxial_decay_ft, Check::kPositive},
   };
-  for (const NumberKey& k : SlopeKeys(&p->slopes)) keys.push_back(k);
   return keys;
 }
 
@@ -333,8 +325,100 @@ std::vector<NumberKey> FuselageKeys(FuselageTangentParams* p) {
       {"shock_dalpha_deg", &p->shock_dalpha_deg},
       {"shock_dpitch", &p->shock_dpitch},
   };
-  for (const NumberKey& k : SlopeKeys(&p->slopes)) keys.push_back(k);
   return keys;
+}
+
+std::vector<NumberKey> VortexKeys(VortexParams* p) {
+  std::vector<NumberKey> keys = {
+      {"circulation_ft", &p->circulation_ft},
+      {"vortex_y_ft", &p->vortex_y_ft},
+      {"vortex_z_ft", &p->vortex_z_ft},
+      {"core_radius_ft", &p->core_radius_ft, Check::kPositive},
+      {"droll_vortex", &p->droll_vortex},
+      {"dpitch_vortex", &p->dpitch_vortex},
+      {"dyaw_vortex", &p->dyaw_vortex},
+  };
+  return keys;
+}
+
+std::vector<NumberKey> CruciformRollKeys(CruciformRollParams* p) {
+  std::vector<NumberKey> keys = {
+      {"upwash_carriage_deg", &p->upwash_carriage_deg},
+      {"sidewash_carriage_deg", &p->sidewash_carriage_deg},
+      {"sidewash_gradient_deg", &p->sidewash_gradient_deg},
+      {"wing_height_ft", &p->wing_height_ft, Check::kPositive},
+      {"upwash_decay_ft", &p->upwash_decay_ft, Check::kPositive},
+      {"sidewash_decay_ft", &p->sidewash_decay_ft, Check::kPositive},
+      {"spanwise_length_ft", &p->spanwise_length_ft, Check::kPositive},
+      {"dpitch_carriage", &p->dpitch_carriage},
+      {"dyaw_carriage", &p->dyaw_carriage},
+      {"droll_carriage", &p->droll_carriage},
+      {"moment_decay_ft", &p->moment_decay_ft, Check::kPositive},
+      {"fin_span_ft", &p->fin_span_ft, Check::kPositive},
+      {"roll_divergence", &p->roll_divergence},
+      {"roll_divergence_decay_ft", &p->roll_divergence_decay_ft, Check::kPositive},
+      {"roll_gradient", &p->roll_gradient},
+      {"normal_roll4", &p->normal_roll4},
+      {"pitch_roll4", &p->pitch_roll4},
+      {"side_roll4", &p->side_roll4},
+      {"yaw_roll4", &p->yaw_roll4},
+  };
+  return keys;
+}
+
+std::vector<NumberKey> ShockLineKeys(ShockLineParams* p) {
+  std::vector<NumberKey> keys = {
+      {"upwash_carriage_deg", &p->upwash_carriage_deg},
+      {"wing_height_ft", &p->wing_height_ft, Check::kPositive},
+      {"upwash_decay_ft", &p->upwash_decay_ft, Check::kPositive},
+      {"dpitch_carriage", &p->dpitch_carriage},
+      {"dpitch_decay_ft", &p->dpitch_decay_ft, Check::kPositive},
+      {"shock_x_ft", &p->shock_x_ft},
+      {"shock_z_ft", &p->shock_z_ft},
+      {"shock_angle_deg", &p->shock_angle_deg, Check::kPositive},
+      {"shock_width_ft", &p->shock_width_ft, Check::kPositive},
+      {"shock_span_ft", &p->shock_span_ft, Check::kPositive},
+      {"shock_dalpha_deg", &p->shock_dalpha_deg},
+      {"shock_dpitch", &p->shock_dpitch},
+      {"shock_daxial", &p->shock_daxial},
+  };
+  return keys;
+}
+
+std::vector<NumberKey> WakeDeficitKeys(WakeDeficitParams* p) {
+  std::vector<NumberKey> keys = {
+      {"upwash_carriage_deg", &p->upwash_carriage_deg},
+      {"wing_height_ft", &p->wing_height_ft, Check::kPositive},
+      {"upwash_decay_ft", &p->upwash_decay_ft, Check::kPositive},
+      {"upwash_reversal_ft", &p->upwash_reversal_ft, Check::kPositive},
+      {"dpitch_carriage", &p->dpitch_carriage},
+      {"dpitch_decay_ft", &p->dpitch_decay_ft, Check::kPositive},
+      {"wake_y_ft", &p->wake_y_ft},
+      {"wake_z_ft", &p->wake_z_ft},
+      {"wake_radius_ft", &p->wake_radius_ft, Check::kPositive},
+      {"wake_deficit", &p->wake_deficit},
+      {"wake_sidewash_deg", &p->wake_sidewash_deg},
+      {"wake_axial", &p->wake_axial},
+  };
+  return keys;
+}
+
+/// The shapes a [fields.NAME] table may name, with their keys.
+constexpr const char* kShapes =
+    "wing_pylon, fuselage_tangent, vortex, cruciform_roll, shock_line, wake_deficit";
+
+/// Reads one field table of shape `Params` with the keys `keys_of` lists.
+template <typename Params, typename KeysOf>
+FieldParams ReadField(const toml::table& table, const std::string& prefix,
+                      const FieldSlopes& slopes, KeysOf keys_of, const std::string& path) {
+  Params p;
+  p.slopes = slopes;
+  std::string shape_again;  // read again by ReadTable, which then knows the key
+  const std::pair<const char*, std::string*> shape_key[] = {{"shape", &shape_again}};
+  std::vector<NumberKey> keys = keys_of(&p);
+  for (const NumberKey& k : SlopeKeys(&p.slopes)) keys.push_back(k);  // every shape has them
+  ReadTable(table, prefix, keys, shape_key, path);
+  return p;
 }
 
 }  // namespace
@@ -412,30 +496,31 @@ AnalyticFieldConfig LoadAnalyticFieldConfig(const std::string& path) {
       }
       const toml::node* shape_node = table->get("shape");
       if (shape_node == nullptr || !shape_node->is_string()) {
-        throw FieldConfigError(
-            path, prefix + ".shape", LineOf(node),
-            "missing or not a string: expected \"wing_pylon\" or \"fuselage_tangent\"");
+        throw FieldConfigError(path, prefix + ".shape", LineOf(node),
+                               fmt::format("missing or not a string: expected one of {}", kShapes));
       }
       const std::string shape = shape_node->as_string()->get();
-      std::string shape_again;  // read again by ReadTable, which then knows the key
-      const std::pair<const char*, std::string*> shape_key[] = {{"shape", &shape_again}};
-      const toml::table& rest = *table;
+      const toml::table& t = *table;
       if (shape == "wing_pylon") {
-        WingPylonParams p;
-        p.slopes = slopes;
-        const auto keys = WingPylonKeys(&p);
-        ReadTable(rest, prefix, keys, shape_key, path);
-        cfg.fields.emplace(name, p);
+        cfg.fields.emplace(name,
+                           ReadField<WingPylonParams>(t, prefix, slopes, WingPylonKeys, path));
       } else if (shape == "fuselage_tangent") {
-        FuselageTangentParams p;
-        p.slopes = slopes;
-        const auto keys = FuselageKeys(&p);
-        ReadTable(rest, prefix, keys, shape_key, path);
-        cfg.fields.emplace(name, p);
+        cfg.fields.emplace(name,
+                           ReadField<FuselageTangentParams>(t, prefix, slopes, FuselageKeys, path));
+      } else if (shape == "vortex") {
+        cfg.fields.emplace(name, ReadField<VortexParams>(t, prefix, slopes, VortexKeys, path));
+      } else if (shape == "cruciform_roll") {
+        cfg.fields.emplace(
+            name, ReadField<CruciformRollParams>(t, prefix, slopes, CruciformRollKeys, path));
+      } else if (shape == "shock_line") {
+        cfg.fields.emplace(name,
+                           ReadField<ShockLineParams>(t, prefix, slopes, ShockLineKeys, path));
+      } else if (shape == "wake_deficit") {
+        cfg.fields.emplace(name,
+                           ReadField<WakeDeficitParams>(t, prefix, slopes, WakeDeficitKeys, path));
       } else {
-        throw FieldConfigError(
-            path, prefix + ".shape", LineOf(*shape_node),
-            fmt::format("unknown shape '{}' (known: wing_pylon, fuselage_tangent)", shape));
+        throw FieldConfigError(path, prefix + ".shape", LineOf(*shape_node),
+                               fmt::format("unknown shape '{}' (known: {})", shape, kShapes));
       }
     }
   }
@@ -453,10 +538,26 @@ std::unique_ptr<AnalyticField> MakeAnalyticField(const AnalyticFieldConfig& conf
                                        names.empty() ? std::string("none")
                                                      : fmt::format("{}", fmt::join(names, ", "))));
   }
-  if (const auto* w = std::get_if<WingPylonParams>(&it->second)) {
-    return std::make_unique<WingPylonField>(name, *w);
-  }
-  return std::make_unique<FuselageTangentField>(name, std::get<FuselageTangentParams>(it->second));
+  return std::visit(
+      [&](const auto& p) -> std::unique_ptr<AnalyticField> {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, WingPylonParams>)
+          return std::make_unique<WingPylonField>(name, p);
+        if constexpr (std::is_same_v<P, FuselageTangentParams>) {
+          return std::make_unique<FuselageTangentField>(name, p);
+        }
+        if constexpr (std::is_same_v<P, VortexParams>)
+          return std::make_unique<VortexField>(name, p);
+        if constexpr (std::is_same_v<P, CruciformRollParams>) {
+          return std::make_unique<CruciformRollField>(name, p);
+        }
+        if constexpr (std::is_same_v<P, ShockLineParams>)
+          return std::make_unique<ShockLineField>(name, p);
+        if constexpr (std::is_same_v<P, WakeDeficitParams>) {
+          return std::make_unique<WakeDeficitField>(name, p);
+        }
+      },
+      it->second);
 }
 
 }  // namespace storesep::flowfield

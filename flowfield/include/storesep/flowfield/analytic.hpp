@@ -1,7 +1,7 @@
 #pragma once
 // The virtual tunnel's analytic flow fields (for the simulated rig of the CTS
 // issue and for tests): a closed-form free-stream model of the sample finned
-// store and closed-form aircraft interference fields of two shapes. Formulas
+// store and closed-form aircraft interference fields of six shapes. Formulas
 // and parameters: docs/flowfield.md, "Analytic fields"; parameters are read
 // from TOML (data/flowfield/*.toml) by LoadAnalyticFieldConfig.
 #include <map>
@@ -106,15 +106,19 @@ struct FieldIncrements {
 ///   dCY = C_Yb w_B.y,  dCn = C_nb w_B.y + m_B.z,
 ///   dCl = m_B.x,       dCA = daxial.
 /// A function of the pose only (as the interference coefficient method
-/// assumes), smooth, and never extrapolated.
+/// assumes), smooth, and never extrapolated. A shape whose interference
+/// depends on the attitude beyond this form (CruciformRollField,
+/// WakeDeficitField) overrides Interference and adds its terms to this one.
 class AnalyticField : public InterferenceModel {
  public:
   AnalyticField(std::string name, const FieldSlopes& slopes)
       : name_(std::move(name)), slopes_(slopes) {}
   /// Flow angles and moment increments at a cg position (pylon axes, ft).
   virtual FieldIncrements Increments(const core::Vec3& p_cg_P_ft) const = 0;
-  /// The true interference coefficients at a pose (for fitting and tests).
-  core::Coefficients Interference(const core::Vec3& p_cg_P_ft, const core::Mat3& R_BP) const;
+  /// The true interference coefficients at a pose (for fitting and tests):
+  /// the common form above unless a shape says otherwise. Must not allocate.
+  virtual core::Coefficients Interference(const core::Vec3& p_cg_P_ft,
+                                          const core::Mat3& R_BP) const;
   InterferenceSample Evaluate(const StorePose& pose, double mach) const override;
   const std::string& name() const { return name_; }
   const FieldSlopes& slopes() const { return slopes_; }
@@ -214,6 +218,182 @@ class FuselageTangentField final : public AnalyticField {
 };
 
 // ---------------------------------------------------------------------------
+// Issue-15 fields (data/flowfield/issue15_fields.toml, held_out.toml): fields
+// that the fitted model family of fitting/ (docs/fitting.md) cannot represent
+// exactly, for testing the extension's band where the fit extrapolates.
+// docs/flowfield.md, "Shape `vortex`" and after.
+
+/// Shape "vortex": a trailing line vortex along X_P (from a wing tip or a
+/// pylon edge) at (y_v, z_v), circulation Gamma / U = G (ft, positive right-
+/// handed about +X_P) and a Lamb-Oseen core of radius r_c. With
+/// r = (y - y_v, z - z_v), s = |r|^2 / r_c^2,
+///   K = G / (2 pi r_c^2) (1 - exp(-s)) / s        (= G / (2 pi |r|^2) (1 - exp(-s)))
+///   v = K (-r_z, r_y)                             (perturbation velocity / U, Y_P and Z_P)
+///   dalpha_P = -v_z = -K r_y,   dbeta_P = -v_y = K r_z
+///   H = (r_0^2 + r_c^2) / (|r|^2 + r_c^2)         (r_0 = |r| at carriage: 1 there)
+///   dmoment_P = (dCl_v H, dCm_v H, dCn_v H),   daxial = 0
+/// Far from the core the swirl speed is G / (2 pi |r|) (about 1/r: it persists
+/// far below a grid), and the circulation round a circle of radius R is
+/// G (1 - exp(-R^2 / r_c^2)).
+struct VortexParams {
+  double circulation_ft = 3.0;  ///< G = Gamma / U, ft
+  double vortex_y_ft = 4.0;     ///< y_v (positive: outboard to the right)
+  double vortex_z_ft = -1.0;    ///< z_v (negative: above carriage)
+  double core_radius_ft = 1.0;  ///< r_c
+  double droll_vortex = 0.01;   ///< dCl_v at carriage
+  double dpitch_vortex = 0.05;  ///< dCm_v at carriage
+  double dyaw_vortex = -0.03;   ///< dCn_v at carriage
+  FieldSlopes slopes;
+};
+
+class VortexField final : public AnalyticField {
+ public:
+  VortexField(std::string name, const VortexParams& params);
+  FieldIncrements Increments(const core::Vec3& p_cg_P_ft) const override;
+  std::string Describe() const override;
+  const VortexParams& params() const { return p_; }
+
+ private:
+  VortexParams p_;
+  double r0_squared_ = 0.0;  ///< |r|^2 at carriage, ft^2
+};
+
+/// Shape "cruciform_roll": a cruciform store under a pylon whose fins respond
+/// to the local flow depending on their roll angle phi (the Euler roll of
+/// R_BP), terms that the rotation of the flow angles by R_BP does not give.
+/// The base flow, in the common form (D, Y, E as for "wing_pylon"):
+///   dalpha_P = eps_u D(z; L_u) Y(y),  dbeta_P = (eps_s + eps_sy y / l_y) D(z; L_s) Y(y)
+///   dmoment_P = (dCl_c E(z; lam), dCm_c E(z; lam), dCn_c E(z; lam)) Y(y)
+/// plus, in body axes, with g = l_f d(dbeta_P)/dz (the sidewash's vertical
+/// gradient across the fin span l_f, rad):
+///   dCl += C_l4 sin 4phi E(z; lam_phi) + C_lg cos 4phi g
+///   dCN += C_N4 sin^2 2phi dalpha_P,   dCm += C_m4 sin^2 2phi dalpha_P
+///   dCY += C_Y4 sin 4phi dalpha_P,     dCn += C_n4 sin 4phi dalpha_P
+/// Every added term repeats every 90 deg of roll (a cruciform store); at
+/// phi = 0 only C_lg g remains. C_l4 > 0: a rolling moment that grows with
+/// roll (up to 22.5 deg), steep near carriage.
+struct CruciformRollParams {
+  double upwash_carriage_deg = 3.0;       ///< eps_u
+  double sidewash_carriage_deg = -1.0;    ///< eps_s
+  double sidewash_gradient_deg = 0.5;     ///< eps_sy, per l_y
+  double wing_height_ft = 1.0;            ///< z0
+  double upwash_decay_ft = 2.5;           ///< L_u
+  double sidewash_decay_ft = 2.0;         ///< L_s
+  double spanwise_length_ft = 3.0;        ///< l_y
+  double dpitch_carriage = 0.20;          ///< dCm_c
+  double dyaw_carriage = -0.05;           ///< dCn_c
+  double droll_carriage = 0.01;           ///< dCl_c
+  double moment_decay_ft = 0.7;           ///< lam
+  double fin_span_ft = 1.667;             ///< l_f
+  double roll_divergence = 0.04;          ///< C_l4
+  double roll_divergence_decay_ft = 3.0;  ///< lam_phi
+  double roll_gradient = 0.3;             ///< C_lg
+  double normal_roll4 = 1.5;              ///< C_N4 (per rad of upwash)
+  double pitch_roll4 = -1.0;              ///< C_m4
+  double side_roll4 = 2.0;                ///< C_Y4
+  double yaw_roll4 = -1.0;                ///< C_n4
+  FieldSlopes slopes;
+};
+
+class CruciformRollField final : public AnalyticField {
+ public:
+  CruciformRollField(std::string name, const CruciformRollParams& params);
+  FieldIncrements Increments(const core::Vec3& p_cg_P_ft) const override;
+  /// The common form plus RollTerms at the pose's roll angle.
+  core::Coefficients Interference(const core::Vec3& p_cg_P_ft,
+                                  const core::Mat3& R_BP) const override;
+  /// The roll-coupled terms alone (body axes) at a position and roll angle phi (rad).
+  core::Coefficients RollTerms(const core::Vec3& p_cg_P_ft, double phi_rad) const;
+  std::string Describe() const override;
+  const CruciformRollParams& params() const { return p_; }
+
+ private:
+  CruciformRollParams p_;
+};
+
+/// Shape "shock_line": a steep Cm and CN change across an oblique shock-like
+/// front in the X-Z plane, on a weak carriage field. The front is the line
+/// through (x_s, z_s) inclined mu to the X axis, running aft as it goes down:
+///   d = (x - x_s) sin mu + (z - z_s) cos mu        (signed normal distance, ft)
+///   S = 1/2 [1 - tanh(d / w)] / (1 + (y / l_y)^2)  (1 behind the front: aft and above)
+///   dalpha_P = eps_u D(z; L_u) + eps_sh S,   dbeta_P = 0
+///   dmoment_P = (0, dCm_c E(z; lam_m) + dCm_sh S, 0),   daxial = dCA_sh S
+/// The step does not decay along the front. Across it (y = 0) CN changes by
+/// C_Na eps_sh and Cm by C_ma eps_sh + dCm_sh (zero attitude), over a normal
+/// width of about 2 w.
+struct ShockLineParams {
+  double upwash_carriage_deg = 2.0;  ///< eps_u
+  double wing_height_ft = 1.0;       ///< z0
+  double upwash_decay_ft = 2.5;      ///< L_u
+  double dpitch_carriage = 0.15;     ///< dCm_c
+  double dpitch_decay_ft = 0.6;      ///< lam_m
+  double shock_x_ft = 0.0;           ///< x_s
+  double shock_z_ft = 6.0;           ///< z_s
+  double shock_angle_deg = 60.0;     ///< mu
+  double shock_width_ft = 0.1;       ///< w
+  double shock_span_ft = 6.0;        ///< l_y
+  double shock_dalpha_deg = 2.0;     ///< eps_sh
+  double shock_dpitch = -0.25;       ///< dCm_sh
+  double shock_daxial = 0.05;        ///< dCA_sh
+  FieldSlopes slopes;
+};
+
+class ShockLineField final : public AnalyticField {
+ public:
+  ShockLineField(std::string name, const ShockLineParams& params);
+  FieldIncrements Increments(const core::Vec3& p_cg_P_ft) const override;
+  std::string Describe() const override;
+  const ShockLineParams& params() const { return p_; }
+
+ private:
+  ShockLineParams p_;
+  double sin_mu_ = 0.0, cos_mu_ = 0.0;
+};
+
+/// Shape "wake_deficit" (held out from all tuning, issue 15;
+/// data/flowfield/held_out.toml): a wake below the grid, a round region of
+/// reduced dynamic pressure centred at (y_w, z_w) of radius b, with
+/// entrainment sidewash across it, on an upwash that changes sign at z_r.
+/// With G = exp(-((y - y_w)^2 + (z - z_w)^2) / b^2) and delta = delta_0 G:
+///   dalpha_P = eps_u D(z; L_u) (1 - z / z_r),   dbeta_P = eps_w ((y - y_w) / b) G
+///   dmoment_P = (0, dCm_c E(z; lam_m), 0),       daxial = -delta C_A0
+/// plus the deficit's loss of the store's own static coefficients, with
+/// nu = R_BP (1, 0, 0) (the X_P axis in body axes):
+///   dCN += -delta C_Na nu_z,  dCm += -delta C_ma nu_z
+///   dCY += -delta C_Yb nu_y,  dCn += -delta C_nb nu_y
+struct WakeDeficitParams {
+  double upwash_carriage_deg = 2.5;  ///< eps_u
+  double wing_height_ft = 1.0;       ///< z0
+  double upwash_decay_ft = 3.0;      ///< L_u
+  double upwash_reversal_ft = 7.0;   ///< z_r: the upwash turns to downwash below this depth
+  double dpitch_carriage = 0.2;      ///< dCm_c
+  double dpitch_decay_ft = 0.6;      ///< lam_m
+  double wake_y_ft = 1.5;            ///< y_w
+  double wake_z_ft = 12.0;           ///< z_w
+  double wake_radius_ft = 4.0;       ///< b
+  double wake_deficit = 0.15;        ///< delta_0: 1 - q_local / q at the wake centre
+  double wake_sidewash_deg = -2.0;   ///< eps_w
+  double wake_axial = 0.30;          ///< C_A0 of the deficit term
+  FieldSlopes slopes;
+};
+
+class WakeDeficitField final : public AnalyticField {
+ public:
+  WakeDeficitField(std::string name, const WakeDeficitParams& params);
+  FieldIncrements Increments(const core::Vec3& p_cg_P_ft) const override;
+  /// The common form plus the deficit's attitude-dependent terms.
+  core::Coefficients Interference(const core::Vec3& p_cg_P_ft,
+                                  const core::Mat3& R_BP) const override;
+  /// delta at a position (0 .. delta_0).
+  double Deficit(const core::Vec3& p_cg_P_ft) const;
+  std::string Describe() const override;
+  const WakeDeficitParams& params() const { return p_; }
+
+ private:
+  WakeDeficitParams p_;
+};
+
+// ---------------------------------------------------------------------------
 // TOML configuration (data/flowfield/*.toml).
 
 /// A configuration error: names the file, the key (dotted path) and the line.
@@ -230,7 +410,8 @@ class FieldConfigError : public std::runtime_error {
   int line_;
 };
 
-using FieldParams = std::variant<WingPylonParams, FuselageTangentParams>;
+using FieldParams = std::variant<WingPylonParams, FuselageTangentParams, VortexParams,
+                                 CruciformRollParams, ShockLineParams, WakeDeficitParams>;
 
 struct AnalyticFieldConfig {
   std::string path;
@@ -240,8 +421,9 @@ struct AnalyticFieldConfig {
   std::map<std::string, FieldParams> fields;
 };
 
-/// Reads [conditions], [free_stream] and [fields.NAME] (shape = "wing_pylon" or
-/// "fuselage_tangent"). Every key is optional (the defaults above); an unknown
+/// Reads [conditions], [free_stream] and [fields.NAME] (shape = "wing_pylon",
+/// "fuselage_tangent", "vortex", "cruciform_roll", "shock_line" or
+/// "wake_deficit"). Every key is optional (the defaults above); an unknown
 /// key, a wrong type or an impossible value (a length <= 0) is a
 /// FieldConfigError naming the file, the key and the line. A field's Eqs. 4-5
 /// slopes default to the free-stream model's linear slopes at the
