@@ -948,6 +948,11 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     mf.outlier = outlier;
     mf.stations = stations;
     mf.z_reference_ft = basis.z_origin_ft;
+    for (int d = 0; d < 3; ++d) {
+      // The first term the attitude basis lacks along the axis.
+      const int degree = !basis.attitude_swept[d] ? 0 : basis.quadratic_attitude ? 2 : 1;
+      mf.exponent[3 + d] = degree + 1;
+    }
     for (int c = 0; c < 6; ++c) {
       const double s0 = lof.pure_noise_variance[c];
       mf.noise_variance[c] = std::isfinite(s0) ? s0 : std::pow(result.stats[c].noise_sigma, 2);

@@ -182,7 +182,7 @@ flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
 
 /// The model-form error (model_form_error.hpp), group model_form: inside
 /// (6), growth and cap (6 x 6, a row per coefficient, a column per pose
-/// axis), source (6), deep (6), z_ft (z_deepest, z_reference), resolution
+/// axis), source (6), deep (6), exponent (6), z_ft (z_deepest, z_reference), resolution
 /// (6), correlation_length (6), support (n x 6).
 void WriteModelForm(File& f, const ModelFormError& m) {
   if (m.empty()) return;
@@ -199,6 +199,7 @@ void WriteModelForm(File& f, const ModelFormError& m) {
   for (const GrowthSource g : m.source) source.push_back(static_cast<double>(g));
   f.Write("model_form/source", source);
   f.Write("model_form/deep", std::vector<double>(m.deep.begin(), m.deep.end()));
+  f.Write("model_form/exponent", std::vector<double>(m.exponent.begin(), m.exponent.end()));
   f.Write("model_form/z_ft", {m.z_deepest_ft, m.z_reference_ft});
   f.Write("model_form/resolution", std::vector<double>(m.resolution.begin(), m.resolution.end()));
   f.Write("model_form/correlation_length",
@@ -238,6 +239,12 @@ ModelFormError ReadModelForm(const File& f) {
     m.source[d] = static_cast<GrowthSource>(static_cast<int>(source[d]));
   }
   m.deep = vec6("deep");
+  const std::array<double, 6> exponent = vec6("exponent");
+  for (int d = 0; d < 6; ++d) {
+    if (exponent[d] != std::floor(exponent[d]))
+      f.Fail("reading model_form/exponent (not whole numbers)");
+    m.exponent[d] = static_cast<int>(std::clamp(exponent[d], -1.0, 99.0));
+  }
   const std::vector<double> z = f.Read("model_form/z_ft");
   if (z.size() != 2) f.Fail("reading model_form/z_ft (not 2 values)");
   m.z_deepest_ft = z[0], m.z_reference_ft = z[1];

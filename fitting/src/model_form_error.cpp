@@ -77,7 +77,8 @@ core::Coefficients ModelFormError::ExtrapolationSigma(const PoseVector& q) const
     for (int c = 0; c < 6; ++c) {
       double s2 = 0.0;
       for (int d = 0; d < 6; ++d) {
-        const double t = std::min(growth[c][d] * e[d], d == 2 ? z_cap[c] : cap[c][d]);
+        const double t = std::min(growth[c][d] * std::pow(e[d], exponent[d]),
+                                  d == 2 ? z_cap[c] : cap[c][d]);
         s2 += t * t;
       }
       best[c] = std::min(best[c], s2);
@@ -119,6 +120,9 @@ void ModelFormError::Validate() const {
           correlation_length[d]));
     if (static_cast<int>(source[d]) < 0 || static_cast<int>(source[d]) > 3)
       throw std::invalid_argument("model-form error: unknown growth source");
+    if (exponent[d] < 1 || exponent[d] > 4)
+      throw std::invalid_argument(fmt::format("model-form error: exponent[{}] is {} (expected 1..4)",
+                                              kAxisNames[d], exponent[d]));
   }
   for (const PoseVector& p : support)
     for (const double v : p)
@@ -179,6 +183,7 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
   const int p = static_cast<int>(F.cols());
   ModelFormError out;
   out.inside = in.inside;
+  out.exponent = in.exponent;
   out.support = in.poses;
   for (int d = 0; d < 6; ++d) {
     out.resolution[d] = HalfSpacing(in.stations[d]);
@@ -216,9 +221,12 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
   std::array<std::array<double, 6>, 6> num{}, den{};
   for (int d = 0; d < 6; ++d) {
     const std::size_t m = in.stations[d].size();
-    if (m < 3) continue;
+    // The training part keeps at least k_d stations (the basis's terms along
+    // the axis stay determined) and two.
+    const std::size_t keep = static_cast<std::size_t>(std::max(2, in.exponent[d]));
+    if (m < keep + 1) continue;
     for (const int side : {-1, +1}) {
-      for (int k = 1; k <= 2 && static_cast<std::size_t>(k) + 2 <= m; ++k) {
+      for (int k = 1; k <= 2 && static_cast<std::size_t>(k) + keep <= m; ++k) {
         const std::vector<int> rows = BlockRows(in, d, side, k);
         if (rows.empty() || n - static_cast<int>(rows.size()) < 2) continue;
         Eigen::MatrixXd Gb = Eigen::MatrixXd::Zero(p, p);
@@ -244,7 +252,7 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
             block.rms[c] += res * res;
             ++used[c];
             num[c][d] += std::max(0.0, res * res - in.noise_variance[c] - in.inside[c] * in.inside[c]);
-            den[c][d] += e * e;
+            den[c][d] += std::pow(e, 2 * in.exponent[d]);
           }
         }
         for (int c = 0; c < 6; ++c) block.rms[c] = std::sqrt(block.rms[c] / std::max(1, used[c]));
@@ -264,24 +272,29 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
     }
     for (int g = 0; g < 2; ++g) vector_rms[g] = n > 0 ? std::sqrt(ss[g] / n) : 0.0;
   }
+  auto held_out = [&](int d) {
+    return in.stations[d].size() >= static_cast<std::size_t>(std::max(2, in.exponent[d])) + 1;
+  };
   for (int d = 0; d < 6; ++d) {
-    if (in.stations[d].size() >= 3) {
+    if (held_out(d)) {
       out.source[d] = GrowthSource::kHeldOutBlocks;
       for (int c = 0; c < 6; ++c)
         out.growth[c][d] = den[c][d] > 0.0 ? std::sqrt(num[c][d] / den[c][d]) : 0.0;
     }
   }
   for (int d = 0; d < 6; ++d) {
-    if (in.stations[d].size() >= 3) continue;
+    if (held_out(d)) continue;
     if (d >= 3) {
       out.source[d] = GrowthSource::kRotationBound;
+      out.exponent[d] = 1;
       for (int c = 0; c < 6; ++c) out.growth[c][d] = core::DegToRad(vector_rms[c < 3 ? 0 : 1]);
     } else {
       bool any = false;
+      out.exponent[d] = 1;
       for (int c = 0; c < 6; ++c) {
         double g = 0.0;
         for (int e = 0; e < 3; ++e)
-          if (in.stations[e].size() >= 3) g = std::max(g, out.growth[c][e]), any = true;
+          if (held_out(e) && out.exponent[e] == 1) g = std::max(g, out.growth[c][e]), any = true;
         out.growth[c][d] = g;
       }
       out.source[d] = any ? GrowthSource::kPositionAxes : GrowthSource::kNone;

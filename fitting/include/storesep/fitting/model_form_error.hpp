@@ -3,8 +3,12 @@
 // 15; docs/fitting.md, "Model-form error"). A model that cannot follow the
 // field is wrong by an amount no scatter estimate sees, and most wrong where
 // the grid has no data. Per coefficient c the standard deviation is
-//   sigma_c(q)^2 = s_c^2 + min_i sum_d min(g_cd e_id, G_cd)^2
+//   sigma_c(q)^2 = s_c^2 + min_i sum_d min(g_cd e_id^k_d, G_cd)^2
 //   e_id = max(0, |q_d - p_id| - h_d)
+// k_d the order of the first term the basis lacks along the axis (a
+// polynomial of degree m extrapolated errs like e^(m+1): 3 for quadratic
+// attitude terms, 2 for linear; 1 for the position axes, whose functions
+// are bounded).
 // Below the grid's deepest station z_e the z cap decays as 1/r, the
 // slowest decay of a flow perturbation (a line vortex's): G_cz(z) = D_c
 // (z_e - z_r) / (z - z_r), D_c the interference's RMS at z_e, z_r the
@@ -44,7 +48,8 @@ enum class GrowthSource {
 
 struct ModelFormError {
   std::array<double, 6> inside{};                  ///< s_c, CN .. Cn
-  std::array<std::array<double, 6>, 6> growth{};  ///< g_cd [coefficient][axis], per ft or deg
+  std::array<std::array<double, 6>, 6> growth{};  ///< g_cd [coefficient][axis], per ft^k or deg^k
+  std::array<int, 6> exponent{1, 1, 1, 1, 1, 1};   ///< k_d
   /// G_cd, same units as C: the largest interference the grid saw (for z,
   /// above and inside the grid).
   std::array<std::array<double, 6>, 6> cap{};
@@ -120,6 +125,7 @@ struct ModelFormInputs {
   std::array<double, 6> inside{};            ///< s_c
   std::array<std::vector<double>, 6> stations;  ///< per axis, ascending
   double z_reference_ft = -1.0;  ///< the basis's decay origin (ExpansionBasis::z_origin_ft)
+  std::array<int, 6> exponent{1, 1, 1, 1, 1, 1};  ///< k_d per axis
 };
 
 /// One held-out block's result (for reporting and docs/fitting.md).
