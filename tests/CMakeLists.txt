@@ -78,7 +78,7 @@ endif()
 # Extension of foreshortened trajectories (issue 8): fitting/extension.hpp.
 file(GLOB STORESEP_EXTENSION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/extension/*.cpp)
 add_executable(storesep_extension_tests ${STORESEP_EXTENSION_TESTS})
-target_link_libraries(storesep_extension_tests PRIVATE storesep::fitting storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_link_libraries(storesep_extension_tests PRIVATE storesep::fitting storesep::rig storesep::flowfield storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
 target_include_directories(storesep_extension_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(storesep_extension_tests PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})

@@ -309,14 +309,12 @@ constexpr std::array<double, 6> kReadingSigma = {0.01, 0.008, 0.004, 0.002, 0.01
 
 // ReadingScatter against the injected scatter, pooled over four records of
 // 100 readings each (1 s at the 10-ms data cycle; the variances averaged).
-// The residual from the neighbours' line is an MA(2) of the noise (lag
-// correlations -2/3 and 1/6), so 4 x 98 squared residuals count as ~200
-// independent ones: relative standard error of sigma ~ 0.05; bound 20 %
-// (3 of those and the curvature below). A smooth history (no scatter)
-// leaves only its own curvature, which adds to the scatter in quadrature:
-// below 0.15 of each coefficient's sigma it moves the estimate by at most
-// 1.1 %, well inside the 20 % (measured 1.06e-3 at most, CN, and Cm 7.8e-4,
-// near carriage, where the sample store pitches at up to about 70 deg/s).
+// The residual from the cubic through two neighbours on each side is a
+// fourth difference of the noise (lag correlations -0.8, 0.4, -0.11, 0.01),
+// so the 4 x ~95 trimmed squared residuals count as ~140 independent ones:
+// relative standard error of sigma ~ 0.065; bound 20 % (3 of those). A
+// smooth history (no scatter) leaves only its fourth derivative: bound 1e-4
+// (issue 15 point 5; the printed estimates are about 1e-6).
 TEST_F(ExtensionTest, ReadingScatterEstimatesTheNoiseOfTheReadings) {
   const Field f = WingPylon();
   const flowfield::FlowFieldAeroSource field(f.free_stream, f.interference);
@@ -336,7 +334,7 @@ TEST_F(ExtensionTest, ReadingScatterEstimatesTheNoiseOfTheReadings) {
   const auto smooth_sigma = ReadingScatter(smooth).ToArray();
   for (std::size_t c = 0; c < 6; ++c) {
     std::printf("    %s: no scatter, estimated %.2e\n", core::kCoefficientNames[c], smooth_sigma[c]);
-    EXPECT_LT(smooth_sigma[c], 0.15 * kReadingSigma[c]) << c;
+    EXPECT_LT(smooth_sigma[c], 1e-4) << c;
   }
 }
 

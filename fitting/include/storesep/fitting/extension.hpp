@@ -84,12 +84,17 @@ HandOffBias EstimateHandOffBias(const core::TrajectoryRecord& captive, double ma
                                 bool readings_at_attitude_to_wind = false);
 
 /// The scatter of the captive record's measured coefficients (rows with
-/// data_point = 1 after release), per coefficient: the residual of each
-/// reading from the line through its neighbours, r_k = C_k - (a C_{k-1} +
-/// b C_{k+1}) (a, b the linear-interpolation weights of the times), whose
-/// variance is sigma^2 (1 + a^2 + b^2) for independent readings on a smooth
-/// history; sigma^2 = mean of r_k^2 / (1 + a^2 + b^2). Zero with fewer than
-/// three readings.
+/// data_point = 1 after release), per coefficient. The readings are split
+/// into segments at the events the record holds (the ejectors' force
+/// switching off or on between two readings, columns fe1_lb / fe2_lb; a
+/// rig reposition, /rig events 4 and 5); within a segment each run of five
+/// readings gives the residual of the middle one from the cubic through the
+/// other four, r = C_k - sum_j w_j C_j (w_j the Lagrange weights at t_k),
+/// whose variance is sigma^2 (1 + sum w_j^2) for independent readings; a
+/// smooth history leaves only its fourth derivative. sigma is the trimmed
+/// scale of z = r / sqrt(1 + sum w_j^2): the smallest 90 % of z^2, their mean
+/// over its expectation for normal z (docs/extension.md, "Uncertainty
+/// band"). Zero without a segment of five readings.
 core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive);
 
 /// A captive record's readings as a member re-flies them: the coefficient
