@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "storesep/core/scatter.hpp"
 #include "storesep/fitting/extension.hpp"
 #include "storesep/fitting/internal/extension_stages.hpp"
 
@@ -12,11 +13,6 @@ using internal::At;
 using internal::kMeasured;
 
 namespace {
-
-/// Fraction of the smallest squared residuals kept by the trimmed scale
-/// (TrimmedSigma): the largest tenth, where a kink the segments did not
-/// catch lands, is left out.
-constexpr double kKeptFraction = 0.9;
 
 /// Whether the ejectors push at `row` (either force nonzero); false if the
 /// record has no ejector columns.
@@ -63,45 +59,6 @@ std::vector<std::vector<std::size_t>> ReadingSegments(const core::TrajectoryReco
   return out;
 }
 
-/// Lagrange weights at t[2] of the cubic through t[0], t[1], t[3], t[4]
-/// (w[2] unused, 0).
-std::array<double, 5> CubicWeights(const std::array<double, 5>& t) {
-  std::array<double, 5> w{};
-  for (std::size_t j = 0; j < 5; ++j) {
-    if (j == 2) continue;
-    double l = 1.0;
-    for (std::size_t m = 0; m < 5; ++m)
-      if (m != j && m != 2) l *= (t[2] - t[m]) / (t[j] - t[m]);
-    w[j] = l;
-  }
-  return w;
-}
-
-/// The standard deviation of normal residuals z (each already divided by
-/// its own standard deviation factor) from the smallest m = ceil(0.9 n) of
-/// their squares: sigma^2 = mean(kept z^2) / c, c = E[z^2 | |z| < a] / sigma^2
-/// = 1 - 2 a phi(a) / p for the kept fraction p = m / n, a = Phi^-1((1 + p) / 2)
-/// (a trimmed variance: robust to a tenth of wild residuals, about twice
-/// as efficient as the median absolute deviation).
-double TrimmedSigma(std::vector<double> z) {
-  for (double& v : z) v *= v;
-  std::sort(z.begin(), z.end());
-  const std::size_t n = z.size();
-  const std::size_t m = std::max<std::size_t>(
-      1, static_cast<std::size_t>(std::ceil(kKeptFraction * static_cast<double>(n))));
-  double mean = 0.0;
-  for (std::size_t k = 0; k < m; ++k) mean += z[k] / static_cast<double>(m);
-  if (m == n) return std::sqrt(mean);
-  const double p = static_cast<double>(m) / static_cast<double>(n);
-  double a = 1.5;  // Newton on erf(a / sqrt 2) = p
-  for (int it = 0; it < 50; ++it) {
-    const double f = std::erf(a / std::sqrt(2.0)) - p;
-    a -= f / (std::sqrt(2.0 / M_PI) * std::exp(-0.5 * a * a));
-  }
-  const double phi = std::exp(-0.5 * a * a) / std::sqrt(2.0 * M_PI);
-  return std::sqrt(mean / (1.0 - 2.0 * a * phi / p));
-}
-
 }  // namespace
 
 core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive) {
@@ -111,20 +68,18 @@ core::Coefficients ReadingScatter(const core::TrajectoryRecord& captive) {
       std::array<double, 5> t;
       for (std::size_t j = 0; j < 5; ++j) t[j] = At(captive, "t_s", rows[k - 2 + j]);
       if (!(t[0] < t[1] && t[1] < t[2] && t[2] < t[3] && t[3] < t[4])) continue;
-      const std::array<double, 5> w = CubicWeights(t);
-      double factor = 1.0;
-      for (const double x : w) factor += x * x;
+      const core::CubicResidualStencil stencil = core::MiddleFromCubic(t);
       for (std::size_t c = 0; c < 6; ++c) {
-        double r = At(captive, kMeasured[c], rows[k]);
+        double r = 0.0;
         for (std::size_t j = 0; j < 5; ++j)
-          if (j != 2) r -= w[j] * At(captive, kMeasured[c], rows[k - 2 + j]);
-        scaled[c].push_back(r / std::sqrt(factor));
+          r += stencil.w[j] * At(captive, kMeasured[c], rows[k - 2 + j]);
+        scaled[c].push_back(stencil.scale * r);
       }
     }
   }
   std::array<double, 6> sigma{};
   for (std::size_t c = 0; c < 6; ++c)
-    sigma[c] = scaled[c].empty() ? 0.0 : TrimmedSigma(scaled[c]);
+    sigma[c] = core::TrimmedScale(scaled[c]);
   return core::Coefficients::FromArray(sigma);
 }
 
