@@ -163,7 +163,6 @@ Neighbours NearestNeighbours(const std::vector<flowfield::StorePose>& poses,
   int swept = 0;
   for (int d = 0; d < 6; ++d) {
     const std::vector<double>& s = stations[d];
-    scale[d] = 0.0;
     if (s.size() >= 2) {
       scale[d] = 1.0 / ((s.back() - s.front()) / static_cast<double>(s.size() - 1));
       ++swept;

@@ -44,6 +44,8 @@ using storesep::testing::Storesep;
 using storesep::testing::Against;
 using storesep::testing::At;
 using storesep::testing::BandCoverage;
+using storesep::testing::CutByVerticalTravel;
+using storesep::testing::TruthDeck;
 using storesep::testing::Coverage;
 using storesep::testing::Data;
 using storesep::testing::Errors;
@@ -121,9 +123,7 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
 
   // The true field, as a deck, and the tabulated baseline (the flow-field
   // library's synthetic grid of the same field).
-  const std::string truth = Write(
-      "truth.toml", "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"analytic\"\n"
-                    "field_config = \"" + field_config + "\"\nfield = \"" + field + "\"\n");
+  const std::string truth = Write("truth.toml", TruthDeck(field_config, field));
   const std::string tabulated = Write(
       "tabulated.toml",
       "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"tabulated\"\n"
@@ -143,22 +143,8 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
               "band coverage\n",
               field.c_str());
   for (const double t_cut : {0.2, 0.3, 0.4}) {
-    double z_cut = 0.0;
-    // Trajectory points only (t > 0): before release the rig visits the
-    // station-keeping and initial positions.
-    bool first = true;
-    for (std::size_t k = 0; k < rig.rows; ++k) {
-      const double t = rig.column("t_s")[k];
-      if (t <= 0.0 || t > t_cut) continue;
-      z_cut = first ? rig.column("cmd_z_in")[k] : std::max(z_cut, rig.column("cmd_z_in")[k]);
-      first = false;
-    }
     const std::string cut = std::to_string(static_cast<int>(std::lround(t_cut * 10)));
-    std::string limited = setup;
-    Replace(&limited, "preset = \"4T\"",
-            "preset = \"4T\"\npositive = [16.9, 14.8, " + std::to_string(z_cut + 0.01) +
-                ", 43.0, 44.5, 359.0]");
-    const std::string vtc = Write("vt" + cut + ".toml", limited);
+    const std::string vtc = Write("vt" + cut + ".toml", CutByVerticalTravel(setup, rig, t_cut));
     const std::string cap = Path("captive" + cut + ".h5");
     Run("captive " + deck + " --rig sim:" + vtc + " -o " + cap, 1);
     const TrajectoryRecord captive = ReadTrajectoryRecord(cap);

@@ -82,9 +82,7 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
       " -o " + Path("fs.h5"));
   Run("grid " + Data("rig/grid_" + field + ".toml") + " --rig sim:" + vt + " -o " + Path("grid.h5"));
   Run("fit " + Path("grid.h5") + " --freestream " + Path("fs.h5") + " -o " + Path("model.h5"));
-  const std::string truth = Write(
-      "truth.toml", "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"analytic\"\n"
-                    "field_config = \"" + config + "\"\nfield = \"" + field + "\"\n");
+  const std::string truth = Write("truth.toml", TruthDeck(config, field));
   Run("run " + deck + " " + truth + " -o " + Path("reference.h5"));
   const TrajectoryRecord reference = ReadTrajectoryRecord(Path("reference.h5"));
   Run("captive " + deck + " --rig sim:" + vt + " -o " + Path("full.h5"));
@@ -96,18 +94,9 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
               "half-width at 1 s (deg)\n",
               p.field, p.sample_installation ? "sample" : "ideal");
   for (const double t_cut : {0.2, 0.3, 0.4}) {
-    double z_cut = -1e9;
-    for (std::size_t k = 0; k < rig.rows; ++k) {
-      const double t = rig.column("t_s")[k];
-      if (t > 0.0 && t <= t_cut) z_cut = std::max(z_cut, rig.column("cmd_z_in")[k]);
-    }
-    std::string limited = setup;
-    Replace(&limited, "preset = \"4T\"",
-            "preset = \"4T\"\npositive = [16.9, 14.8, " + std::to_string(z_cut + 0.01) +
-                ", 43.0, 44.5, 359.0]");
     const std::string cut = std::to_string(static_cast<int>(std::lround(t_cut * 10)));
     const std::string cap = Path("captive" + cut + ".h5");
-    Run("captive " + deck + " --rig sim:" + Write("vt" + cut + ".toml", limited) + " -o " + cap,
+    Run("captive " + deck + " --rig sim:" + Write("vt" + cut + ".toml", CutByVerticalTravel(setup, rig, t_cut)) + " -o " + cap,
         1);
     const std::string ext = Path("ext" + cut + ".h5");
     Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 " +

@@ -102,4 +102,29 @@ inline Coverage BandCoverage(const TrajectoryRecord& ext, const TrajectoryRecord
   return c;
 }
 
+/// A deck whose aero source is the analytic field `field` of `config` (the
+/// virtual tunnel's truth).
+inline std::string TruthDeck(const std::string& config, const std::string& field) {
+  return "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"analytic\"\n"
+         "field_config = \"" + config + "\"\nfield = \"" + field + "\"\n";
+}
+
+/// `setup` (a rig setup file's text) with a positive vertical travel limit
+/// at the highest vertical command of the trajectory's points (t > 0:
+/// before release the rig visits the station-keeping and initial
+/// positions) up to `t_cut` in the uncut run's `/rig` table: the captive
+/// run is cut there.
+inline std::string CutByVerticalTravel(std::string setup, const core::AuxTable& rig,
+                                       double t_cut) {
+  double z_cut = -1e300;
+  for (std::size_t k = 0; k < rig.rows; ++k) {
+    const double t = rig.column("t_s")[k];
+    if (t > 0.0 && t <= t_cut) z_cut = std::max(z_cut, rig.column("cmd_z_in")[k]);
+  }
+  Replace(&setup, "preset = \"4T\"",
+          "preset = \"4T\"\npositive = [16.9, 14.8, " + std::to_string(z_cut + 0.01) +
+              ", 43.0, 44.5, 359.0]");
+  return setup;
+}
+
 }  // namespace storesep::testing
