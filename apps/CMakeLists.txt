@@ -21,7 +21,7 @@ target_link_libraries(storesep PRIVATE storesep::rig)
 target_sources(storesep PRIVATE fit_commands.cpp)
 target_link_libraries(storesep PRIVATE storesep::fitting)
 # storesep extend, plot, demo: apps/extension_commands.cpp, demo_command.cpp.
-target_sources(storesep PRIVATE extension_commands.cpp demo_command.cpp)
+target_sources(storesep PRIVATE extension_commands.cpp demo_command.cpp plan_grid_command.cpp)
 target_link_libraries(storesep PRIVATE storesep::plot)
 # storesep sweep (issue 9): apps/sweep_commands.cpp; OpenMPI across ranks.
 find_package(MPI REQUIRED COMPONENTS CXX)

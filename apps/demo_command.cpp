@@ -93,7 +93,7 @@ int DemoCommand(const DemoArgs& args) {
     return failed("the grid test", c);
   }
   FitArgs fit;
-  fit.grid = grid.output;
+  fit.grids = {grid.output};
   fit.free_stream = free_air.output;
   fit.output = output("model.h5");
   if (const int c = Step(quiet, "3/7 fit of the interference model (Ceres)",

@@ -1,5 +1,6 @@
 #include "fit_commands.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -7,6 +8,7 @@
 #include <string>
 
 #include <fmt/core.h>
+#include <fmt/ranges.h>
 
 #include "cli_support.hpp"
 #include "storesep/core/json.hpp"
@@ -197,6 +199,48 @@ std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, cons
 
 int FitBadInput(const std::string& message) { return BadInput("fit: " + message); }
 
+/// One grid set of pylon-axis grid data (not free air), read from
+/// `paths`: a second set's points are appended with their run numbers after
+/// the first's (so that runs stay distinct); every set must hold the same
+/// content (total or interference coefficients) at the same Mach (within
+/// 0.005). Throws GridError naming the file.
+flowfield::GridSet ReadGrids(const std::vector<std::string>& paths) {
+  flowfield::GridSet out;
+  for (const std::string& path : paths) {
+    flowfield::GridSet g = flowfield::ReadGridSet(path);
+    if (g.metadata.free_air)
+      throw flowfield::GridError(path, 0, 0, "free_air",
+                                 "is a free-air set: a model is fitted to grid data with the "
+                                 "aircraft present");
+    if (g.metadata.axis_system != flowfield::GridAxisSystem::kPylon)
+      throw flowfield::GridError(
+          path, 0, 0, "axis_system",
+          fmt::format("is in {} axes; the model is fitted in pylon axes",
+                      flowfield::GridAxisSystemName(g.metadata.axis_system)));
+    if (&path == &paths.front()) {
+      out = std::move(g);
+      continue;
+    }
+    if (g.metadata.content != out.metadata.content ||
+        std::abs(g.metadata.mach - out.metadata.mach) > 0.005)
+      throw flowfield::GridError(
+          path, 0, 0, g.metadata.content != out.metadata.content ? "content" : "mach",
+          fmt::format("differs from '{}' ({}, Mach {:g} against {}, Mach {:g}): grids fitted "
+                      "together must hold the same content at one Mach",
+                      paths.front(), flowfield::GridContentName(g.metadata.content),
+                      g.metadata.mach, flowfield::GridContentName(out.metadata.content),
+                      out.metadata.mach));
+    std::int64_t runs = 0;
+    for (const auto& p : out.points) runs = std::max(runs, p.run);
+    for (flowfield::GridPoint& p : g.points) {
+      p.run += runs;
+      out.points.push_back(p);
+    }
+    out.metadata.description += "; + " + path;
+  }
+  return out;
+}
+
 }  // namespace
 
 int FitCommand(const FitArgs& a) {
@@ -244,16 +288,7 @@ int FitCommand(const FitArgs& a) {
                                  "is not a free-air set (--freestream needs free-stream data)");
     table = std::make_shared<flowfield::FreeStreamTable>(
         flowfield::FreeStreamTable::FromFreeAir(free_air, table_options, a.free_stream));
-    grid = flowfield::ReadGridSet(a.grid);
-    if (grid.metadata.free_air)
-      throw flowfield::GridError(a.grid, 0, 0, "free_air",
-                                 "is a free-air set: a model is fitted to grid data with the "
-                                 "aircraft present");
-    if (grid.metadata.axis_system != flowfield::GridAxisSystem::kPylon)
-      throw flowfield::GridError(
-          a.grid, 0, 0, "axis_system",
-          fmt::format("is in {} axes; the model is fitted in pylon axes",
-                      flowfield::GridAxisSystemName(grid.metadata.axis_system)));
+    grid = ReadGrids(a.grids);
     if (grid.metadata.content == flowfield::GridContent::kInterference) {
       interference = std::move(grid);
     } else {
@@ -261,7 +296,7 @@ int FitCommand(const FitArgs& a) {
       if (!reduction.extrapolated_rows.empty()) {
         const std::size_t row = reduction.extrapolated_rows.front();
         throw flowfield::GridError(
-            a.grid, row, 0, "alpha_deg",
+            a.grids.front(), row, 0, "alpha_deg",
             fmt::format("{} rows lie outside the free-air set '{}' (alpha, beta or Mach): the "
                         "interference cannot be reduced there",
                         reduction.extrapolated_rows.size(), a.free_stream));
@@ -285,7 +320,7 @@ int FitCommand(const FitArgs& a) {
     result = fitting::FitInterference(interference, options);
     progress.Done();
   } catch (const std::invalid_argument& e) {  // e.g. fewer points than parameters
-    return FitBadInput(fmt::format("'{}': {}", a.grid, e.what()));
+    return FitBadInput(fmt::format("'{}': {}", fmt::join(a.grids, "', '"), e.what()));
   } catch (const std::runtime_error& e) {
     std::fprintf(stderr, "storesep: fit: %s\n", e.what());
     return kExitAbnormal;

@@ -4,11 +4,14 @@
 // codes of DESIGN.md section 4: 0 success, 1 the fit failed, 2 bad input or
 // usage.
 #include <string>
+#include <vector>
 
 namespace storesep::apps {
 
 struct FitArgs {
-  std::string grid;         ///< grid set (.h5 or .csv): total or interference coefficients
+  /// Grid sets (.h5 or .csv): total or interference coefficients; more than
+  /// one are fitted together (a grid and the points `plan-grid` asked for).
+  std::vector<std::string> grids;
   std::string free_stream;  ///< free-air grid set the grid is reduced with (embedded in the model)
   std::string output;       ///< model file to write
   std::string family = "direct-expansion";

@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "extension_commands.hpp"
+#include "plan_grid_command.hpp"
 #include "fit_commands.hpp"
 #include "rig_commands.hpp"
 #include "sweep_commands.hpp"
@@ -102,7 +103,8 @@ int main(int argc, char** argv) {
 
   FitArgs fit;
   auto* fit_cmd = app.add_subcommand("fit", "fit an interference flow-field model to a grid set");
-  fit_cmd->add_option("grid", fit.grid, "grid set (.h5 or .csv), total or interference coefficients")->required();
+  fit_cmd->add_option("grid", fit.grids, "grid sets (.h5 or .csv), total or interference coefficients; several are "
+                      "fitted together")->required();
   fit_cmd->add_option("--freestream", fit.free_stream, "free-air grid set (embedded in the model file)")->required();
   fit_cmd->add_option("-o,--output", fit.output, "model file to write")->required();
   fit_cmd->add_option("--family", fit.family, "model family")->capture_default_str();
@@ -153,6 +155,15 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1024));
   extend_cmd->add_flag("--json", extend.json, "machine-readable summary on stdout");
 
+  PlanGridArgs plan_grid;
+  auto* plan_cmd = app.add_subcommand("plan-grid", "grid schedule where new data would narrow an extension's band most");
+  plan_cmd->add_option("record", plan_grid.record, "extension record (storesep extend, with its band)")->required()->check(CLI::ExistingFile);
+  plan_cmd->add_option("--model", plan_grid.model, "the model file the extension flew")->required()->check(CLI::ExistingFile);
+  plan_cmd->add_option("-o,--output", plan_grid.output, "grid schedule to write (TOML, pylon axes)")->required();
+  plan_cmd->add_option("--rig", plan_grid.rig, "rig setup (FILE or sim:FILE): points within its travel");
+  plan_cmd->add_option("--budget", plan_grid.budget, "grid points to plan (>= 1)")->capture_default_str();
+  plan_cmd->add_flag("--json", plan_grid.json, "machine-readable summary on stdout");
+
   PlotArgs plot;
   auto* plot_cmd = app.add_subcommand("plot", "trajectory figure (SVG) of one or more records");
   plot_cmd->add_option("records", plot.records, "trajectory records, overlaid (or one sweep result: its envelope)")->required()->check(CLI::ExistingFile);
@@ -188,6 +199,7 @@ int main(int argc, char** argv) {
     if (*fit_cmd) return FitCommand(fit);
     if (*extend_cmd) return ExtendCommand(extend);
     if (*plot_cmd) return PlotCommand(plot);
+    if (*plan_cmd) return PlanGridCommand(plan_grid);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "storesep: %s\n", e.what());
     return 1;

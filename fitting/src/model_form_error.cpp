@@ -29,6 +29,14 @@ double HalfSpacing(const std::vector<double>& stations) {
   return 0.5 * gaps[gaps.size() / 2];
 }
 
+/// x^k for a small whole k >= 0 (the error model's exponents; std::pow is
+/// much slower in the members' evaluations).
+double IntPower(double x, int k) {
+  double r = 1.0;
+  for (int i = 0; i < k; ++i) r *= x;
+  return r;
+}
+
 /// Per-axis distances of q beyond the cell of support point p.
 std::array<double, 6> Excess(const PoseVector& q, const PoseVector& p,
                              const std::array<double, 6>& h) {
@@ -62,9 +70,7 @@ PoseVector PoseVectorOf(const flowfield::StorePose& pose) {
           core::RadToDeg(pose.euler_rad.phi)};
 }
 
-core::Coefficients ModelFormError::ExtrapolationSigma(const PoseVector& q) const {
-  std::array<double, 6> best;
-  best.fill(std::numeric_limits<double>::infinity());
+std::array<double, 6> ModelFormError::ZCap(const PoseVector& q) const {
   // Below the grid the z cap decays as 1/r from the deepest station.
   std::array<double, 6> z_cap;
   for (int c = 0; c < 6; ++c) {
@@ -72,17 +78,30 @@ core::Coefficients ModelFormError::ExtrapolationSigma(const PoseVector& q) const
                    ? deep[c] * (z_deepest_ft - z_reference_ft) / (q[2] - z_reference_ft)
                    : cap[c][2];
   }
-  for (const PoseVector& p : support) {
-    const std::array<double, 6> e = Excess(q, p, resolution);
-    for (int c = 0; c < 6; ++c) {
-      double s2 = 0.0;
-      for (int d = 0; d < 6; ++d) {
-        const double t = std::min(growth[c][d] * std::pow(e[d], exponent[d]),
-                                  d == 2 ? z_cap[c] : cap[c][d]);
-        s2 += t * t;
-      }
-      best[c] = std::min(best[c], s2);
+  return z_cap;
+}
+
+std::array<double, 6> ModelFormError::VarianceFrom(const PoseVector& q, const PoseVector& p,
+                                                   const std::array<double, 6>& z_cap) const {
+  const std::array<double, 6> e = Excess(q, p, resolution);
+  std::array<double, 6> v{};
+  for (int c = 0; c < 6; ++c) {
+    for (int d = 0; d < 6; ++d) {
+      const double t = std::min(growth[c][d] * IntPower(e[d], exponent[d]),
+                                d == 2 ? z_cap[c] : cap[c][d]);
+      v[c] += t * t;
     }
+  }
+  return v;
+}
+
+core::Coefficients ModelFormError::ExtrapolationSigma(const PoseVector& q) const {
+  std::array<double, 6> best;
+  best.fill(std::numeric_limits<double>::infinity());
+  const std::array<double, 6> z_cap = ZCap(q);
+  for (const PoseVector& p : support) {
+    const std::array<double, 6> v = VarianceFrom(q, p, z_cap);
+    for (int c = 0; c < 6; ++c) best[c] = std::min(best[c], v[c]);
   }
   for (double& b : best) b = std::isfinite(b) ? std::sqrt(b) : 0.0;
   return core::Coefficients::FromArray(best);
@@ -251,7 +270,9 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
             const double res = Y(r, c) - F.row(r).dot(a.col(c));
             block.rms[c] += res * res;
             ++used[c];
-            num[c][d] += std::max(0.0, res * res - in.noise_variance[c] - in.inside[c] * in.inside[c]);
+            // Clamped as a sum, below: clamping each point's excess biases
+            // the rate up by about 0.58 sigma^2 per point of pure noise.
+            num[c][d] += res * res - in.noise_variance[c] - in.inside[c] * in.inside[c];
             den[c][d] += std::pow(e, 2 * in.exponent[d]);
           }
         }
@@ -279,7 +300,7 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
     if (held_out(d)) {
       out.source[d] = GrowthSource::kHeldOutBlocks;
       for (int c = 0; c < 6; ++c)
-        out.growth[c][d] = den[c][d] > 0.0 ? std::sqrt(num[c][d] / den[c][d]) : 0.0;
+        out.growth[c][d] = den[c][d] > 0.0 ? std::sqrt(std::max(0.0, num[c][d]) / den[c][d]) : 0.0;
     }
   }
   for (int d = 0; d < 6; ++d) {

@@ -188,6 +188,27 @@ flowfield::GridPoint RigToGrid(const ModelPose& pose, const Mat3& R_GF, const Mo
   return g;
 }
 
+GridReach::GridReach(const RigSetup& setup)
+    : setup_(setup),
+      kin_(setup),
+      touch_(RunTouchJob(setup, kin_, BalanceReduction(setup))),
+      R_GF_(GridAxesFromFlight(flowfield::GridAxisSystem::kPylon, touch_.carriage,
+                               setup.touch.alpha_deg)) {}
+
+std::optional<std::string> GridReach::Check(const GridPosition& g) const {
+  const Vec3 box(0.0, setup_.touch.box_dy_in, setup_.touch.box_dz_in);
+  const ModelPose target = GridToRig(g, R_GF_, touch_.carriage, 12.0 * setup_.model.scale, box);
+  const std::array<double, 6> c =
+      ToCoordinates(kin_.InverseExact(target, touch_.deflections)).ToArray();
+  const TravelLimits& limits = setup_.limits;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    if (!std::isfinite(c[i]) || c[i] > limits.positive[i] || c[i] < limits.negative[i])
+      return fmt::format("{} {:.2f} outside its travel [{:g}, {:g}]", kAxisNames[i], c[i],
+                         limits.negative[i], limits.positive[i]);
+  }
+  return std::nullopt;
+}
+
 GridResult RunGrid(const std::vector<GridSchedule>& schedules, RigSession* session,
                    const std::string& url) {
   GridResult out;

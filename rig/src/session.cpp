@@ -140,6 +140,28 @@ std::vector<double> RigRow::ToValues() const {
   return v;
 }
 
+TouchJob RunTouchJob(const RigSetup& setup, const CtsKinematics& kin,
+                     const BalanceReduction& reduction) {
+  // The touch job (Section 3.7): the carriage coordinates from the touch
+  // point, with the air-off deflection the model's weight caused then.
+  const RigPose touch = ToPose(setup.touch.rig);
+  TouchJob out;
+  Deflections& d = out.deflections;
+  for (int it = 0; it < 8 && !setup.sting.deflection.AllZero(); ++it) {
+    const ModelPose p = kin.Forward(touch, d);
+    d = StingDeflections(reduction.StaticTares(p.R_BR), setup.sting.deflection);
+  }
+  out.carriage = kin.Forward(touch, d);
+  if (setup.loop.kinematics == KinematicsMode::kReport) {
+    // The report's touch job solves App. K for the carriage coordinates.
+    const core::PitchYawRoll a = core::PitchYawRollFromMatrix(out.carriage.R_BR);
+    const ReportDeflections rd = AppBDeflections(reduction.StaticTares(out.carriage.R_BR),
+                                                 setup.sting.deflection, touch.omega);
+    out.carriage.p_cg_R_in = touch.p_PC_R_in + kin.ReportCgOffset(touch, a, rd);
+  }
+  return out;
+}
+
 RigSession::RigSession(const RigSetup& setup, std::unique_ptr<RigClient> client,
                        core::RecordSink* sink, std::size_t table)
     : setup_(setup),
@@ -150,24 +172,11 @@ RigSession::RigSession(const RigSetup& setup, std::unique_ptr<RigClient> client,
       red_(setup) {
   position_scale_ = 12.0 * setup.model.scale;
   box_ = Vec3(0.0, setup.touch.box_dy_in, setup.touch.box_dz_in);
-  // The touch job (Section 3.7): the carriage coordinates from the touch
-  // point, with the air-off deflection the model's weight caused then.
-  const RigPose touch = ToPose(setup.touch.rig);
-  Deflections d;
-  for (int it = 0; it < 8 && !setup.sting.deflection.AllZero(); ++it) {
-    const ModelPose p = kin_.Forward(touch, d);
-    d = StingDeflections(red_.StaticTares(p.R_BR), setup.sting.deflection);
-  }
-  carriage_ = kin_.Forward(touch, d);
-  if (setup.loop.kinematics == KinematicsMode::kReport) {
-    // The report's touch job solves App. K for the carriage coordinates.
-    const core::PitchYawRoll a = core::PitchYawRollFromMatrix(carriage_.R_BR);
-    const ReportDeflections rd =
-        AppBDeflections(red_.StaticTares(carriage_.R_BR), setup.sting.deflection, touch.omega);
-    carriage_.p_cg_R_in = touch.p_PC_R_in + kin_.ReportCgOffset(touch, a, rd);
-  }
+  const TouchJob job = RunTouchJob(setup, kin_, red_);
+  carriage_ = job.carriage;
   geometry_ = std::make_unique<InstallationGeometry>(setup, carriage_);
-  defl_ = d;
+  defl_ = job.deflections;
+  const RigPose touch = ToPose(setup.touch.rig);
   report_defl_ =
       AppBDeflections(red_.StaticTares(carriage_.R_BR), setup.sting.deflection, touch.omega);
   noroll_roll_ = touch.omega;

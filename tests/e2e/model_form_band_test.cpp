@@ -21,7 +21,10 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "storesep/core/record.hpp"
 #include "support/cli.hpp"
@@ -43,11 +46,51 @@ struct BandCase {
   bool sample_installation;
 };
 
+/// The field's installation (data/rig/vt_<field>.toml), its field config
+/// named absolutely; without the sample installation an ideal balance (no
+/// scatter, exact positioning).
+std::string Installation(const std::string& field, bool sample_installation) {
+  std::string setup = ReadFile(Data("rig/vt_" + field + ".toml"));
+  Replace(&setup, "config = \"../flowfield/", "config = \"" + Data("flowfield/"));
+  if (!sample_installation) {
+    const std::size_t a = setup.find("scatter_sigma = {");
+    EXPECT_NE(a, std::string::npos);
+    setup.replace(a, setup.find('\n', a) - a,
+                  "scatter_sigma = { FN_lb = 0.0, FY_lb = 0.0, FA_lb = 0.0, Ml_inlb = 0.0, "
+                  "Mm_inlb = 0.0, Mn_inlb = 0.0 }");
+    Replace(&setup, "positioning_error = true", "positioning_error = false");
+  }
+  return setup;
+}
+
+/// The band's width (97.5 - 2.5 %) at its last time, per quantity, and
+/// whether `reference` lies inside it there.
+struct BandAtEnd {
+  std::array<double, 6> width{};
+  std::array<bool, 6> holds{};
+};
+BandAtEnd AtEnd(const TrajectoryRecord& ext, const TrajectoryRecord& reference) {
+  const storesep::core::AuxTable& band = ext.aux.at("band");
+  BandAtEnd out;
+  for (std::size_t q = 0; q < 6; ++q) {
+    const std::string name = kQuantities[q];
+    const std::string stem = name.substr(0, name.rfind('_')),
+                      unit = name.substr(name.rfind('_') + 1);
+    const double lo = band.column(stem + "_p025_" + unit).back();
+    const double hi = band.column(stem + "_p975_" + unit).back();
+    const double v = At(reference, name, band.column("t_s").back());
+    out.width[q] = hi - lo;
+    out.holds[q] = v >= lo && v <= hi;
+  }
+  return out;
+}
+
 std::string Name(const ::testing::TestParamInfo<BandCase>& info) {
   return std::string(info.param.field) + (info.param.sample_installation ? "_sample" : "_ideal");
 }
 
-class ModelFormBand : public ScratchDirTest, public ::testing::WithParamInterface<BandCase> {
+/// Keeps the files of a failure; Run asserts the exit code.
+class CliTest : public ScratchDirTest {
  protected:
   void TearDown() override {
     if (!HasFailure()) ScratchDirTest::TearDown();
@@ -58,6 +101,8 @@ class ModelFormBand : public ScratchDirTest, public ::testing::WithParamInterfac
   }
 };
 
+class ModelFormBand : public CliTest, public ::testing::WithParamInterface<BandCase> {};
+
 // Not yet met (docs/extension.md, "Model-form error in the band", gives the
 // figures): disabled in ctest until it is; run it with
 //   storesep_e2e_tests --gtest_also_run_disabled_tests --gtest_filter='*ModelFormBand*'
@@ -66,17 +111,7 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
   const std::string field = p.field;
   const std::string deck = Data("decks/finned_store_2000lb.toml");
   const std::string config = Data(std::string("flowfield/") + p.config);
-  std::string setup = ReadFile(Data("rig/vt_" + field + ".toml"));
-  Replace(&setup, "config = \"../flowfield/", "config = \"" + Data("flowfield/"));
-  if (!p.sample_installation) {
-    // An ideal balance: no scatter, exact positioning.
-    const std::size_t a = setup.find("scatter_sigma = {");
-    ASSERT_NE(a, std::string::npos);
-    setup.replace(a, setup.find('\n', a) - a,
-                  "scatter_sigma = { FN_lb = 0.0, FY_lb = 0.0, FA_lb = 0.0, Ml_inlb = 0.0, "
-                  "Mm_inlb = 0.0, Mn_inlb = 0.0 }");
-    Replace(&setup, "positioning_error = true", "positioning_error = false");
-  }
+  const std::string setup = Installation(field, p.sample_installation);
   const std::string vt = Write("vt.toml", setup);
   Run("grid " + Data("rig/free_air_demo.toml") + " --rig sim:" + Data("rig/vt_demo_free_air.toml") +
       " -o " + Path("fs.h5"));
@@ -107,22 +142,13 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
     const TrajectoryRecord e = ReadTrajectoryRecord(ext);
     const TrajectoryRecord f = ReadTrajectoryRecord(Path("fs" + cut + ".h5"));
     const Coverage coverage = BandCoverage(e, reference);
-    const storesep::core::AuxTable& band = e.aux.at("band");
-    const double t_end = band.column("t_s").back();
-    std::array<bool, 6> inside_at_end{};
+    const double t_end = e.aux.at("band").column("t_s").back();
+    const BandAtEnd end = AtEnd(e, reference);
+    const std::array<bool, 6>& inside_at_end = end.holds;
     std::array<double, 3> fs_error{}, half_width{};
-    for (std::size_t q = 0; q < 6; ++q) {
-      const std::string name = kQuantities[q];
-      const std::string stem = name.substr(0, name.rfind('_')),
-                        unit = name.substr(name.rfind('_') + 1);
-      const double lo = band.column(stem + "_p025_" + unit).back();
-      const double hi = band.column(stem + "_p975_" + unit).back();
-      const double v = At(reference, name, t_end);
-      inside_at_end[q] = v >= lo && v <= hi;
-      if (q >= 3) {
-        fs_error[q - 3] = std::abs(At(f, name, t_end) - v);
-        half_width[q - 3] = 0.5 * (hi - lo);
-      }
+    for (std::size_t a = 0; a < 3; ++a) {
+      fs_error[a] = std::abs(At(f, kQuantities[3 + a], t_end) - At(reference, kQuantities[3 + a], t_end));
+      half_width[a] = 0.5 * end.width[3 + a];
     }
     std::string at_end;
     for (const bool b : inside_at_end) at_end += b ? " in" : " OUT";
@@ -140,6 +166,87 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
         EXPECT_LE(half_width[a], 0.5 * fs_error[a]) << kQuantities[3 + a] << " cut " << t_cut;
       }
     }
+  }
+}
+
+// The loop closed (issue 15, point 4): on the vortex field (ideal balance,
+// cut at about 0.3 s) one `plan-grid` round, its grid run and a fit of both
+// grids together narrow the band at 1 s at least 2x in every quantity, and
+// the truth stays inside it. Bad input: no extension, a budget < 1, a rig it
+// cannot reach, a model without the model-form error: exit 2 naming it.
+class PlanGridLoop : public CliTest {};
+
+TEST_F(PlanGridLoop, OneRoundNarrowsTheVortexBandAtLeastTwiceAndKeepsTheTruth) {
+  const std::string deck = Data("decks/finned_store_2000lb.toml");
+  const std::string setup = Installation("vortex", false);
+  const std::string vt = Write("vt.toml", setup);
+  Run("grid " + Data("rig/free_air_demo.toml") + " --rig sim:" + Data("rig/vt_demo_free_air.toml") +
+      " -o " + Path("fs.h5"));
+  Run("grid " + Data("rig/grid_vortex.toml") + " --rig sim:" + vt + " -o " + Path("grid.h5"));
+  Run("fit " + Path("grid.h5") + " --freestream " + Path("fs.h5") + " -o " + Path("model.h5"));
+  Run("run " + deck + " " +
+      Write("truth.toml", TruthDeck(Data("flowfield/issue15_fields.toml"), "vortex")) + " -o " +
+      Path("reference.h5"));
+  const TrajectoryRecord reference = ReadTrajectoryRecord(Path("reference.h5"));
+  Run("captive " + deck + " --rig sim:" + vt + " -o " + Path("full.h5"));
+  const TrajectoryRecord full = ReadTrajectoryRecord(Path("full.h5"));
+  const std::string vtc = Write("vt3.toml", CutByVerticalTravel(setup, full.aux.at("rig"), 0.3));
+  Run("captive " + deck + " --rig sim:" + vtc + " -o " + Path("captive.h5"), 1);
+  Run("extend " + Path("captive.h5") + " --model " + Path("model.h5") + " --until 1.0 -o " +
+      Path("ext.h5"));
+
+  // Bad input first: nothing may be written.
+  const std::string plan = Path("plan.toml");
+  const std::string model = " --model " + Path("model.h5");
+  for (const auto& [args, says] : std::vector<std::pair<std::string, std::string>>{
+           {Path("captive.h5") + model, "no extension band"},
+           {Path("ext.h5") + model + " --budget 0", "--budget 0 must be >= 1"}}) {
+    const CliResult r = Storesep("plan-grid " + args + " -o " + plan);
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_NE(r.output.find(says), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(plan));
+  }
+  std::string narrow = setup;
+  Replace(&narrow, "preset = \"4T\"",
+          "preset = \"4T\"\npositive = [0.2, 0.2, 0.2, 1.0, 1.0, 1.0]\n"
+          "negative = [-0.2, -0.2, -0.2, -1.0, -1.0, -1.0]");
+  const CliResult unreachable = Storesep("plan-grid " + Path("ext.h5") + model + " --rig sim:" +
+                                         Write("narrow.toml", narrow) + " -o " + plan);
+  EXPECT_EQ(unreachable.exit_code, 2) << unreachable.output;
+  EXPECT_NE(unreachable.output.find("cannot reach any of the"), std::string::npos)
+      << unreachable.output;
+  EXPECT_FALSE(std::filesystem::exists(plan));
+  Run("fit " + Path("grid.h5") + " --freestream " + Path("fs.h5") + " --folds 0 -o " +
+      Path("no_form.h5"));
+  const CliResult old = Storesep("plan-grid " + Path("ext.h5") + " --model " +
+                                 Path("no_form.h5") + " -o " + plan);
+  EXPECT_EQ(old.exit_code, 2);
+  EXPECT_NE(old.output.find("holds no model-form error"), std::string::npos) << old.output;
+  const CliResult lacks = Storesep("extend " + Path("captive.h5") + " --model " +
+                                   Path("no_form.h5") + " --until 1.0 --ensemble 4 -o " +
+                                   Path("lacks.h5"));
+  EXPECT_EQ(lacks.exit_code, 0) << lacks.output;
+  EXPECT_NE(lacks.output.find("the band lacks the model's model-form error"), std::string::npos)
+      << lacks.output;
+
+  // The round: plan, grid, fit both, extend again.
+  Run("plan-grid " + Path("ext.h5") + model + " --rig sim:" + vt + " --budget 60 -o " + plan);
+  Run("grid " + plan + " --rig sim:" + vt + " -o " + Path("grid2.h5"));
+  Run("fit " + Path("grid.h5") + " " + Path("grid2.h5") + " --freestream " + Path("fs.h5") +
+      " -o " + Path("model2.h5"));
+  Run("extend " + Path("captive.h5") + " --model " + Path("model2.h5") + " --until 1.0 -o " +
+      Path("ext2.h5"));
+  const TrajectoryRecord before = ReadTrajectoryRecord(Path("ext.h5"));
+  const TrajectoryRecord after = ReadTrajectoryRecord(Path("ext2.h5"));
+  const BandAtEnd b = AtEnd(before, reference), a = AtEnd(after, reference);
+  const Coverage held = BandCoverage(after, reference);
+  std::printf("  plan-grid round (vortex, ideal, cut 0.3 s): band width at 1 s before -> after "
+              "(x y z ft, psi theta phi deg), truth inside at 1 s, %% of the time:\n");
+  for (std::size_t q = 0; q < 6; ++q) {
+    std::printf("    %-9s %.3f -> %.3f (%.1fx) %s %.0f %%\n", kQuantities[q], b.width[q], a.width[q],
+                b.width[q] / a.width[q], a.holds[q] ? "in" : "OUT", 100.0 * held.inside[q]);
+    EXPECT_GE(b.width[q], 2.0 * a.width[q]) << kQuantities[q];
+    EXPECT_TRUE(a.holds[q]) << kQuantities[q];
   }
 }
 

@@ -68,6 +68,12 @@ struct ModelFormError {
   core::Coefficients Sigma(const PoseVector& q) const;
   /// The extrapolation term alone (sigma without s_c), per coefficient.
   core::Coefficients ExtrapolationSigma(const PoseVector& q) const;
+  /// The caps G_cz at q (1/r below the deepest station).
+  std::array<double, 6> ZCap(const PoseVector& q) const;
+  /// The extrapolation variance at q from one support pose p (the term the
+  /// minimum runs over), with the caps `z_cap` = ZCap(q).
+  std::array<double, 6> VarianceFrom(const PoseVector& q, const PoseVector& p,
+                                     const std::array<double, 6>& z_cap) const;
   /// Throws std::invalid_argument naming the field for a negative, non-finite
   /// or missing value.
   void Validate() const;
@@ -139,11 +145,12 @@ struct HeldOutBlock {
 };
 
 /// Estimates the error model by blocked cross-validation: for every swept
-/// axis (>= 3 stations) the outermost one and two stations at each end are
-/// held out in turn, the chosen basis refitted in closed form (ridge normal
-/// equations, the full Gram less the block's), and the held-out residuals
-/// r at distance e from the training stations give
-///   g_cd^2 = sum max(0, r^2 - sigma_0^2 - s_c^2) / sum e^2.
+/// axis the outermost one and two stations at each end are held out in turn
+/// (only where max(2, k_d) stations are left: the basis's terms along the
+/// axis stay determined), the chosen basis refitted in closed form (ridge
+/// normal equations, the full Gram less the block's), and the held-out
+/// residuals r at distance e from the training stations give
+///   g_cd^2 = max(0, sum (r^2 - sigma_0^2 - s_c^2)) / sum e^(2 k_d).
 /// `blocks` (if not null) receives what each block measured.
 ModelFormError EstimateModelFormError(const ModelFormInputs& in,
                                       std::vector<HeldOutBlock>* blocks = nullptr);

@@ -7,6 +7,7 @@
 // pose (the rig as set plus the sting deflections). A free-air schedule (no
 // aircraft model in the tunnel) rotates the store in pitch, yaw and roll.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,22 @@ ModelPose GridToRig(const GridPosition& g, const Mat3& R_GF, const ModelPose& ca
                     double scale_in_per_ft, const Vec3& box_in);
 flowfield::GridPoint RigToGrid(const ModelPose& pose, const Mat3& R_GF, const ModelPose& carriage,
                                double scale_in_per_ft, const Vec3& box_in);
+
+/// Whether the CTS of `setup` can set pylon-axis grid position `g` air off
+/// (the exact inverse with the carriage's deflection, within the travel
+/// limits): std::nullopt if so, else the drive and its limit in words. Air-on
+/// deflections and clearances are the grid run's own checks.
+class GridReach {
+ public:
+  explicit GridReach(const RigSetup& setup);
+  std::optional<std::string> Check(const GridPosition& g) const;
+
+ private:
+  const RigSetup& setup_;
+  CtsKinematics kin_;
+  TouchJob touch_;
+  Mat3 R_GF_;
+};
 
 struct GridResult {
   flowfield::GridSet set;

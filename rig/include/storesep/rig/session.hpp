@@ -95,6 +95,16 @@ struct Measurement {
 /// model's ("If (Delta omega_TR < 0.25)" bypass), deg.
 inline constexpr double kNorollResetThresholdDeg = 0.25;
 
+/// The touch job (Section 3.7): the carriage pose (rig axes) from the touch
+/// point's coordinates, with the air-off sting deflection the model's weight
+/// causes there (App. K's solution with the report's kinematics).
+struct TouchJob {
+  ModelPose carriage;
+  Deflections deflections;
+};
+TouchJob RunTouchJob(const RigSetup& setup, const CtsKinematics& kin,
+                     const BalanceReduction& reduction);
+
 class RigSession {
  public:
   /// `sink` (may be null) gets the /rig rows as AppendAux(table, ...); it
