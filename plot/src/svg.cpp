@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 namespace storesep::plot {
@@ -134,6 +135,12 @@ void RenderPanel(const Panel& panel, double ox, double oy, double width, double 
                      ox + 13.0, m.y0 + m.h / 2, Escape(panel.y_label));
 
   svg += fmt::format("<g clip-path=\"url(#{})\">\n", clip);
+  for (const Span& s : panel.spans) {
+    svg += fmt::format(
+        "<rect x=\"{:.2f}\" y=\"{:.1f}\" width=\"{:.2f}\" height=\"{:.1f}\" fill=\"{}\" "
+        "fill-opacity=\"{}\" stroke=\"none\"/>\n",
+        m.X(s.x0), m.y0, m.X(s.x1) - m.X(s.x0), m.h, s.colour, s.opacity);
+  }
   for (const Band& b : panel.bands) {
     if (b.x.empty()) continue;
     std::string points;
@@ -243,6 +250,34 @@ std::string RenderSvg(const Figure& figure) {
   return svg;
 }
 
+namespace {
+
+/// The time intervals a record's /coverage marks as beyond its model grid's
+/// pose box in any coordinate (docs/extension.md, "Coverage").
+std::vector<Span> BeyondTheGrid(const core::TrajectoryRecord& rec, const std::string& colour) {
+  std::vector<Span> out;
+  const auto it = rec.aux.find("coverage");
+  if (it == rec.aux.end() || it->second.rows == 0) return out;
+  const core::AuxTable& c = it->second;
+  const std::vector<double>& t = c.column("t_s");
+  std::vector<const std::vector<double>*> excursion;
+  for (const std::string& name : c.column_names)
+    if (name.find("_excursion_") != std::string::npos) excursion.push_back(&c.column(name));
+  std::optional<double> start;
+  for (std::size_t k = 0; k < c.rows; ++k) {
+    bool outside = false;
+    for (const auto* e : excursion) outside = outside || (*e)[k] > 0.0;
+    if (outside && !start) start = k > 0 ? t[k - 1] : t[k];
+    if ((!outside || k + 1 == c.rows) && start) {
+      out.push_back({*start, t[k], colour, 0.12});
+      start.reset();
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string title) {
   Figure fig;
   fig.title = title.empty() ? "store trajectory relative to the flight axes" : std::move(title);
@@ -311,6 +346,11 @@ Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string 
     if (any_extension) fig.legend.push_back({label + ": extension", colour, true});
     if (rec.aux.count("band") && rec.aux.at("band").rows > 0) {
       fig.legend.push_back({label + ": 95 % band", colour, false, true});
+    }
+    const std::vector<Span> outside = BeyondTheGrid(rec, colour);
+    for (Panel& p : fig.panels) p.spans.insert(p.spans.end(), outside.begin(), outside.end());
+    if (!outside.empty()) {
+      fig.legend.push_back({label + ": beyond the model grid's data (shaded)", colour, false, true});
     }
   }
   return fig;

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "storesep/core/record.hpp"
+#include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
 #include "support/extension_check.hpp"
 #include "support/scratch_dir.hpp"
@@ -194,6 +195,42 @@ TEST_F(PlanGridLoop, OneRoundNarrowsTheVortexBandAtLeastTwiceAndKeepsTheTruth) {
   Run("captive " + deck + " --rig sim:" + vtc + " -o " + Path("captive.h5"), 1);
   Run("extend " + Path("captive.h5") + " --model " + Path("model.h5") + " --until 1.0 -o " +
       Path("ext.h5"));
+
+  // The coverage report against the grid's own poses: the record's largest
+  // pitch excursion is its largest pylon pitch less the grid's largest
+  // pitch (about 6 deg as set, plus the sting's deflection); the plot
+  // shades every interval it marks, in all six panels.
+  const TrajectoryRecord first = ReadTrajectoryRecord(Path("ext.h5"));
+  const storesep::core::AuxTable& coverage = first.aux.at("coverage");
+  const std::vector<double>& pitch = first.column("theta_p_deg");
+  double largest = -1e300;
+  for (std::size_t i = 0; i < first.size(); ++i)
+    if (first.sources[i] == "extension") largest = std::max(largest, pitch[i]);
+  const std::vector<double>& excursion = coverage.column("dtheta_excursion_deg");
+  double grid_pitch = -1e300;
+  for (const auto& g : storesep::flowfield::ReadGridSet(Path("grid.h5")).points)
+    grid_pitch = std::max(grid_pitch, g.dtheta_deg);
+  EXPECT_NEAR(grid_pitch, 6.0, 0.2);
+  EXPECT_NEAR(*std::max_element(excursion.begin(), excursion.end()), largest - grid_pitch, 1e-9);
+  int intervals = 0;
+  bool outside = false;
+  for (std::size_t k = 0; k < coverage.rows; ++k) {
+    bool any = false;
+    for (const char* c : {"x_excursion_ft", "y_excursion_ft", "z_excursion_ft",
+                          "dpsi_excursion_deg", "dtheta_excursion_deg", "dphi_excursion_deg"})
+      any = any || coverage.column(c)[k] > 0.0;
+    intervals += any && !outside ? 1 : 0;
+    outside = any;
+  }
+  ASSERT_GE(intervals, 1);
+  Run("plot " + Path("ext.h5") + " -o " + Path("ext.svg"));
+  const std::string svg = ReadFile(Path("ext.svg"));
+  int spans = 0;
+  for (std::size_t at = svg.find("fill-opacity=\"0.12\""); at != std::string::npos;
+       at = svg.find("fill-opacity=\"0.12\"", at + 1))
+    ++spans;
+  EXPECT_EQ(spans, 6 * intervals);
+  EXPECT_NE(svg.find("beyond the model grid"), std::string::npos);
 
   // Bad input first: nothing may be written.
   const std::string plan = Path("plan.toml");

@@ -29,6 +29,14 @@ struct Band {
   double opacity = 0.2;
 };
 
+/// An interval of the x axis shaded over the panel's whole height (the time
+/// an extension flies beyond its model grid's data).
+struct Span {
+  double x0 = 0.0, x1 = 0.0;
+  std::string colour = "#888888";
+  double opacity = 0.15;
+};
+
 /// Markers (an envelope plot's cases).
 struct Markers {
   std::vector<double> x, y;
@@ -39,6 +47,7 @@ struct Markers {
 /// One panel: axes with ticks and labels around its series.
 struct Panel {
   std::string title, x_label, y_label;
+  std::vector<Span> spans;  ///< drawn first
   std::vector<Band> bands;
   std::vector<Series> series;
   std::vector<Markers> markers;
