@@ -118,9 +118,11 @@ int DemoCommand(const DemoArgs& args) {
   // travel (data/rig/vt_demo.toml, positioning_error), in the band as 3
   // sigma: 0.18 deg of the 90-deg pitch and yaw travel for the rig data's
   // attitude to the wind, 0.06 in. of the 30-in. lateral and vertical
-  // travel (0.1 ft full scale at 1/20) for their position.
+  // travel (0.1 ft full scale at 1/20) for their position, 1.44 deg of the
+  // 720-deg roll travel for their roll.
   extend.attitude_sigma_deg = 0.06;
   extend.position_sigma_ft = 0.033;
+  extend.roll_sigma_deg = 0.48;
   extend.output_h5 = output("extension.h5");
   if (const int c = Step(quiet, "5/7 extension to 1 s with the fitted model",
                          [&] { return ExtendCommand(extend); }); c == 2) {

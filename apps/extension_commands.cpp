@@ -160,7 +160,7 @@ std::string ExtensionText(const fitting::ExtensionResult& r, const ExtendArgs& a
                   "again)\n";
   }
   if (!r.band.t_s.empty() && r.induced_attitude_corrected && args.attitude_sigma_deg == 0.0 &&
-      args.position_sigma_ft == 0.0) {
+      args.position_sigma_ft == 0.0 && args.roll_sigma_deg == 0.0) {
     text += "  the band holds no readout error of the rig (--attitude-sigma, --position-sigma: "
             "docs/extension.md)\n";
   }
@@ -241,6 +241,7 @@ int ExtendCommand(const ExtendArgs& args) {
   options.fade_length_ft = args.fade_length_ft;
   options.attitude_sigma_deg = args.attitude_sigma_deg;
   options.position_sigma_ft = args.position_sigma_ft;
+  options.roll_sigma_deg = args.roll_sigma_deg;
   options.refly_captive = !args.no_captive_refly;
   options.correct_induced_attitude = !args.no_induced_attitude;
   options.ensemble = args.ensemble;

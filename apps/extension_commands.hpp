@@ -26,6 +26,7 @@ struct ExtendArgs {
   double fade_length_ft = std::numeric_limits<double>::quiet_NaN();
   double attitude_sigma_deg = 0.0;
   double position_sigma_ft = 0.0;  ///< band: the rig's position readout error, ft full scale
+  double roll_sigma_deg = 0.0;     ///< band: the rig's roll readout error, deg
   bool no_bias = false;
   bool no_captive_refly = false;  ///< members start from the recorded hand-off state
   /// Members keep the model file's free-stream table (no resampled split).

@@ -140,6 +140,9 @@ int main(int argc, char** argv) {
   extend_cmd->add_option("--position-sigma", extend.position_sigma_ft, "band: standard deviation of a constant "
                          "error of the rig data's position (position readout accuracy), ft full scale")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  extend_cmd->add_option("--roll-sigma", extend.roll_sigma_deg, "band: standard deviation of a constant "
+                         "error of the rig data's roll (roll readout accuracy), deg")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   extend_cmd->add_flag("--no-captive-refly", extend.no_captive_refly, "band: every member starts from the "
                        "recorded hand-off state (default: re-flies the captive segment with the readings' scatter)");
   extend_cmd->add_flag("--no-induced-attitude", extend.no_induced_attitude, "take the rig readings as if at the "

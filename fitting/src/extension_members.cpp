@@ -37,8 +37,23 @@ void SeriesSink::Append(const core::TrajectoryPoint& p) {
 
 core::AeroSample ReadoutOffsetSource::Evaluate(const core::AeroQuery& query) const {
   core::AeroSample s = base_.Evaluate(query);
-  if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0 && dp_P_ft_.isZero(0.0)) return s;
+  if (dalpha_rad_ == 0.0 && dbeta_rad_ == 0.0 && dphi_rad_ == 0.0 && dp_P_ft_.isZero(0.0))
+    return s;
   core::AeroQuery q = query;
+  if (dphi_rad_ != 0.0) {
+    // The model rolled by d_phi about its X axis: its attitudes and the wind
+    // and rates in its axes turn with it.
+    const core::Mat3 Rx = core::Tme(0.0, 0.0, dphi_rad_, core::Sequence::kPitchYawRoll);
+    q.R_BP = Rx * q.R_BP;
+    q.R_BF = Rx * q.R_BF;
+    q.R_BI = Rx * q.R_BI;
+    q.w_B_radps = Rx * q.w_B_radps;
+    const double ca = std::cos(q.alpha_rad), sa = std::sin(q.alpha_rad);
+    const double cb = std::cos(q.beta_rad), sb = std::sin(q.beta_rad);
+    const core::Vec3 wind = Rx * core::Vec3(ca * cb, sb, sa * cb);
+    q.alpha_rad = std::atan2(wind.z(), wind.x());
+    q.beta_rad = std::asin(std::clamp(wind.y(), -1.0, 1.0));
+  }
   q.alpha_rad += dalpha_rad_;
   q.beta_rad += dbeta_rad_;
   q.p_cg_P_ft += dp_P_ft_;
@@ -50,9 +65,10 @@ core::AeroSample ReadoutOffsetSource::Evaluate(const core::AeroQuery& query) con
 }
 
 std::string ReadoutOffsetSource::Describe() const {
-  return fmt::format("{} at alpha {:+.3f}, beta {:+.3f} deg, cg {:+.3f} {:+.3f} {:+.3f} ft",
-                     base_.Describe(), core::RadToDeg(dalpha_rad_), core::RadToDeg(dbeta_rad_),
-                     dp_P_ft_.x(), dp_P_ft_.y(), dp_P_ft_.z());
+  return fmt::format(
+      "{} at alpha {:+.3f}, beta {:+.3f}, roll {:+.3f} deg, cg {:+.3f} {:+.3f} {:+.3f} ft",
+      base_.Describe(), core::RadToDeg(dalpha_rad_), core::RadToDeg(dbeta_rad_),
+      core::RadToDeg(dphi_rad_), dp_P_ft_.x(), dp_P_ft_.y(), dp_P_ft_.z());
 }
 
 core::AeroSample FreeStreamSplitSource::Evaluate(const core::AeroQuery& query) const {
@@ -74,7 +90,8 @@ core::Coefficients FreeStreamSplitSource::Delta(double alpha_rad, double beta_ra
 
 MemberDraws DrawMember(std::uint64_t seed, int member, const HandOffBias& bias,
                        const std::array<double, 6>& model_own_error,
-                       double attitude_sigma_deg, double position_sigma_ft) {
+                       double attitude_sigma_deg, double position_sigma_ft,
+                       double roll_sigma_deg) {
   flowfield::GaussianNoise noise(MemberSeed(seed, member));
   MemberDraws d;
   // How much of the hand-off difference is the model's error (to be
@@ -98,6 +115,7 @@ MemberDraws DrawMember(std::uint64_t seed, int member, const HandOffBias& bias,
   if (position_sigma_ft > 0.0) {
     for (int k = 0; k < 3; ++k) d.dp_P_ft[k] = position_sigma_ft * noise.Next();
   }
+  if (roll_sigma_deg > 0.0) d.dphi_rad = core::DegToRad(roll_sigma_deg) * noise.Next();
   return d;
 }
 
@@ -118,7 +136,7 @@ MemberSource::MemberSource(const ExtensionModel& model, const core::AeroSource& 
   }
   base_ = split_ ? static_cast<const core::AeroSource*>(split_.get()) : &interference_sample;
   offset_ = std::make_unique<ReadoutOffsetSource>(*base_, *base_, draws.dalpha_rad,
-                                                  draws.dbeta_rad, draws.dp_P_ft);
+                                                  draws.dbeta_rad, draws.dphi_rad, draws.dp_P_ft);
   erring_ = std::make_unique<core::OffsetAeroSource>(
       *offset_, core::Coefficients::FromArray(draws.model_error));
   const core::AeroSource* last = erring_.get();
@@ -155,7 +173,7 @@ core::StateSnapshot ReflyCaptive(const EnsembleInputs& in, const Refly& refly, i
       in.handoff.induced_attitude_corrected, refly.scatter,
       MemberSeed(in.options.seed ^ 0xC0FFEE5CA77E4ull, member));
   const ReadoutOffsetSource offset_readings(readings, in.nominal, draws.dalpha_rad,
-                                            draws.dbeta_rad, draws.dp_P_ft);
+                                            draws.dbeta_rad, draws.dphi_rad, draws.dp_P_ft);
   SeriesSink captive_part;
   core::Simulation(refly.config, offset_readings).Run(&captive_part, in.header, true);
   return captive_part.snapshot;
@@ -166,7 +184,8 @@ core::StateSnapshot ReflyCaptive(const EnsembleInputs& in, const Refly& refly, i
 void FlyMember(const EnsembleInputs& in, const Refly* refly, int member, SeriesSink* out) {
   const MemberDraws draws =
       DrawMember(in.options.seed, member, in.handoff.bias, MemberConstantError(in.model),
-                 in.options.attitude_sigma_deg, in.options.position_sigma_ft);
+                 in.options.attitude_sigma_deg, in.options.position_sigma_ft,
+                 in.options.roll_sigma_deg);
   const MemberSource source(in.model, in.nominal, member, draws, in.handoff.handoff_p_cg_F_ft,
                             in.handoff.fade_length_ft, in.options.seed ^ 0x3F0E11D5ull);
   const core::StateSnapshot start =

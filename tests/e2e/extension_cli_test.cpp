@@ -158,7 +158,8 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
     // of the 30-in. lateral and vertical travel (0.06 in. at 1/20 scale:
     // 0.1 ft); none without it.
     Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 " +
-        (readout_error ? "--attitude-sigma 0.06 --position-sigma 0.033" : "") + " -o " + ext);
+        (readout_error ? "--attitude-sigma 0.06 --position-sigma 0.033 --roll-sigma 0.48" : "") +
+        " -o " + ext);
     Run("extend " + cap + " --model " + Path("model.h5") +
         " --free-stream-only --no-bias --ensemble 0 --until 1.0 -o " + Path("fs" + cut + ".h5"));
     Run("extend " + cap + " --aero " + deck + " " + tabulated +

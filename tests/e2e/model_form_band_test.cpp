@@ -38,6 +38,13 @@ using storesep::core::ReadTrajectoryRecord;
 using storesep::core::TrajectoryRecord;
 using namespace storesep::testing;
 
+// The band's readout terms on the sample installation: 0.2 % of each
+// drive's full-scale travel as 3 sigma (docs/rig.md): pitch and yaw 90 deg
+// (0.18 deg), lateral and vertical 30 in. at 1/20 (0.1 ft), roll 720 deg
+// (1.44 deg).
+constexpr const char* kReadoutSigmas =
+    "--attitude-sigma 0.06 --position-sigma 0.033 --roll-sigma 0.48 ";
+
 constexpr std::array<const char*, 6> kQuantities = {"x_ft",    "y_ft",      "z_ft",
                                                    "psi_deg", "theta_deg", "phi_deg"};
 
@@ -136,7 +143,7 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
         1);
     const std::string ext = Path("ext" + cut + ".h5");
     Run("extend " + cap + " --model " + Path("model.h5") + " --until 1.0 " +
-        (p.sample_installation ? "--attitude-sigma 0.06 --position-sigma 0.033 " : "") + "-o " +
+        (p.sample_installation ? kReadoutSigmas : "") + "-o " +
         ext);
     Run("extend " + cap + " --model " + Path("model.h5") +
         " --free-stream-only --no-bias --ensemble 0 --until 1.0 -o " + Path("fs" + cut + ".h5"));

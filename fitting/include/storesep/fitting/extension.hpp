@@ -183,6 +183,11 @@ struct ExtensionOptions {
   /// readings and model taken with the cg moved by dp ~ N(0, sigma) per
   /// pylon axis, constant along its path. 0: none.
   double position_sigma_ft = 0.0;
+  /// The same for the roll readout, deg: the model rolled about its X axis
+  /// by d_phi ~ N(0, roll_sigma_deg), constant along the member's path (a
+  /// CTS's roll drive has the largest full-scale travel, 720 deg on the 4T:
+  /// 0.2 % of it is 1.44 deg). 0: none.
+  double roll_sigma_deg = 0.0;
   /// Each member first re-flies the captive segment from release through
   /// the record's coefficient history plus its own draw of the readings'
   /// scatter (ReadingScatter) and the attitude offset above, and extends

@@ -135,12 +135,15 @@ HandOffState PrepareHandOff(const core::TrajectoryRecord& captive, const Extensi
 class ReadoutOffsetSource final : public core::AeroSource {
  public:
   /// `base` and `slope` must outlive this source.
+  /// `dphi_rad`: the model rolled about its X axis by that much.
   ReadoutOffsetSource(const core::AeroSource& base, const core::AeroSource& slope,
-                      double dalpha_rad, double dbeta_rad, const core::Vec3& dp_P_ft)
+                      double dalpha_rad, double dbeta_rad, double dphi_rad,
+                      const core::Vec3& dp_P_ft)
       : base_(base),
         slope_(slope),
         dalpha_rad_(dalpha_rad),
         dbeta_rad_(dbeta_rad),
+        dphi_rad_(dphi_rad),
         dp_P_ft_(dp_P_ft) {}
   core::AeroSample Evaluate(const core::AeroQuery& query) const override;
   std::string Label() const override { return base_.Label(); }
@@ -149,7 +152,7 @@ class ReadoutOffsetSource final : public core::AeroSource {
  private:
   const core::AeroSource& base_;
   const core::AeroSource& slope_;
-  double dalpha_rad_, dbeta_rad_;
+  double dalpha_rad_, dbeta_rad_, dphi_rad_;
   core::Vec3 dp_P_ft_;
 };
 
@@ -191,13 +194,17 @@ struct MemberDraws {
   /// attitude_sigma_deg), and of the cg, ft, pylon axes (0 without
   /// position_sigma_ft).
   double dalpha_rad = 0.0, dbeta_rad = 0.0;
+  /// Readout offset of the model's roll, rad (0 without roll_sigma_deg);
+  /// drawn after the others.
+  double dphi_rad = 0.0;
   core::Vec3 dp_P_ft = core::Vec3::Zero();
 };
 
 /// Member `member`'s draws (MemberDraws' order) from MemberSeed(seed, member).
 MemberDraws DrawMember(std::uint64_t seed, int member, const HandOffBias& bias,
                        const std::array<double, 6>& model_own_error,
-                       double attitude_sigma_deg, double position_sigma_ft);
+                       double attitude_sigma_deg, double position_sigma_ft,
+                       double roll_sigma_deg = 0.0);
 
 /// One member's aero source, the chain that owns every part of it:
 ///   interference sample i (or the nominal model)
