@@ -12,8 +12,8 @@
 //     than 1 deg off at 1 s, the band's half-width there at most half that
 //     error in the same angle.
 // The figures are printed for docs/extension.md ("Model-form error in the
-// band"). The held-out field (data/flowfield/held_out.toml) is not here: it
-// is run once, by hand, at the end (docs/extension.md says how it did).
+// band"). The held-out field (data/flowfield/held_out.toml) was kept out of
+// all tuning and run once, after it (its cases last).
 #include <fmt/core.h>
 #include <gtest/gtest.h>
 
@@ -301,7 +301,11 @@ INSTANTIATE_TEST_SUITE_P(
                       BandCase{"cruciform_roll", "issue15_fields.toml", false},
                       BandCase{"cruciform_roll", "issue15_fields.toml", true},
                       BandCase{"shock_line", "issue15_fields.toml", false},
-                      BandCase{"shock_line", "issue15_fields.toml", true}),
+                      BandCase{"shock_line", "issue15_fields.toml", true},
+                      // The held-out field: designed before any tuning, run
+                      // once after it (docs/extension.md reports it as found).
+                      BandCase{"wake_deficit", "held_out.toml", false},
+                      BandCase{"wake_deficit", "held_out.toml", true}),
     Name);
 
 }  // namespace
