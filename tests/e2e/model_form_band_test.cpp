@@ -134,7 +134,7 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
 
   std::printf("  %s, %s installation: cut | band holds the truth (%% of the extended time, x y z "
               "psi theta phi) | at 1 s | free stream only off at 1 s (psi theta phi deg) | band "
-              "half-width at 1 s (deg)\n",
+              "half-width at 1 s (deg) | fitted extension off at 1 s (deg)\n",
               p.field, p.sample_installation ? "sample" : "ideal");
   for (const double t_cut : {0.2, 0.3, 0.4}) {
     const std::string cut = std::to_string(static_cast<int>(std::lround(t_cut * 10)));
@@ -153,18 +153,20 @@ TEST_P(ModelFormBand, DISABLED_TruthInsideTheBandWhereTheModelExtrapolates) {
     const double t_end = e.aux.at("band").column("t_s").back();
     const BandAtEnd end = AtEnd(e, reference);
     const std::array<bool, 6>& inside_at_end = end.holds;
-    std::array<double, 3> fs_error{}, half_width{};
+    std::array<double, 3> fs_error{}, half_width{}, fitted_error{};
     for (std::size_t a = 0; a < 3; ++a) {
       fs_error[a] = std::abs(At(f, kQuantities[3 + a], t_end) - At(reference, kQuantities[3 + a], t_end));
+      fitted_error[a] = std::abs(At(e, kQuantities[3 + a], t_end) - At(reference, kQuantities[3 + a], t_end));
       half_width[a] = 0.5 * end.width[3 + a];
     }
     std::string at_end;
     for (const bool b : inside_at_end) at_end += b ? " in" : " OUT";
     std::string holds;
     for (const double v : coverage.inside) holds += fmt::format(" {:.0f}", 100.0 * v);
-    std::printf("    %.1f |%s |%s | %.2f %.2f %.2f | %.2f %.2f %.2f\n", t_cut, holds.c_str(),
-                at_end.c_str(), fs_error[0], fs_error[1], fs_error[2], half_width[0],
-                half_width[1], half_width[2]);
+    std::printf("    %.1f |%s |%s | %.2f %.2f %.2f | %.2f %.2f %.2f | %.2f %.2f %.2f\n", t_cut,
+                holds.c_str(), at_end.c_str(), fs_error[0], fs_error[1], fs_error[2],
+                half_width[0], half_width[1], half_width[2], fitted_error[0], fitted_error[1],
+                fitted_error[2]);
     for (std::size_t q = 0; q < 6; ++q) {
       EXPECT_GE(coverage.inside[q], 0.9) << kQuantities[q] << " cut " << t_cut;
       EXPECT_TRUE(inside_at_end[q]) << kQuantities[q] << " at 1 s, cut " << t_cut;
