@@ -95,14 +95,19 @@ bool AdamsMoultonIntegrator::CoefficientStack::Has(std::int64_t tick) const {
   return false;
 }
 
-const StateVector* AdamsMoultonIntegrator::FindDerivative(std::int64_t tick) const {
+int AdamsMoultonIntegrator::FindSlot(std::int64_t tick) const {
   const int n = std::min(history_count_, kHistory);
   for (int back = 0; back < n; ++back) {
-    const Derivative& d = history_[head(history_count_, back)];
-    if (d.tick == tick) return &d.f;
-    if (d.tick < tick) break;
+    const int slot = head(history_count_, back);
+    if (history_[slot].tick == tick) return slot;
+    if (history_[slot].tick < tick) break;
   }
-  return nullptr;
+  return -1;
+}
+
+const StateVector* AdamsMoultonIntegrator::FindDerivative(std::int64_t tick) const {
+  const int slot = FindSlot(tick);
+  return slot < 0 ? nullptr : &history_[slot].f;
 }
 
 Coefficients AdamsMoultonIntegrator::Extrapolate(const CoefficientStack& stack, double t) {
@@ -228,8 +233,10 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
   const StateVector f0 = newest.f;
   // Event functions at the part's start (the current point first) and at
   // the step's end as the part's right-hand side reaches it, with the
-  // switches held on their side at the part's start and the extrapolated
-  // coefficients (nothing is sampled: a rig would be asked to move).
+  // switches held on their side at the part's start and the stages'
+  // coefficients (StageCoefficients: sampled where the run samples
+  // continuously, a model; extrapolated with data-cycle sampling, where a rig
+  // would be asked to move).
   std::array<double, kMaxEvents> ga{}, gb{}, g{};
   std::copy(g_start, g_start + m, ga.begin());
   double ta = t0;
@@ -238,7 +245,7 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
   for (;; ++splits) {
     system_->HoldSwitches(true, ta);
     Pb = RungeKuttaPart(ta, Pa, fa, t_end - ta);
-    system_->Events(t_end, Pb, Extrapolate(extrapolator_, t_end), gb.data());
+    system_->Events(t_end, Pb, StageCoefficients(t_end, Pb), gb.data());
     system_->HoldSwitches(false, ta);
     int which = -1;
     double first = 2.0;  // fraction of the part at which the first sign change lies (linear)
@@ -264,7 +271,7 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
       double s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
       if (!(s > lo && s < hi)) s = 0.5 * (lo + hi);
       const StateVector Ps = RungeKuttaPart(ta, Pa, fa, s * hr);
-      system_->Events(ta + s * hr, Ps, Extrapolate(extrapolator_, ta + s * hr), g.data());
+      system_->Events(ta + s * hr, Ps, StageCoefficients(ta + s * hr, Ps), g.data());
       if ((g[which] < 0.0) == crossed_negative) {
         hi = s, g_hi = g[which], P_hi = Ps;
         if (kept == 1) g_lo *= 0.5;
@@ -283,22 +290,45 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
     system_->Latch(ta, P_hi, Ca);
     Pa = P_hi;
     system_->Derivative(ta, Pa, Ca, &fa);
-    system_->Events(ta, Pa, Extrapolate(extrapolator_, ta), ga.data());
+    system_->Events(ta, Pa, Ca, ga.data());
   }
   if (splits == 0) return false;  // the Runge-Kutta step did not see the predictor's event
   *next = Pb;
-  // The derivative history onto the new right-hand side, by its change at
-  // the current point (the history's states are not kept; over the three
-  // steps a predictor reaches back the change varies with the state only).
-  // Evaluated at the last event's time, so that a switch in time (a time
-  // cut-off, thrust onset) is on its new side too.
-  StateVector f0_new;
-  system_->Derivative(ta, P0, C_, &f0_new);
-  const StateVector delta = f0_new - f0;
-  const int n = std::min(history_count_, kHistory);
-  for (int back = 0; back < n; ++back) history_[head(history_count_, back)].f += delta;
+  RebuildHistory(ta, Pa, fa);
   last_derivative_at_current_ = false;
   return true;
+}
+
+void AdamsMoultonIntegrator::RebuildHistory(double t_event, const StateVector& P_event,
+                                            const StateVector& f_event) {
+  // The next predictors reach back to t, t - dt and t - 2 dt. Their
+  // derivatives must lie on the post-event solution continued backwards, not
+  // on the pre-event branch: shifted by one constant they would miss its kink
+  // (the velocity differs by delta_a (t_k - t_e)) and the scheme would be
+  // second order through the event. So the history is rebuilt by classical
+  // Runge-Kutta part steps backwards from the event (switches held on their
+  // new side), and the older entries are dropped (STEP waits for new ones).
+  system_->HoldSwitches(true, t_event);
+  double t_back = t_event;
+  StateVector P = P_event, f = f_event;
+  for (int k = 0; k < 3; ++k) {
+    const std::int64_t tick = tick_ - k * step_ticks_;
+    const double t_k = TickTime(tick);
+    P = RungeKuttaPart(t_back, P, f, t_k - t_back);
+    system_->Derivative(t_k, P, StageCoefficients(t_k, P), &f);
+    t_back = t_k;
+    const int slot = FindSlot(tick);
+    // Broken invariant: the Adams-Moulton step just taken read these three.
+    if (slot < 0) throw std::logic_error("Adams-Moulton derivative history incomplete at an event");
+    history_[slot].f = f;
+  }
+  system_->HoldSwitches(false, t_event);
+  const std::int64_t oldest_kept = tick_ - 2 * step_ticks_;
+  const int n = std::min(history_count_, kHistory);
+  for (int back = 0; back < n; ++back) {
+    Derivative& d = history_[head(history_count_, back)];
+    if (d.tick < oldest_kept) d.tick = kDropped;
+  }
 }
 
 StepStatus AdamsMoultonIntegrator::Accept(std::int64_t tick) {
@@ -434,6 +464,7 @@ void AdamsMoultonIntegrator::Save(StateSnapshot* s) const {
   std::vector<double> ticks, f;
   for (int back = n - 1; back >= 0; --back) {
     const Derivative& d = history_[head(history_count_, back)];
+    if (d.tick == kDropped) continue;
     ticks.push_back(static_cast<double>(d.tick));
     f.insert(f.end(), d.f.data(), d.f.data() + kStateSize);
   }

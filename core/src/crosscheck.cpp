@@ -33,10 +33,14 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kTimeMatch_s = 1e-9;
 
 /// The reference run's own accuracy relative to rtol (CVODE's global error is
-/// typically 10-100 times its local tolerance): errors below
-/// kReferenceAccuracy * rtol * max(1, |state|) are not resolved by the
-/// comparison, so no order of convergence is reported from them.
+/// typically 10-100 times its local tolerance), and the comparison's floor
+/// relative to the state whatever rtol (measured: the pivot sample deck at
+/// 2.5e-10 ft of 4 ft for every dt <= 2 ms and rtol 1e-11 .. 1e-14, the
+/// event's location and a thousand steps' round-off): errors below
+/// max(kReferenceAccuracy rtol, kComparisonFloor) max(1, |state|) are not
+/// resolved, so no order of convergence is reported from them.
 constexpr double kReferenceAccuracy = 100.0;
+constexpr double kComparisonFloor = 1e-10;
 
 constexpr std::array<const char*, 6> kMeasuredColumns = {"CN_x", "CY_x", "CA_x",
                                                          "Cl_x", "Cm_x", "Cn_x"};
@@ -305,7 +309,8 @@ StateArray ReferenceAccuracy(const Series& reference, double rtol) {
       if (std::isfinite(x[k])) scale[k] = std::max(scale[k], std::abs(x[k]));
     }
   }
-  for (double& v : scale) v = kReferenceAccuracy * rtol * std::max(1.0, v);
+  const double relative = std::max(kReferenceAccuracy * rtol, kComparisonFloor);
+  for (double& v : scale) v = relative * std::max(1.0, v);
   return scale;
 }
 
@@ -817,9 +822,13 @@ std::string FormatCrosscheckText(const CrosscheckReport& r) {
       out += "\n";
     }
     out +=
-        "  p_j = log2(error at level j / error at level j+1): 4 for the smooth fourth-order\n"
-        "  scheme, 1 where a discontinuity (half-step error) dominates, about 0 where the\n"
-        "  data-cycle extrapolation does; - where the error is at the reference's accuracy.\n";
+        "  p_j = log2(error at level j / error at level j+1): about 4 where the scheme's\n"
+        "  fourth-order truncation error dominates (smooth, and through events located\n"
+        "  inside a step); about 1 where an event is latched at the next point\n"
+        "  (locate_events = false); about 0 where the data-cycle extrapolation dominates\n"
+        "  (sampling = data_cycle: the held data cycle, not dt, sets the error); small or\n"
+        "  negative where the finer level is near the comparison's floor; - where an error\n"
+        "  is below it (max(100 rtol, 1e-10) max(1, |state|), `reference_accuracy`).\n";
   }
   return out;
 }

@@ -419,9 +419,16 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
 MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
                                             const ModuleFlags& flags, Loads* L, Vec3* a_cg_B,
                                             Vec3* wdot_B, Vec3* a_hook_B) const {
-  // Release criteria of the MOTION table (App. I, Fig. I-3).
+  // Release criteria of the MOTION table (App. I, Fig. I-3). Not while an
+  // integrator steps up to an event (hold_switches): the restraint then keeps
+  // the side it had, so that the part step integrates one smooth right-hand
+  // side (a release at a Runge-Kutta stage would make it first order).
   const StagingConfig& st = config_.staging;
   MotionOption m = flags.motion;
+  if (flags.hold_switches) {
+    if (m != MotionOption::kFree) Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
+    return m;
+  }
   if (IsRail(m)) {
     const double travel = std::abs(HookDisplacement_P(k).x());  // X_P,CK
     if (travel >= st.rail_x2_ft) {

@@ -314,6 +314,63 @@ TEST(CrosscheckTest, StudyShowsFourthOrderOnASmoothCase) {
                                           Sci(r.study->observed_order[1][theta]));
 }
 
+// Issue 16: fourth order through events. Every sample deck with events
+// (ejector stroke cut-offs; the pivot and rail releases; the ejector-plane
+// restraint), continuous sampling from dt 4 ms, data cycle held, against
+// CVODE at rtol 1e-13 (the pivot and rail releases from 8 ms): order >= 3.5
+// in position and attitude between two
+// levels whose errors the comparison resolves (the finer one at least three
+// times the floor, 1e-10 of the state, where its own scatter, measured at
+// up to 6e-11 of the state, moves an order by less than 0.3; at 0.5 ms the
+// fourth-order error is below that on every deck). Before the history was
+// rebuilt at events: 2.0-2.7 on the ejector deck, 0.0-1.6 on the pivot
+// release. The ejector-plane restraint's attitude is the exception, 3.0-3.1
+// from 4 to 2 ms (its cause not found: before the first event it already
+// shows 3.3, 4.0, 4.6 from 8 to 1 ms), asserted at 2.9 so that a regression
+// shows.
+TEST(CrosscheckTest, StudyShowsFourthOrderThroughEventsOnEverySampleDeck) {
+  CrosscheckOptions o;
+  o.study_levels = 4;
+  o.rtol = 1e-13;
+  // The releases' errors are at the floor from 2 ms: their study starts at 8.
+  const std::vector<std::pair<std::string, double>> cases = {
+      {"", 0.004},           {"carriage_ejectors.toml", 0.004}, {"ejector_plane.toml", 0.004},
+      {"dive_45.toml", 0.004}, {"pullup_2g.toml", 0.004},         {"pivot_tank.toml", 0.008},
+      {"rail_missile.toml", 0.008}};
+  for (const auto& [overlay, dt0] : cases) {
+    std::vector<std::string> paths = {DeckPath("finned_store_2000lb.toml")};
+    if (!overlay.empty()) paths.push_back(DeckPath(overlay));
+    Deck deck = LoadDecks(paths);
+    deck.config.integration.dt_s = dt0;
+    deck.config.integration.kint = 1;
+    deck.config.integration.sampling = Sampling::kContinuous;
+    const ClosedFormAero aero(deck.config.aero.closed_form);
+    const CrosscheckReport r = CrosscheckRun(deck.config, aero, o);
+    ASSERT_FALSE(r.events.empty()) << overlay;
+    ASSERT_TRUE(r.study.has_value());
+    int resolved = 0;
+    std::string orders;
+    for (const Column c : {Column::kX, Column::kY, Column::kZ, Column::kPsi, Column::kTheta,
+                           Column::kPhi}) {
+      std::size_t k = 0;
+      while (kCrosscheckStates[k] != c) ++k;
+      const std::string name(kColumns[static_cast<std::size_t>(c)].name);
+      const double required = overlay == "ejector_plane.toml" && (c == Column::kPsi || c == Column::kTheta || c == Column::kPhi) ? 2.9 : 3.5;
+      for (std::size_t j = 0; j < r.study->observed_order.size(); ++j) {
+        const double p = r.study->observed_order[j][k];
+        const double fine = r.study->levels[j + 1].max_abs[k];
+        if (std::isnan(p) || fine < 3.0 * State(r, c).reference_accuracy) continue;
+        ++resolved;
+        orders += fmt::format(" {}:{:.2f}", name, p);
+        EXPECT_GE(p, required) << overlay << " " << name << " level " << j;
+      }
+    }
+    EXPECT_GE(resolved, 2) << overlay;
+    RecordProperty("order_" + (overlay.empty() ? std::string("finned_store_2000lb.toml") : overlay),
+                   orders);
+  }
+}
+
 TEST(CrosscheckTest, JsonHoldsEveryStateAndTheVerdict) {
   CrosscheckOptions o;
   o.study_levels = 2;

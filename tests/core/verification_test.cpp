@@ -118,23 +118,25 @@ TEST(VerificationTest, EjectorReleaseWithinHalfStepErrorAndFirstOrderInDt) {
 }
 
 // The same release with the cut-off located inside its step (the default):
-// the velocity after it is the exact one to round-off (1e-10 ft/s: the
-// ejector force is constant, so the Runge-Kutta part steps up to and past
-// the event integrate polynomials of degree 1 in t exactly), and the position
-// error falls with dt^2 (ratios near 4 per halving; measured 3.2e-6, 8.0e-7,
-// 2.0e-7 ft at dt 2, 1, 0.5 ms: the Adams-Moulton steps before the cut-off).
-TEST(VerificationTest, EjectorReleaseWithALocatedCutOffIsExactInVelocity) {
+// exact to round-off in velocity and position. The motion is a quadratic in t
+// on either side of the cut-off, which the Runge-Kutta part steps and the
+// fourth-order Adams-Moulton steps integrate exactly, provided the derivative
+// history after the event lies on the post-event branch (rebuilt backwards
+// from the event; the constant shift of the history it replaced left the
+// velocity's kink in it: dz 3.2e-6, 8.0e-7, 2.0e-7 ft at dt 2, 1, 0.5 ms,
+// second order).
+TEST(VerificationTest, EjectorReleaseWithALocatedCutOffIsExactToRoundOff) {
   for (Sampling s : {Sampling::kDataCycle, Sampling::kContinuous}) {
-    const EjectorCase a = EjectorRelease(0.002, s, true), b = EjectorRelease(0.001, s, true),
-                      c = EjectorRelease(0.0005, s, true);
-    for (const EjectorCase& e : {a, b, c}) {
+    std::string measured;
+    for (const double dt : {0.002, 0.001, 0.0005}) {
+      const EjectorCase e = EjectorRelease(dt, s, true);
+      // Round-off: about a thousand steps of eps on z ~ 16 ft and w ~ 35 ft/s.
       EXPECT_LT(e.dv, 1e-10) << "dt " << e.dt;
-      EXPECT_LT(e.dz, 1e-5) << "dt " << e.dt;
+      EXPECT_LT(e.dz, 1e-10) << "dt " << e.dt;
+      measured += fmt::format("dt {}: dz {:.1e} ft, dv {:.1e} ft/s; ", dt, e.dz, e.dv);
     }
-    EXPECT_GT(a.dz / b.dz, 3.0);
-    EXPECT_LT(a.dz / b.dz, 5.0);
-    EXPECT_GT(b.dz / c.dz, 3.0);
-    EXPECT_LT(b.dz / c.dz, 5.0);
+    RecordProperty(s == Sampling::kContinuous ? "located_continuous" : "located_datacycle",
+                   measured);
   }
 }
 

@@ -21,6 +21,7 @@
 // points fall exactly on integration points.
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include "storesep/core/config.hpp"
 #include "storesep/core/integrator.hpp"
@@ -34,9 +35,9 @@ struct AdamsMoultonOptions {
   /// An Adams-Moulton step across which an event function changes sign (an
   /// ejector's stroke cut-off, thrust onset, a lanyard pull: the right-hand
   /// side jumps) is taken again as two Runge-Kutta part steps split at the
-  /// event, the module flags latched there, and the derivative history moved
-  /// onto the new right-hand side (docs/integration.md, "Events inside a
-  /// step"). False: the report's scheme, flags latched at the next
+  /// event, the module flags latched there, and the derivative history
+  /// rebuilt on the post-event solution, so that the scheme stays fourth
+  /// order (docs/integration.md, "Events inside a step"). False: the report's scheme, flags latched at the next
   /// integration point (the trajectory then jumps by up to one step of the
   /// discontinuity when an input moves the event past a point).
   bool locate_events = true;
@@ -139,6 +140,14 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   /// IntegratedSystem::CorrectState with the whole derivative history; true if P changed.
   bool Correct(double t, const AeroSample& sample, StateVector* P);
   const StateVector* FindDerivative(std::int64_t tick) const;
+  /// The ring slot of the history entry at `tick`, -1 if none.
+  int FindSlot(std::int64_t tick) const;
+  /// After a located event at (t_event, P_event) with derivative f_event
+  /// (the new right-hand side): the history entries at t, t - dt, t - 2 dt
+  /// rebuilt on the post-event solution, older ones dropped.
+  void RebuildHistory(double t_event, const StateVector& P_event, const StateVector& f_event);
+  /// Tick of a dropped history entry: older than any, found by no search.
+  static constexpr std::int64_t kDropped = std::numeric_limits<std::int64_t>::min();
   Coefficients StageCoefficients(double t, const StateVector& P);
   static Coefficients Extrapolate(const CoefficientStack& stack, double t);
   StepStatus RungeKutta(std::int64_t h_ticks);
