@@ -22,6 +22,7 @@
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_compare.hpp"
 #include "storesep/core/simulation.hpp"
+#include "storesep/core/step_choice.hpp"
 #include "storesep/core/version.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/flowfield/flow_field_source.hpp"
@@ -84,6 +85,7 @@ namespace {
 struct RunResult {
   core::RunSummary summary;
   core::TrajectoryPoint last;
+  core::RunConfig config;  ///< as run (the step a tolerance chose)
 };
 
 /// One trajectory from a loaded deck into the given files.
@@ -109,6 +111,7 @@ RunResult RunDeck(const core::Deck& deck, const core::AeroSource& aero, const st
   RunResult r;
   r.summary = sim.Run(&sinks, header);
   r.last = sim.CurrentPoint();
+  r.config = deck.config;
   return r;
 }
 
@@ -124,6 +127,13 @@ std::string SummaryText(const RunResult& r, const std::string& h5) {
       r.summary.termination.reason, r.summary.points, r.summary.passes, r.summary.aero_samples, h5,
       p[Column::kT], p[Column::kX], p[Column::kY], p[Column::kZ], p[Column::kPsi],
       p[Column::kTheta], p[Column::kPhi]);
+  if (const auto& chosen = r.config.integration.chosen) {
+    text += fmt::format(
+        "  dt {:.6g} s chosen by the tolerance (pilots to dt {:.3g} s, order {:.2f}): predicted "
+        "error {:.2g} ft, {:.2g} deg\n",
+        r.config.integration.dt_s, chosen->finest_pilot_s, chosen->order, chosen->predicted_ft,
+        chosen->predicted_deg);
+  }
   if (!std::isnan(r.summary.initial_release_s)) {
     text += fmt::format("  forward hook off the rail (X_P,1) at t = {:.4f} s\n",
                         r.summary.initial_release_s);
@@ -168,7 +178,10 @@ int RunCommand(const RunArgs& args) {
   try {
     deck = core::LoadDecks(args.decks);
     aero = MakeAeroSource(deck.config);  // fails before any file is written
+    deck.config = core::ApplyTolerance(deck.config, *aero, false);
   } catch (const std::runtime_error& e) {  // DeckError, GridError, FieldConfigError
+    return BadInput(e);
+  } catch (const std::invalid_argument& e) {  // a tolerance the pilots cannot meet
     return BadInput(e);
   }
   RunResult r;

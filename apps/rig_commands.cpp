@@ -1,5 +1,6 @@
 // storesep rigd, captive and grid: wiring of storesep::rig (docs/rig.md).
 #include "cli_support.hpp"
+#include "commands.hpp"
 #include "rig_commands.hpp"
 
 #include <fmt/core.h>
@@ -17,6 +18,7 @@
 #include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/grid_set.hpp"
+#include "storesep/core/step_choice.hpp"
 #include "storesep/rig/captive.hpp"
 #include "storesep/rig/grid.hpp"
 #include "storesep/rig/setup.hpp"
@@ -157,6 +159,12 @@ int CaptiveCommand(const CaptiveArgs& args) {
     }
     conn.setup = rig::ApplyDeckRigChoices(conn.setup, deck.config.rig, args.decks.back());
     rig::CheckDeckAgainstSetup(deck.config, args.decks.back(), conn.setup);
+    // A tolerance chooses dt only, the rig's data cycle held; its pilots fly
+    // the deck's own aero source as a stand-in for the rig (docs/integration.md).
+    if (deck.config.integration.tolerance_ft || deck.config.integration.tolerance_deg) {
+      const std::unique_ptr<core::AeroSource> stand_in = MakeAeroSource(deck.config);
+      deck.config = core::ApplyTolerance(deck.config, *stand_in, true);
+    }
   } catch (const core::DeckError& e) {
     return BadInput(e.what());
   } catch (const rig::SetupError& e) {

@@ -194,6 +194,20 @@ void CheckIntegration(const IntegrationConfig& i, Checker& c) {
                       "must be an even number) (got {})",
                       i.kint));
   }
+  // The choice's error estimate resolves about 1e-10 of the state
+  // (docs/integration.md, "The step chosen by a tolerance").
+  const auto tolerance = [&](const char* key, const std::optional<double>& v, double lo,
+                             double hi) {
+    if (!v || !c.Positive(key, *v)) return;
+    if (*v < lo || *v > hi) c.Add(key, fmt::format("must be in [{:g}, {:g}] (got {:g})", lo, hi, *v));
+    if (i.method != IntegratorMethod::kAdamsMoulton) {
+      c.Add(key, "chooses the Adams-Moulton step; CVODE is set by integration.rtol");
+    } else if (i.step != StepOption::kNone) {
+      c.Add(key, "chooses one dt for the whole run, which STEP would double: set integration.step = \"none\"");
+    }
+  };
+  tolerance("integration.tolerance_ft", i.tolerance_ft, 1e-8, 1.0);
+  tolerance("integration.tolerance_deg", i.tolerance_deg, 1e-7, 10.0);
   if (i.step == StepOption::kNone) {
     c.Finite("integration.zstep_ft", i.zstep_ft);
   } else if (c.Finite("integration.zstep_ft", i.zstep_ft) && !(i.zstep_ft > 0.0)) {

@@ -16,21 +16,16 @@
 #include "storesep/core/deck.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/units.hpp"
+#include "run_series.hpp"
+#include "storesep/core/step_choice.hpp"
 
 namespace storesep::core {
 
 namespace {
 
-constexpr std::size_t kStates = kCrosscheckStates.size();
-using StateArray = std::array<double, kStates>;
+using namespace series;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-/// Points of two runs match when their times differ by at most this, s. Both
-/// integrators compute their data times as t0 + n (dt/2) from an integer n,
-/// so matching points agree bit for bit; the tolerance only absorbs a record
-/// written by another build.
-constexpr double kTimeMatch_s = 1e-9;
 
 /// The reference run's own accuracy relative to rtol (CVODE's global error is
 /// typically 10-100 times its local tolerance), and the comparison's floor
@@ -47,36 +42,6 @@ constexpr std::array<const char*, 6> kMeasuredColumns = {"CN_x", "CY_x", "CA_x",
 
 std::string_view ColumnName(Column c) { return kColumns[static_cast<std::size_t>(c)].name; }
 std::string_view ColumnUnit(Column c) { return kColumns[static_cast<std::size_t>(c)].unit; }
-
-bool IsAngle(Column c) { return c == Column::kPsi || c == Column::kTheta || c == Column::kPhi; }
-
-/// |a - b| in the column's unit; Euler angles modulo 360 deg (a roll through
-/// +-180 deg is not a deviation). Non-finite rules of ColumnDeviation.
-double Deviation(double a, double b, bool angle) {
-  if (a == b) return 0.0;
-  if (std::isnan(a) && std::isnan(b)) return 0.0;
-  if (!std::isfinite(a) || !std::isfinite(b)) return kInf;
-  return angle ? std::abs(std::remainder(a - b, 360.0)) : std::abs(a - b);
-}
-
-/// The compared states of one run, point by point.
-struct Series {
-  std::vector<double> t;
-  std::vector<StateArray> x;
-};
-
-Series FromPoints(const std::vector<TrajectoryPoint>& points) {
-  Series s;
-  s.t.reserve(points.size());
-  s.x.reserve(points.size());
-  for (const TrajectoryPoint& p : points) {
-    s.t.push_back(p[Column::kT]);
-    StateArray x{};
-    for (std::size_t k = 0; k < kStates; ++k) x[k] = p[kCrosscheckStates[k]];
-    s.x.push_back(x);
-  }
-  return s;
-}
 
 Series FromRecord(const TrajectoryRecord& r, const std::string& name) {
   Series s;
@@ -109,36 +74,6 @@ Series FromRecord(const TrajectoryRecord& r, const std::string& name) {
     }
   }
   return s;
-}
-
-struct Comparison {
-  std::size_t n = 0;
-  double t_first = kNaN, t_last = kNaN;
-  StateArray max{}, t_at_max{}, last{};
-};
-
-/// Deviations of a from b on their common times (each point of b used once, in order).
-Comparison Compare(const Series& a, const Series& b) {
-  Comparison c;
-  std::size_t j = 0;
-  for (std::size_t i = 0; i < a.t.size(); ++i) {
-    while (j < b.t.size() && b.t[j] < a.t[i] - kTimeMatch_s) ++j;
-    if (j >= b.t.size()) break;
-    if (std::abs(b.t[j] - a.t[i]) > kTimeMatch_s) continue;
-    if (c.n == 0) c.t_first = a.t[i];
-    c.t_last = a.t[i];
-    for (std::size_t k = 0; k < kStates; ++k) {
-      const double d = Deviation(a.x[i][k], b.x[j][k], IsAngle(kCrosscheckStates[k]));
-      c.last[k] = d;
-      if (c.n == 0 || d > c.max[k]) {
-        c.max[k] = d;
-        c.t_at_max[k] = a.t[i];
-      }
-    }
-    ++c.n;
-    ++j;
-  }
-  return c;
 }
 
 /// A CVODE run driven through Simulation::Run, probing every event point: the
@@ -188,27 +123,6 @@ class ProbeSink final : public RecordSink {
   Simulation* sim_;
 };
 
-class PointSink final : public RecordSink {
- public:
-  void Begin(const RecordHeader&) override {}
-  void Append(const TrajectoryPoint& p) override { points.push_back(p); }
-  void Finish(const Termination& t, const StateSnapshot&) override { termination = t; }
-  std::vector<TrajectoryPoint> points;
-  Termination termination;
-};
-
-IntegrationWork WorkOf(const Simulation& sim, const RunSummary& summary) {
-  IntegrationWork w;
-  w.method = IntegratorMethodName(sim.model().config().integration.method);
-  w.rhs_evaluations = summary.derivative_evaluations;
-  w.steps = summary.passes;
-  w.termination = summary.termination;
-  if (const auto* cvode = dynamic_cast<const CvodeIntegrator*>(&sim.integrator())) {
-    w.rhs_evaluations = cvode->rhs_evaluations();  // without the probes' extra evaluations
-  }
-  return w;
-}
-
 ProbedRun RunReference(const RunConfig& config, const AeroSource& aero) {
   Simulation sim(config, aero);
   ProbeSink sink(&sim);
@@ -218,14 +132,6 @@ ProbedRun RunReference(const RunConfig& config, const AeroSource& aero) {
   r.events = std::move(sink.events);
   r.work = WorkOf(sim, summary);
   return r;
-}
-
-Series RunSeries(const RunConfig& config, const AeroSource& aero, IntegrationWork* work = nullptr) {
-  Simulation sim(config, aero);
-  PointSink sink;
-  const RunSummary summary = sim.Run(&sink, RecordHeader{});
-  if (work) *work = WorkOf(sim, summary);
-  return FromPoints(sink.points);
 }
 
 /// Largest deviation per state over the common times.
@@ -360,6 +266,36 @@ std::string ReferenceDescription(const CrosscheckOptions& o) {
 
 const char* SamplingText(Sampling s) {
   return s == Sampling::kContinuous ? "continuous" : "data_cycle";
+}
+
+ToleranceCheck CheckTolerance(const IntegrationConfig& asked, const IntegrationConfig& chosen,
+                              const Comparison& against) {
+  constexpr double kNone = std::numeric_limits<double>::infinity();
+  ToleranceCheck t;
+  t.tolerance_ft = asked.tolerance_ft.value_or(kNone);
+  t.tolerance_deg = asked.tolerance_deg.value_or(kNone);
+  t.dt_s = chosen.dt_s;
+  t.kint = chosen.kint;
+  if (chosen.chosen) {
+    t.order = chosen.chosen->order;
+    t.predicted_ft = chosen.chosen->predicted_ft;
+    t.predicted_deg = chosen.chosen->predicted_deg;
+  }
+  double final2 = 0.0, max2 = 0.0;
+  for (std::size_t k = 0; k < kStates; ++k) {
+    const Column c = kCrosscheckStates[k];
+    if (c == Column::kX || c == Column::kY || c == Column::kZ) {
+      final2 += against.last[k] * against.last[k];
+      max2 += against.max[k] * against.max[k];
+    } else if (IsAngle(c)) {
+      t.final_deg = std::max(t.final_deg, against.last[k]);
+      t.max_deg = std::max(t.max_deg, against.max[k]);
+    }
+  }
+  t.final_ft = std::sqrt(final2);
+  t.max_ft = std::sqrt(max2);
+  t.holds = against.n > 0 && t.final_ft <= t.tolerance_ft && t.final_deg <= t.tolerance_deg;
+  return t;
 }
 
 RunConfig ReferenceConfig(const RunConfig& config, const CrosscheckOptions& o) {
@@ -546,11 +482,19 @@ void RecordCoefficientSource::LeaveOneOut(std::array<double, 6>* residual,
 
 // ---------------------------------------------------------------------------
 
-CrosscheckReport CrosscheckRun(const RunConfig& config, const AeroSource& aero,
-                               const CrosscheckOptions& options) {
-  if (const std::string why = options.Validate(); !why.empty()) {
+CrosscheckReport CrosscheckRun(const RunConfig& deck_config, const AeroSource& aero,
+                               const CrosscheckOptions& given) {
+  if (const std::string why = given.Validate(); !why.empty()) {
     throw std::invalid_argument("crosscheck: " + why);
   }
+  const IntegrationConfig& asked = deck_config.integration;
+  const bool tolerance = asked.tolerance_ft || asked.tolerance_deg;
+  // A tolerance's claim is against a reference at rtol 1e-12 (issue 16).
+  CrosscheckOptions options = given;
+  if (tolerance) options.rtol = std::min(options.rtol, 1e-12);
+  RunConfig config = ApplyTolerance(deck_config, aero, false);
+  config.integration.tolerance_ft.reset();  // checked here; the runs below are plain
+  config.integration.tolerance_deg.reset();
   CrosscheckReport report;
   report.title = config.title;
   report.scatter = options.scatter;
@@ -574,7 +518,9 @@ CrosscheckReport CrosscheckRun(const RunConfig& config, const AeroSource& aero,
       ScatterEffects(reference, aero, ref.series, options.scatter);
   const StateArray step = StepAllowance(reference, aero, ref, ic.dt_s);
   const StateArray accuracy = ReferenceAccuracy(ref.series, options.rtol);
-  FillStates(&report, Compare(am, ref.series), RssOver(effects), step, StateArray{}, accuracy);
+  const Comparison against = Compare(am, ref.series);
+  FillStates(&report, against, RssOver(effects), step, StateArray{}, accuracy);
+  if (tolerance) report.tolerance = CheckTolerance(asked, config.integration, against);
   // A run that ended abnormally (non-finite, aborted) was not checked over
   // its whole length: not within budget whatever its points say.
   if (!IsNormalTermination(report.checked.termination.kind) ||
@@ -627,6 +573,21 @@ CrosscheckReport CrosscheckRecord(const TrajectoryRecord& record, const std::str
     throw std::invalid_argument(std::string("the deck stored in the record is not valid: ") +
                                 e.what());
   }
+  // The step the run took: a tolerance's choice (step_choice.hpp) is in the
+  // record's integrator settings, not in its deck.
+  const std::string dt_taken = IntegratorSetting(record.header, "dt_s");
+  const std::string kint_taken = IntegratorSetting(record.header, "kint");
+  if (!dt_taken.empty() && !kint_taken.empty()) {
+    try {
+      deck.config.integration.dt_s = std::stod(dt_taken);
+      deck.config.integration.kint = std::stoi(kint_taken);
+    } catch (const std::exception&) {
+      throw std::invalid_argument("record " + record_name + ": its integrator setting dt_s '" +
+                                  dt_taken + "' or kint '" + kint_taken + "' is not a number");
+    }
+  }
+  deck.config.integration.tolerance_ft.reset();
+  deck.config.integration.tolerance_deg.reset();
   const Series recorded = FromRecord(record, record_name);
   if (recorded.t.size() < 2) {
     throw std::invalid_argument("record " + record_name + " has fewer than 2 points");
@@ -802,6 +763,15 @@ std::string FormatCrosscheckText(const CrosscheckReport& r) {
     out += fmt::format("\n{}: largest max |dev| / budget = {:.3g} ({})\n",
                        r.within_budget ? "WITHIN BUDGET" : "BUDGET EXCEEDED", worst, worst_state);
   }
+  if (r.tolerance) {
+    const ToleranceCheck& t = *r.tolerance;
+    out += fmt::format(
+        "\nTolerance {:g} ft, {:g} deg: dt {:.6g} s, K_int {} chosen (pilots' order {:.2f}, "
+        "predicted largest error {:.2g} ft, {:.2g} deg); against the reference: final {:.2g} ft, "
+        "{:.2g} deg, largest {:.2g} ft, {:.2g} deg: {}\n",
+        t.tolerance_ft, t.tolerance_deg, t.dt_s, t.kint, t.order, t.predicted_ft, t.predicted_deg,
+        t.final_ft, t.final_deg, t.max_ft, t.max_deg, t.holds ? "HOLDS" : "NOT MET");
+  }
   if (r.study) {
     const ConvergenceStudy& st = *r.study;
     out += "\nConvergence study: max |dev| against the reference, data cycle held\n";
@@ -887,6 +857,24 @@ std::string CrosscheckJson(const CrosscheckReport& r) {
     out += fmt::format(",\"within_budget\":{}}}", s.within_budget ? "true" : "false");
   }
   out += fmt::format("],\"within_budget\":{}", r.within_budget ? "true" : "false");
+  out += ",\"tolerance\":";
+  if (!r.tolerance) {
+    out += "null";
+  } else {
+    const ToleranceCheck& t = *r.tolerance;
+    const std::pair<const char*, double> numbers[] = {
+        {"tolerance_ft", t.tolerance_ft}, {"tolerance_deg", t.tolerance_deg},
+        {"dt_s", t.dt_s},                 {"order", t.order},
+        {"predicted_ft", t.predicted_ft}, {"predicted_deg", t.predicted_deg},
+        {"final_ft", t.final_ft},         {"final_deg", t.final_deg},
+        {"max_ft", t.max_ft},             {"max_deg", t.max_deg}};
+    out += fmt::format("{{\"kint\":{}", t.kint);
+    for (const auto& [key, value] : numbers) {
+      out += fmt::format(",\"{}\":", key);
+      JsonNumber(out, value);
+    }
+    out += fmt::format(",\"holds\":{}}}", t.holds ? "true" : "false");
+  }
   out += ",\"study\":";
   if (!r.study) {
     out += "null";

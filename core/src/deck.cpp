@@ -208,6 +208,8 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("integration.zstep_ft", integration.zstep_ft, kDefault, "ZSTEP, ft"),
       STORESEP_KEY("integration.record_every_step", integration.record_every_step, kDefault, "record every pass"),
       STORESEP_KEY("integration.locate_events", integration.locate_events, kDefault, "split an Adams-Moulton step at an event inside it"),
+      STORESEP_KEY("integration.tolerance_ft", integration.tolerance_ft, kOptional, "position error the chosen dt may give, ft"),
+      STORESEP_KEY("integration.tolerance_deg", integration.tolerance_deg, kOptional, "attitude error the chosen dt may give, deg"),
 
       STORESEP_KEY("termination.t_final_s", termination.t_final_s, kDefault, "final time, s"),
       STORESEP_KEY("termination.max_miss_distance_ft", termination.max_miss_distance_ft, kOptional, "miss-distance bound, ft"),

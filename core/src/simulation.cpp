@@ -28,7 +28,7 @@ const char* StepName(StepOption s) {
 
 std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunConfig& c) {
   const IntegrationConfig& i = c.integration;
-  return {
+  std::vector<std::pair<std::string, std::string>> settings = {
       {"method", IntegratorMethodName(i.method)},
       {"dt_s", fmt::format("{:.17g}", i.dt_s)},
       {"kint", std::to_string(i.kint)},
@@ -39,6 +39,17 @@ std::vector<std::pair<std::string, std::string>> IntegratorSettings(const RunCon
       {"record_every_step", i.record_every_step ? "true" : "false"},
       {"locate_events", i.locate_events ? "true" : "false"},
   };
+  if (i.tolerance_ft) settings.emplace_back("tolerance_ft", fmt::format("{:.17g}", *i.tolerance_ft));
+  if (i.tolerance_deg) settings.emplace_back("tolerance_deg", fmt::format("{:.17g}", *i.tolerance_deg));
+  if (i.chosen) {
+    settings.emplace_back("dt_chosen_by", i.chosen->data_cycle_held ? "tolerance (data cycle held)"
+                                                                    : "tolerance");
+    settings.emplace_back("observed_order", fmt::format("{:.3g}", i.chosen->order));
+    settings.emplace_back("predicted_error_ft", fmt::format("{:.3g}", i.chosen->predicted_ft));
+    settings.emplace_back("predicted_error_deg", fmt::format("{:.3g}", i.chosen->predicted_deg));
+    settings.emplace_back("finest_pilot_dt_s", fmt::format("{:.17g}", i.chosen->finest_pilot_s));
+  }
+  return settings;
 }
 
 Simulation::Simulation(const RunConfig& config, const AeroSource& aero, ModuleOverrides overrides)

@@ -218,6 +218,20 @@ struct IntegrationConfig {
   bool record_every_step = false;  ///< record every integration pass, not only data points
   /// Adams-Moulton: split a step at an event inside it (AdamsMoultonOptions::locate_events).
   bool locate_events = true;
+  /// The step chosen by a tolerance (step_choice.hpp): the largest error in
+  /// position (ft) and attitude (deg) against the converged solution that
+  /// the run may have; dt_s (and kint) are then chosen, not read.
+  std::optional<double> tolerance_ft;
+  std::optional<double> tolerance_deg;
+  /// Set by the choice, recorded with the integrator settings.
+  struct Chosen {
+    double order = 0.0;             ///< observed order of the pilot runs
+    double predicted_ft = 0.0;      ///< estimated largest position error at the chosen dt
+    double predicted_deg = 0.0;     ///< the same in attitude
+    double finest_pilot_s = 0.0;    ///< the finest pilot's dt
+    bool data_cycle_held = false;   ///< a CTS run: only dt was chosen
+  };
+  std::optional<Chosen> chosen;
 };
 
 struct TerminationConfig {

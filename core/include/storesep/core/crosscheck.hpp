@@ -128,6 +128,18 @@ struct IntegrationWork {
   Termination termination;
 };
 
+/// A deck with integration.tolerance_ft / tolerance_deg: the chosen step and
+/// its claim checked against the reference (rtol at most 1e-12).
+struct ToleranceCheck {
+  double tolerance_ft = 0.0, tolerance_deg = 0.0;  ///< +inf where not set
+  double dt_s = 0.0;
+  int kint = 1;
+  double order = 0.0, predicted_ft = 0.0, predicted_deg = 0.0;
+  double final_ft = 0.0, final_deg = 0.0;  ///< |deviation| at the last common point
+  double max_ft = 0.0, max_deg = 0.0;      ///< largest over the run
+  bool holds = false;  ///< final_ft <= tolerance_ft and final_deg <= tolerance_deg
+};
+
 struct CrosscheckReport {
   bool record_mode = false;  ///< false: deck (AM against CVODE); true: record against CVODE
   std::string title;
@@ -148,6 +160,7 @@ struct CrosscheckReport {
   /// (deck mode: both; record mode: the re-integration).
   bool within_budget = false;
   std::optional<ConvergenceStudy> study;
+  std::optional<ToleranceCheck> tolerance;
   std::optional<CoefficientInterpolation> interpolation;  ///< record mode
 };
 

@@ -1,0 +1,170 @@
+#include "storesep/core/step_choice.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "run_series.hpp"
+
+namespace storesep::core {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+/// The predicted error at the chosen dt is the tolerance over this.
+constexpr double kSafety = 2.0;
+/// Pilot levels at most: the finest is the coarsest / 2^(kLevels - 1).
+constexpr int kLevels = 10;
+/// Coarsest pilot step of a model-driven run, s: fine enough that the
+/// sample decks' events (ejector strokes of about 50 ms) are resolved.
+constexpr double kCoarsest_s = 0.016;
+
+struct Errors {
+  double ft = 0.0, deg = 0.0;
+};
+
+/// The largest deviations between two levels: position as the root sum of
+/// squares of the x, y, z maxima, attitude the largest of psi, theta, phi.
+Errors Between(const series::Series& coarse, const series::Series& fine) {
+  const series::Comparison c = series::Compare(coarse, fine);
+  Errors e;
+  double s2 = 0.0;
+  for (std::size_t k = 0; k < series::kStates; ++k) {
+    const Column col = kCrosscheckStates[k];
+    if (col == Column::kX || col == Column::kY || col == Column::kZ) s2 += c.max[k] * c.max[k];
+    if (series::IsAngle(col)) e.deg = std::max(e.deg, c.max[k]);
+  }
+  e.ft = std::sqrt(s2);
+  return e;
+}
+
+/// Observed order from two successive differences, limited to [1, 4]: none
+/// is taken as better than the scheme's (a higher one, from cancellation or
+/// before the asymptotic range, would make Richardson's estimate d / (2^p - 1)
+/// too small), nor below 1 (the estimate is then the difference itself).
+double Order(double d_coarse, double d_fine) {
+  if (!(d_fine > 0.0) || !(d_coarse > 0.0)) return 4.0;
+  return std::clamp(std::log2(d_coarse / d_fine), 1.0, 4.0);
+}
+
+}  // namespace
+
+StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold_data_cycle) {
+  const IntegrationConfig& ic = config.integration;
+  const double tol_ft = ic.tolerance_ft.value_or(std::numeric_limits<double>::infinity());
+  const double tol_deg = ic.tolerance_deg.value_or(std::numeric_limits<double>::infinity());
+  const double span = config.termination.t_final_s - config.initial.t_s;
+  const double data_cycle = ic.dt_s * ic.kint;
+  // Level k: dt = h0 / 2^k. Model-driven: h0 = span / n0, so that every
+  // level lands on t_final and the coarse points are fine points bit for bit
+  // (the clock's tick halves exactly); a CTS run: h0 the data cycle.
+  const double h0 = hold_data_cycle ? data_cycle : span / std::ceil(span / kCoarsest_s);
+  StepChoice choice;
+  std::vector<series::Series> runs;
+  std::vector<Errors> diff(1);
+  for (int k = 0; k < kLevels; ++k) {
+    RunConfig c = config;
+    c.integration.tolerance_ft.reset();
+    c.integration.tolerance_deg.reset();
+    c.integration.dt_s = h0 / static_cast<double>(1 << k);
+    c.integration.kint = hold_data_cycle ? (1 << k) : 1;
+    c.integration.record_every_step = false;
+    series::PointSink sink;
+    Simulation sim(c, aero);
+    const RunSummary summary = sim.Run(&sink, RecordHeader{});
+    if (!IsNormalTermination(summary.termination.kind)) {
+      throw std::invalid_argument(fmt::format(
+          "integration.tolerance_ft: the pilot run at dt = {:g} s ended: {}", c.integration.dt_s,
+          summary.termination.reason));
+    }
+    runs.push_back(series::FromPoints(sink.points));
+    choice.pilot_dt_s.push_back(c.integration.dt_s);
+    choice.pilot_error_ft.push_back(kNaN);
+    choice.pilot_error_deg.push_back(kNaN);
+    if (k == 0) continue;
+    diff.push_back(Between(runs[k - 1], runs[k]));
+    if (k == 1) continue;
+    // Richardson: the finest level's error, per quantity, with its own order.
+    const double p_ft = Order(diff[k - 1].ft, diff[k].ft);
+    const double p_deg = Order(diff[k - 1].deg, diff[k].deg);
+    const double e_ft = diff[k].ft / (std::exp2(p_ft) - 1.0);
+    const double e_deg = diff[k].deg / (std::exp2(p_deg) - 1.0);
+    choice.pilot_error_ft[k] = e_ft;
+    choice.pilot_error_deg[k] = e_deg;
+    if (kSafety * e_ft > tol_ft || kSafety * e_deg > tol_deg) continue;
+    // Every level's error bounded by the finest's plus the differences up to
+    // it (the triangle inequality); the coarsest level within tolerance, and
+    // between it and the next coarser one the error interpolated with their
+    // local order, so that no error is extrapolated beyond a measured level.
+    std::vector<Errors> bound(static_cast<std::size_t>(k) + 1);
+    bound[k] = {e_ft, e_deg};
+    for (int j = k - 1; j >= 0; --j) {
+      bound[j] = {bound[j + 1].ft + diff[j + 1].ft, bound[j + 1].deg + diff[j + 1].deg};
+    }
+    const auto within = [&](const Errors& e) {
+      return kSafety * e.ft <= tol_ft && kSafety * e.deg <= tol_deg;
+    };
+    int j = k;
+    while (j > 0 && within(bound[j - 1])) --j;
+    const double hj = choice.pilot_dt_s[j];
+    double ratio = 1.0;
+    double q_ft = 4.0, q_deg = 4.0;
+    if (j > 0) {
+      const auto local = [](double coarse, double fine) {
+        return fine > 0.0 && coarse > fine ? std::log2(coarse / fine) : 4.0;
+      };
+      q_ft = local(bound[j - 1].ft, bound[j].ft);
+      q_deg = local(bound[j - 1].deg, bound[j].deg);
+      const auto grow = [](double e, double tol, double q) {
+        return e > 0.0 ? std::pow(tol / (kSafety * e), 1.0 / q)
+                       : std::numeric_limits<double>::infinity();
+      };
+      ratio = std::min({grow(bound[j].ft, tol_ft, q_ft), grow(bound[j].deg, tol_deg, q_deg), 2.0});
+    }
+    double dt = hj * ratio;
+    if (hold_data_cycle) {
+      // K_int 1 or even (Vol. II Fig. 13), dt = data cycle / K_int.
+      int kint = static_cast<int>(std::ceil(data_cycle / dt - 1e-9));
+      if (kint > 1 && kint % 2 != 0) ++kint;
+      choice.kint = kint;
+      dt = data_cycle / kint;
+    } else {
+      dt = span / std::ceil(span / dt - 1e-9);
+      choice.kint = 1;
+    }
+    choice.dt_s = dt;
+    choice.chosen.order = std::min(p_ft, p_deg);
+    choice.chosen.predicted_ft = bound[j].ft * std::pow(std::max(dt / hj, 1.0), q_ft);
+    choice.chosen.predicted_deg = bound[j].deg * std::pow(std::max(dt / hj, 1.0), q_deg);
+    choice.chosen.finest_pilot_s = choice.pilot_dt_s[k];
+    choice.chosen.data_cycle_held = hold_data_cycle;
+    return choice;
+  }
+  const std::size_t last = choice.pilot_dt_s.size() - 1;
+  throw std::invalid_argument(fmt::format(
+      "integration.tolerance_ft / tolerance_deg ({:g} ft, {:g} deg) not met at dt = {:g} s, the "
+      "finest pilot: its estimated error is {:.3g} ft, {:.3g} deg{}",
+      tol_ft, tol_deg, choice.pilot_dt_s[last], choice.pilot_error_ft[last],
+      choice.pilot_error_deg[last],
+      hold_data_cycle ? " (with the data cycle held, the coefficients' extrapolation between "
+                        "data points may set it)"
+                      : ""));
+}
+
+RunConfig WithStep(const RunConfig& config, const StepChoice& choice) {
+  RunConfig c = config;
+  c.integration.dt_s = choice.dt_s;
+  c.integration.kint = choice.kint;
+  c.integration.chosen = choice.chosen;
+  return c;
+}
+
+RunConfig ApplyTolerance(const RunConfig& config, const AeroSource& aero, bool hold_data_cycle) {
+  if (!config.integration.tolerance_ft && !config.integration.tolerance_deg) return config;
+  return WithStep(config, ChooseStep(config, aero, hold_data_cycle));
+}
+
+}  // namespace storesep::core
