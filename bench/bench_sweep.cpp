@@ -22,6 +22,8 @@
 #include <string>
 
 #include "overhead.hpp"
+#include "storesep/core/crosscheck.hpp"
+#include "storesep/core/step_choice.hpp"
 #include "storesep/core/sweep.hpp"
 #include "storesep/fitting/fit.hpp"
 #include "storesep/fitting/model_file.hpp"
@@ -151,6 +153,37 @@ void BM_Trajectory_FittedModel(benchmark::State& state) {
   Trajectory(state, c, false);
 }
 
+/// Issue 16: the step chosen by `integration.tolerance_ft = 1e-4` with
+/// continuous sampling (chosen once, outside the timing, as a sweep does),
+/// then trajectories per CPU second on one core and `error_ft`, the chosen
+/// step's final position error against CVODE at rtol 1e-12 on the same case
+/// (`crosscheck`'s tolerance check), `dt_ms` the chosen step.
+void ToleranceTrajectory(benchmark::State& state, RunConfig c) {
+  c.integration.sampling = core::Sampling::kContinuous;
+  c.integration.kint = 1;
+  c.integration.tolerance_ft = 1e-4;
+  const auto aero = MakeSource(c);
+  core::CrosscheckOptions check;
+  check.rtol = 1e-12;
+  const core::CrosscheckReport report = core::CrosscheckRun(c, *aero, check);
+  Trajectory(state, core::ApplyTolerance(c, *aero, false), false);
+  state.counters["error_ft"] = report.tolerance->final_ft;
+  state.counters["error_deg"] = report.tolerance->final_deg;
+  state.counters["dt_ms"] = report.tolerance->dt_s * 1e3;
+}
+
+void BM_Tolerance_ClosedForm(benchmark::State& state) {
+  ToleranceTrajectory(state, bench::OverheadConfig(bench::OverheadSource::kClosedForm));
+}
+void BM_Tolerance_AnalyticField(benchmark::State& state) {
+  ToleranceTrajectory(state, bench::OverheadConfig(bench::OverheadSource::kAnalyticField));
+}
+void BM_Tolerance_FittedModel(benchmark::State& state) {
+  RunConfig c = core::LoadDecks({kData + "/decks/finned_store_2000lb.toml", FittedDeck()}).config;
+  c.termination.t_final_s = 1.0;
+  ToleranceTrajectory(state, c);
+}
+
 /// 128 cases of a Monte Carlo study (ejector force and pitch damping) against
 /// the analytic field or the fitted model, run on 1 and then on 2 threads in
 /// every iteration, wall time: the sweep rates and the 1 -> 2 thread scaling
@@ -198,6 +231,9 @@ void BM_SweepScaling_AnalyticField(benchmark::State& state) { SweepScaling(state
 void BM_SweepScaling_FittedModel(benchmark::State& state) { SweepScaling(state, true); }
 
 BENCHMARK(BM_Trajectory_ClosedForm)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Tolerance_ClosedForm)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Tolerance_AnalyticField)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Tolerance_FittedModel)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Trajectory_AnalyticField)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Trajectory_FittedModel)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SweepScaling_AnalyticField)->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -16,11 +16,13 @@ namespace {
 Vec3 ToVec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
 
 /// sin(x)/x - 1 and (1 - cos x)/x, with their series near 0 (no 0/0).
-double SincMinusOne(double x) {
-  return std::abs(x) < 1e-4 ? -x * x / 6.0 * (1.0 - x * x / 20.0) : std::sin(x) / x - 1.0;
+/// sin(x) / x - 1 from x and sin x, without the 0/0 at x = 0.
+double SincMinusOne(double x, double sin_x) {
+  return std::abs(x) < 1e-4 ? -x * x / 6.0 * (1.0 - x * x / 20.0) : sin_x / x - 1.0;
 }
-double OneMinusCosOverX(double x) {
-  return std::abs(x) < 1e-4 ? x / 2.0 * (1.0 - x * x / 12.0) : (1.0 - std::cos(x)) / x;
+/// (1 - cos x) / x from x and cos x.
+double OneMinusCosOverX(double x, double cos_x) {
+  return std::abs(x) < 1e-4 ? x / 2.0 * (1.0 - x * x / 12.0) : (1.0 - cos_x) / x;
 }
 
 
@@ -89,6 +91,8 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config, ModuleOverrides overri
   x_e1_ft_ = s.x_cg_ft - e.x_fe_ft;
   x_e2_ft_ = x_e1_ft_ - e.dx_ae_ft;
   ejector_roll_ = omega0 + DegToRad(e.omega_m_deg);
+  sin_ejector_roll_ = std::sin(ejector_roll_);
+  cos_ejector_roll_ = std::cos(ejector_roll_);
   sin_omega_m_ = std::sin(DegToRad(e.omega_m_deg));
   cos_omega_m_ = std::cos(DegToRad(e.omega_m_deg));
   // The rack's line and the contact points at carriage, where R_BP = R_BC R_PF^T.
@@ -170,13 +174,23 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
   // X_C = X_I + R_p sin theta_p + U_A t and Z_C = Z_I - R_p (1 - cos theta_p)
   // with R_p = -U_A / q_p, written without the 0/0 of unaccelerated flight.
   k.theta_p = q_p_ * t;
-  const double Ut = free_stream_.U_fps * t;
-  const Vec3 aircraft_I(Ut * SincMinusOne(k.theta_p), 0.0, -Ut * OneMinusCosOverX(k.theta_p));
-  k.p_cg_NF = k.p_cg_I - aircraft_I;
-  // Flight axes pitched by theta_p from the inertial axes: [AA]' = TME(0, theta_p, 0, 2).
-  k.R_FI = Tme(0.0, k.theta_p, 0.0, Sequence::kEuler);
-  k.R_BF = k.R_BI * k.R_FI.transpose();
-  k.p_cg_F = k.R_FI * k.p_cg_NF;
+  if (q_p_ == 0.0) {
+    // Unaccelerated flight: the flight axes are the inertial axes (no trigonometry).
+    k.p_cg_NF = k.p_cg_I;
+    k.R_FI.setIdentity();
+    k.R_BF = k.R_BI;
+    k.p_cg_F = k.p_cg_I;
+  } else {
+    const double Ut = free_stream_.U_fps * t;
+    const double s = std::sin(k.theta_p), c = std::cos(k.theta_p);
+    const Vec3 aircraft_I(Ut * SincMinusOne(k.theta_p, s), 0.0,
+                          -Ut * OneMinusCosOverX(k.theta_p, c));
+    k.p_cg_NF = k.p_cg_I - aircraft_I;
+    // Flight axes pitched by theta_p from the inertial axes: [AA]' = TME(0, theta_p, 0, 2).
+    k.R_FI << c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c;
+    k.R_BF = k.R_BI * k.R_FI.transpose();
+    k.p_cg_F = k.R_FI * k.p_cg_NF;
+  }
   k.p_cg_P = R_PF_ * k.p_cg_F;
   k.R_BP = k.R_BF * R_PF_.transpose();
 
@@ -216,12 +230,14 @@ std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) c
   // App. G Section C: the piston displacement along the ejector line, with
   // Delta theta, Delta psi the store's Euler pitch and yaw relative to the
   // pylon axes and Z_I - R_p (1 - cos theta_p) = Z_C.
-  const double dtheta = std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0));
-  const double dpsi = std::atan2(k.R_BP(0, 1), k.R_BP(0, 0));
-  const double c = std::cos(ejector_roll_), sn = std::sin(ejector_roll_);
+  // sin(Delta theta) = -BPYLON(1,3); sin(Delta psi) from atan2's arguments.
+  const double sin_dtheta = std::clamp(-k.R_BP(0, 2), -1.0, 1.0);
+  const double h = std::hypot(k.R_BP(0, 0), k.R_BP(0, 1));
+  const double sin_dpsi = h > 0.0 ? k.R_BP(0, 1) / h : 0.0;
+  const double c = cos_ejector_roll_, sn = sin_ejector_roll_;
   const double Z = k.p_cg_NF.z(), Y = k.p_cg_I.y();
-  return {(Z - x_e1_ft_ * std::sin(dtheta)) * c - (Y + x_e1_ft_ * std::sin(dpsi)) * sn,
-          (Z - x_e2_ft_ * std::sin(dtheta)) * c - (Y + x_e2_ft_ * std::sin(dpsi)) * sn};
+  return {(Z - x_e1_ft_ * sin_dtheta) * c - (Y + x_e1_ft_ * sin_dpsi) * sn,
+          (Z - x_e2_ft_ * sin_dtheta) * c - (Y + x_e2_ft_ * sin_dpsi) * sn};
 }
 
 bool TrajectoryModel::EjectorActive(int piston, double t, double stroke,

@@ -201,6 +201,7 @@ class TrajectoryModel {
   double x_e1_ft_ = 0.0;  ///< X_E1 = X_cg - X_FE
   double x_e2_ft_ = 0.0;  ///< X_E2 = X_E1 - Delta X_AE
   double ejector_roll_ = 0.0;  ///< I_R + omega_m, rad
+  double sin_ejector_roll_ = 0.0, cos_ejector_roll_ = 1.0;
   double sin_omega_m_ = 0.0, cos_omega_m_ = 0.0;
   /// Carriage direction: the pistons' line of action, a unit vector in pylon
   /// axes (the store's Z_B at carriage rolled by omega_m).
