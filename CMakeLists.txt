@@ -46,6 +46,7 @@ add_subdirectory(core)
 add_subdirectory(flowfield)
 add_subdirectory(fitting)
 add_subdirectory(rig)
+add_subdirectory(sweep)
 add_subdirectory(plot)
 add_subdirectory(apps)
 

@@ -26,4 +26,4 @@ target_link_libraries(storesep PRIVATE storesep::plot)
 # storesep sweep (issue 9): apps/sweep_commands.cpp; OpenMPI across ranks.
 find_package(MPI REQUIRED COMPONENTS CXX)
 target_sources(storesep PRIVATE sweep_commands.cpp)
-target_link_libraries(storesep PRIVATE MPI::MPI_CXX)
+target_link_libraries(storesep PRIVATE storesep::sweep MPI::MPI_CXX)

@@ -20,6 +20,7 @@
 #include "storesep/fitting/extension.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/plot/svg.hpp"
+#include "storesep/sweep/sweep.hpp"
 
 namespace storesep::apps {
 
@@ -290,9 +291,9 @@ int PlotCommand(const PlotArgs& args) {
                            core::ReadTrajectoryRecord(path)});
       } catch (const std::runtime_error& not_a_record) {
         if (args.records.size() != 1) throw;
-        core::SweepTable table;
+        sweep::SweepTable table;
         try {
-          table = core::ReadSweepFile(path);
+          table = sweep::ReadSweepFile(path);
         } catch (const std::runtime_error&) {
           throw not_a_record;
         }

@@ -1,4 +1,4 @@
-// storesep sweep: wiring of core's sweep engine (core/sweep.hpp) to the aero
+// storesep sweep: wiring of the sweep library (storesep::sweep) to the aero
 // sources of commands.cpp and, under mpirun, to MPI. Rank r runs every r-th
 // case not yet in the journal into its own journal file; rank 0 merges them
 // into the one result file (docs/sweep.md, "MPI").
@@ -22,7 +22,7 @@
 
 #include "commands.hpp"
 #include "storesep/core/json.hpp"
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 
 namespace storesep::apps {
 
@@ -90,7 +90,7 @@ class Mpi {
 class SweepProgressLine {
  public:
   explicit SweepProgressLine(bool show) : show_(show && isatty(STDERR_FILENO) == 1) {}
-  void operator()(const core::SweepProgress& p) {
+  void operator()(const sweep::SweepProgress& p) {
     if (!show_ || p.elapsed_s < 1.0 || p.elapsed_s - last_s_ < 0.2) return;
     last_s_ = p.elapsed_s;
     shown_ = true;
@@ -118,21 +118,21 @@ int SweepCommand(const SweepArgs& args) {
   };
   // Every rank reads and checks the study (the same verdict everywhere), and
   // the base decks' aero source is made once before any case runs.
-  core::Study study;
+  sweep::Study study;
   std::string aero_description;
   try {
-    study = core::LoadStudy(args.study);
+    study = sweep::LoadStudy(args.study);
     aero_description = MakeAeroSource(study.base.config)->Describe();
   } catch (const std::runtime_error& e) {  // StudyError, DeckError, model files
     say_error(e);
     return kExitBadInput;
   }
-  const std::string journal = core::JournalDir(args.output);
+  const std::string journal = sweep::JournalDir(args.output);
   int prepared = kExitOk;
   if (mpi.lead()) {
     try {
-      core::PrepareJournal(study, journal);
-    } catch (const core::StudyError& e) {
+      sweep::PrepareJournal(study, journal);
+    } catch (const sweep::StudyError& e) {
       say_error(e);
       prepared = kExitBadInput;
     } catch (const std::exception& e) {
@@ -143,12 +143,12 @@ int SweepCommand(const SweepArgs& args) {
   prepared = mpi.Broadcast(prepared);
   if (prepared != kExitOk) return prepared;
 
-  const std::vector<bool> done = core::ReadJournal(study, journal);
+  const std::vector<bool> done = sweep::ReadJournal(study, journal);
   mpi.Barrier();  // every rank has read the journal before any appends to it
   const std::int64_t resumed = std::count(done.begin(), done.end(), true);
-  const std::vector<std::int64_t> cases = core::CasesToRun(done, mpi.rank(), mpi.size());
+  const std::vector<std::int64_t> cases = sweep::CasesToRun(done, mpi.rank(), mpi.size());
 
-  core::SweepOptions options;
+  sweep::SweepOptions options;
   options.rank = mpi.rank();
   options.threads = args.threads;
   if (options.threads == 0) {
@@ -156,12 +156,12 @@ int SweepCommand(const SweepArgs& args) {
     options.threads =
         std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / local_ranks);
   }
-  core::SweepRunSummary run;
+  sweep::SweepRunSummary run;
   {
     SweepProgressLine line(mpi.lead() && !args.json);
-    options.progress = [&line](const core::SweepProgress& p) { line(p); };
+    options.progress = [&line](const sweep::SweepProgress& p) { line(p); };
     try {
-      run = core::RunCases(study, MakeAeroSource, cases, journal, options);
+      run = sweep::RunCases(study, MakeAeroSource, cases, journal, options);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "storesep: sweep (rank %d): %s\n", mpi.rank(), e.what());
       mpi.Abort(kExitAbnormal);
@@ -173,7 +173,7 @@ int SweepCommand(const SweepArgs& args) {
 
   std::map<std::string, std::int64_t> by_status;
   try {
-    by_status = core::WriteSweepFile(study, journal, args.output, aero_description);
+    by_status = sweep::WriteSweepFile(study, journal, args.output, aero_description);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "storesep: sweep: %s\n", e.what());
     return kExitAbnormal;

@@ -18,7 +18,7 @@ target_compile_definitions(storesep_bench_fitting PRIVATE STORESEP_DATA_DIR="${C
 
 # Sweeps (issue 9): trajectories per second per core, 1 -> 2 threads, integrator overhead.
 add_executable(storesep_bench_sweep bench_sweep.cpp)
-target_link_libraries(storesep_bench_sweep PRIVATE storesep::fitting storesep::flowfield storesep::core benchmark::benchmark)
+target_link_libraries(storesep_bench_sweep PRIVATE storesep::sweep storesep::fitting storesep::flowfield storesep::core benchmark::benchmark)
 target_compile_definitions(storesep_bench_sweep PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 
 # Integrator overhead as callgrind instruction counts (scripts/integrator-overhead.sh).

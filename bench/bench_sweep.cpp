@@ -22,7 +22,7 @@
 #include <string>
 
 #include "overhead.hpp"
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 #include "storesep/fitting/fit.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/flowfield/free_stream.hpp"
@@ -165,16 +165,16 @@ void SweepScaling(benchmark::State& state, bool fitted) {
       "[[parameter]]\nkey = \"store.cmq_per_rad\"\ndistribution = \"uniform\"\nlow = 0.5\n"
       "high = 1.5\nrelative = true\n"
       "[safety]\nclearance_ft = 3.0\nclearance_time_s = 0.3\n[output]\ntrajectories = \"none\"\n";
-  const core::Study study = core::ParseStudyString(text, study_file);
+  const sweep::Study study = sweep::ParseStudyString(text, study_file);
   const std::string journal = (ScratchDir() / "journal").string();
   auto run = [&](int threads) {
     std::filesystem::remove_all(journal);
-    core::PrepareJournal(study, journal);
-    const std::vector<std::int64_t> all = core::CasesToRun(core::ReadJournal(study, journal), 0, 1);
-    core::SweepOptions options;
+    sweep::PrepareJournal(study, journal);
+    const std::vector<std::int64_t> all = sweep::CasesToRun(sweep::ReadJournal(study, journal), 0, 1);
+    sweep::SweepOptions options;
     options.threads = threads;
     const auto start = std::chrono::steady_clock::now();
-    const std::int64_t n = core::RunCases(study, MakeSource, all, journal, options).run;
+    const std::int64_t n = sweep::RunCases(study, MakeSource, all, journal, options).run;
     return std::pair{n, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()};
   };
   std::int64_t cases = 0;

@@ -18,6 +18,17 @@ target_compile_definitions(storesep_core_tests PRIVATE
 target_precompile_headers(storesep_core_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
 gtest_discover_tests(storesep_core_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
+# storesep::sweep: study files, case generation, the safety judgment, the
+# thread pool, journal and resume, the result file.
+file(GLOB STORESEP_SWEEP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sweep/*.cpp)
+add_executable(storesep_sweep_tests ${STORESEP_SWEEP_TESTS})
+target_link_libraries(storesep_sweep_tests PRIVATE storesep::sweep storesep::core GTest::gtest_main GTest::gmock fmt::fmt HDF5::HDF5)
+target_include_directories(storesep_sweep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(storesep_sweep_tests PRIVATE
+  STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_precompile_headers(storesep_sweep_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/Dense>)
+gtest_discover_tests(storesep_sweep_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
+
 # storesep::flowfield: grid sets, free-stream tables, interference models, analytic fields.
 file(GLOB STORESEP_FLOWFIELD_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/flowfield/*.cpp)
 add_executable(storesep_flowfield_tests ${STORESEP_FLOWFIELD_TESTS} ${STORESEP_ALLOCATION_COUNTER})
@@ -69,8 +80,10 @@ target_precompile_headers(storesep_fitting_tests PRIVATE <gtest/gtest.h> <Eigen/
 add_test(NAME storesep_fitting_tests COMMAND storesep_fitting_tests)
 set_tests_properties(storesep_fitting_tests PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
 
-# storesep sweep under mpirun (issue 9): tests/e2e/sweep_cli_test.cpp launches MPIEXEC_EXECUTABLE.
+# storesep sweep under mpirun (issue 9): tests/e2e/sweep_cli_test.cpp launches
+# MPIEXEC_EXECUTABLE and reads journals and result files back (storesep::sweep).
 if(TARGET storesep_e2e_tests)
+  target_link_libraries(storesep_e2e_tests PRIVATE storesep::sweep)
   find_package(MPI REQUIRED COMPONENTS CXX)
   target_compile_definitions(storesep_e2e_tests PRIVATE STORESEP_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 endif()

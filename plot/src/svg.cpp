@@ -356,7 +356,7 @@ Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string 
   return fig;
 }
 
-Figure EnvelopeFigure(const core::SweepTable& table, std::string title) {
+Figure EnvelopeFigure(const sweep::SweepTable& table, std::string title) {
   std::array<std::size_t, 2> axis{};
   for (std::size_t k = 0; k < 2; ++k) {
     const auto it = std::find(table.parameter_keys.begin(), table.parameter_keys.end(),
@@ -368,7 +368,7 @@ Figure EnvelopeFigure(const core::SweepTable& table, std::string title) {
     axis[k] = static_cast<std::size_t>(it - table.parameter_keys.begin());
   }
   Markers safe{{}, {}, "#2ca02c", 'o'}, unsafe{{}, {}, "#d62728", 'x'};
-  for (const core::CaseResult& c : table.cases) {
+  for (const sweep::CaseResult& c : table.cases) {
     Markers& m = c.safe() ? safe : unsafe;
     m.x.push_back(c.inputs.at(axis[0]));
     m.y.push_back(c.inputs.at(axis[1]));

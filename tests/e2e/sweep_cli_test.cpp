@@ -20,7 +20,7 @@
 #include <string>
 #include <thread>
 
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
 #include "support/scratch_dir.hpp"
@@ -75,8 +75,8 @@ std::string Bytes(const std::string& path) {
 }
 
 void ExpectSameCases(const std::string& a_path, const std::string& b_path) {
-  const storesep::core::SweepTable a = storesep::core::ReadSweepFile(a_path);
-  const storesep::core::SweepTable b = storesep::core::ReadSweepFile(b_path);
+  const storesep::sweep::SweepTable a = storesep::sweep::ReadSweepFile(a_path);
+  const storesep::sweep::SweepTable b = storesep::sweep::ReadSweepFile(b_path);
   ASSERT_EQ(a.cases.size(), b.cases.size());
   for (std::size_t i = 0; i < a.cases.size(); ++i) {
     const auto &x = a.cases[i], &y = b.cases[i];
@@ -109,7 +109,7 @@ void ExpectThreadsAndRanksAgree(const std::string& study, const std::string& dir
   ExpectSameCases(path("one.h5"), path("two.h5"));
   ExpectSameCases(path("one.h5"), path("mpi.h5"));
   EXPECT_EQ(Bytes(path("one.h5")), Bytes(path("mpi.h5")));
-  const auto table = storesep::core::ReadSweepFile(path("one.h5"));
+  const auto table = storesep::sweep::ReadSweepFile(path("one.h5"));
   int unsafe = 0;
   for (const auto& c : table.cases) unsafe += c.safe() ? 0 : 1;
   EXPECT_GT(unsafe, 0);
@@ -160,10 +160,10 @@ TEST_F(SweepCliTest, KilledSweepRerunCompletesOnlyTheRest) {
   // Kill once some cases are complete in the journal. (Its size says too
   // little: a failing case's record holds its trajectory, tens of kB, so the
   // first 4 kB may be one torn record.)
-  const storesep::core::Study parsed = storesep::core::LoadStudy(study);
+  const storesep::sweep::Study parsed = storesep::sweep::LoadStudy(study);
   const auto complete_cases = [&] {
     try {
-      const std::vector<bool> done = storesep::core::ReadJournal(parsed, storesep::core::JournalDir(out));
+      const std::vector<bool> done = storesep::sweep::ReadJournal(parsed, storesep::sweep::JournalDir(out));
       return static_cast<int>(std::count(done.begin(), done.end(), true));
     } catch (const std::exception&) {
       return 0;  // the journal folder or its fingerprint is not there yet
@@ -189,7 +189,7 @@ TEST_F(SweepCliTest, KilledSweepRerunCompletesOnlyTheRest) {
   EXPECT_EQ(field("run") + field("resumed"), 160) << rest.output;
   ExpectSameCases(Path("whole.h5"), out);
   EXPECT_EQ(Bytes(Path("whole.h5")), Bytes(out));
-  EXPECT_FALSE(fs::exists(storesep::core::JournalDir(out)));
+  EXPECT_FALSE(fs::exists(storesep::sweep::JournalDir(out)));
 }
 
 TEST_F(SweepCliTest, MalformedStudyFailsBeforeAnyCase) {
@@ -210,7 +210,7 @@ TEST_F(SweepCliTest, MalformedStudyFailsBeforeAnyCase) {
     EXPECT_EQ(r.exit_code, 2) << r.output;
     EXPECT_THAT(r.output, HasSubstr(c.message));
     EXPECT_FALSE(fs::exists(Path("bad.h5")));
-    EXPECT_FALSE(fs::exists(storesep::core::JournalDir(Path("bad.h5"))));  // nothing ran
+    EXPECT_FALSE(fs::exists(storesep::sweep::JournalDir(Path("bad.h5"))));  // nothing ran
   }
 }
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "storesep/core/record.hpp"
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 
 namespace storesep::plot {
 
@@ -94,6 +94,6 @@ Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string 
 /// over the study's two envelope parameters, each case a marker, safe green
 /// circles, unsafe red crosses. Throws std::invalid_argument if an envelope
 /// key is not one of the study's parameters.
-Figure EnvelopeFigure(const core::SweepTable& table, std::string title = "");
+Figure EnvelopeFigure(const sweep::SweepTable& table, std::string title = "");
 
 }  // namespace storesep::plot

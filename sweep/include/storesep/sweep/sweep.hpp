@@ -29,18 +29,18 @@
 #include "storesep/core/record.hpp"
 #include "storesep/core/trajectory_point.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
 
 /// A user's mistake in a study file (or a journal that belongs to another
 /// study): every problem found, each naming the file, line and key, formatted
 /// as DeckProblem::Format(). Nothing runs from a study that raised one.
 class StudyError : public std::runtime_error {
  public:
-  explicit StudyError(std::vector<DeckProblem> problems);
-  const std::vector<DeckProblem>& problems() const { return problems_; }
+  explicit StudyError(std::vector<core::DeckProblem> problems);
+  const std::vector<core::DeckProblem>& problems() const { return problems_; }
 
  private:
-  std::vector<DeckProblem> problems_;
+  std::vector<core::DeckProblem> problems_;
 };
 
 /// A seeded distribution of one parameter (Monte Carlo).
@@ -75,8 +75,8 @@ struct SweepParameter {
 /// in pylon axes, ft, relative to the store cg at carriage.
 struct AircraftBox {
   std::string name;
-  Vec3 min_P_ft = Vec3::Zero();
-  Vec3 max_P_ft = Vec3::Zero();
+  core::Vec3 min_P_ft = core::Vec3::Zero();
+  core::Vec3 max_P_ft = core::Vec3::Zero();
 };
 
 /// Safety criteria (docs/sweep.md, "Safety judgment"). Each is off unless set.
@@ -108,9 +108,9 @@ struct Study {
   std::string file;  ///< study file name (problems name it)
   std::string text;  ///< the study file as read
   std::string name;
-  std::vector<DeckText> base_decks;  ///< read once; each case merges its override after them
-  ParsedDecks parsed_base;           ///< base_decks parsed, once
-  Deck base;                         ///< the base decks merged
+  std::vector<core::DeckText> base_decks;  ///< read once; each case merges its override after them
+  core::ParsedDecks parsed_base;           ///< base_decks parsed, once
+  core::Deck base;                         ///< the base decks merged
   std::vector<SweepParameter> parameters;
   std::uint64_t seed = 0;
   std::int64_t samples = 1;      ///< draws per grid point
@@ -142,7 +142,7 @@ std::vector<double> CaseInputs(const Study& study, std::int64_t case_index);
 /// The override deck (TOML) that sets those values: merged after the base decks.
 std::string CaseOverrideToml(const Study& study, const std::vector<double>& inputs);
 /// The merged deck of a case. Throws DeckError for a value the deck refuses.
-Deck CaseDeck(const Study& study, std::int64_t case_index, const std::vector<double>& inputs);
+core::Deck CaseDeck(const Study& study, std::int64_t case_index, const std::vector<double>& inputs);
 
 /// Bits of CaseResult::failed, in the order status names the first.
 enum CaseFailure : std::uint32_t {
@@ -182,15 +182,15 @@ struct CaseResult {
 /// positions at carriage (x_cg_ft, length_ft).
 class SafetyJudge {
  public:
-  SafetyJudge(const SafetyCriteria& criteria, const StoreConfig& store);
-  void Add(const TrajectoryPoint& point);
-  void Finish(const Termination& termination, CaseResult* result) const;
+  SafetyJudge(const SafetyCriteria& criteria, const core::StoreConfig& store);
+  void Add(const core::TrajectoryPoint& point);
+  void Finish(const core::Termination& termination, CaseResult* result) const;
 
  private:
-  double Clearance(const TrajectoryPoint& p) const;
+  double Clearance(const core::TrajectoryPoint& p) const;
 
   const SafetyCriteria& c_;
-  Vec3 nose0_P_ft_, tail0_P_ft_;
+  core::Vec3 nose0_P_ft_, tail0_P_ft_;
   std::int64_t points_ = 0;
   double min_c_ = std::numeric_limits<double>::infinity();
   double t_min_c_ = std::numeric_limits<double>::quiet_NaN();
@@ -205,7 +205,7 @@ class SafetyJudge {
 /// Builds an aero source for a case's config. Called once per worker thread
 /// (and once per case when the study varies aero.* keys), never concurrently.
 /// Throws DeckError (or another std::runtime_error) for a source it cannot make.
-using AeroFactory = std::function<std::unique_ptr<AeroSource>(const RunConfig&)>;
+using AeroFactory = std::function<std::unique_ptr<core::AeroSource>(const core::RunConfig&)>;
 
 /// One worker's evaluator: owns the worker's aero source.
 class CaseEvaluator {
@@ -218,7 +218,7 @@ class CaseEvaluator {
  private:
   const Study& study_;
   AeroFactory factory_;
-  std::unique_ptr<AeroSource> base_source_;
+  std::unique_ptr<core::AeroSource> base_source_;
   bool base_source_failed_ = false;
   std::string base_source_error_;
 };
@@ -301,4 +301,4 @@ SweepTable ReadSweepFile(const std::string& path);
 SweepRunSummary RunSweep(const Study& study, const AeroFactory& factory,
                          const std::string& output_h5, const SweepOptions& options);
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep

@@ -1,6 +1,6 @@
-// Sweep engine (core/sweep.hpp): study checks, case generation, the safety
+// Sweep engine (sweep/sweep.hpp): study checks, case generation, the safety
 // judgment against closed forms, thread-count invariance, journal and resume.
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -14,8 +14,20 @@
 #include "storesep/core/units.hpp"
 #include "support/scratch_dir.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
 namespace {
+
+using core::AeroSource;
+using core::ClosedFormAero;
+using core::Column;
+using core::DegToRad;
+using core::kGravity_fps2;
+using core::kNumColumns;
+using core::RunConfig;
+using core::StoreConfig;
+using core::TerminationKind;
+using core::TrajectoryPoint;
+using core::Vec3;
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
@@ -345,4 +357,4 @@ TEST_F(SweepTest, JournalOfAnotherStudyIsRefused) {
 }
 
 }  // namespace
-}  // namespace storesep::core
+}  // namespace storesep::sweep

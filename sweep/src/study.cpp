@@ -12,9 +12,16 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
+
+using core::Deck;
+using core::DeckError;
+using core::DeckKeyPaths;
+using core::DeckProblem;
+using core::DeckText;
+using core::ParsedDecks;
 
 namespace {
 
@@ -737,4 +744,4 @@ Deck CaseDeck(const Study& study, std::int64_t case_index, const std::vector<dou
                                            CaseOverrideToml(study, inputs)});
 }
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep

@@ -9,10 +9,16 @@
 #include <map>
 
 #include "storesep/core/hdf5_util.hpp"
-#include "storesep/core/sweep.hpp"
 #include "storesep/core/version.hpp"
+#include "storesep/sweep/sweep.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
+
+using core::BuildVersion;
+using core::ColumnInfo;
+using core::kColumns;
+using core::kNumColumns;
+namespace hdf5 = core::hdf5;
 
 namespace {
 
@@ -414,4 +420,4 @@ SweepTable ReadSweepFile(const std::string& path) {
   return table;
 }
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep

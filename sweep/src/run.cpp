@@ -19,9 +19,25 @@
 #include <thread>
 
 #include "storesep/core/simulation.hpp"
-#include "storesep/core/sweep.hpp"
+#include "storesep/sweep/sweep.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
+
+using core::AeroSource;
+using core::Column;
+using core::Deck;
+using core::DeckError;
+using core::IntegrationConfig;
+using core::kNumColumns;
+using core::RecordHeader;
+using core::RecordSink;
+using core::RunConfig;
+using core::Simulation;
+using core::StateSnapshot;
+using core::StoreConfig;
+using core::Termination;
+using core::TrajectoryPoint;
+using core::Vec3;
 
 // ---------------------------------------------------------------------------
 // Safety judgment.
@@ -592,4 +608,4 @@ SweepRunSummary RunSweep(const Study& study, const AeroFactory& factory,
   return summary;
 }
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep
