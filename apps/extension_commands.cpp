@@ -20,7 +20,7 @@
 #include "storesep/fitting/extension.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/plot/svg.hpp"
-#include "storesep/sweep/sweep.hpp"
+#include "storesep/sweep/result_file.hpp"
 
 namespace storesep::apps {
 

@@ -22,7 +22,10 @@
 
 #include "commands.hpp"
 #include "storesep/core/json.hpp"
-#include "storesep/sweep/sweep.hpp"
+#include "storesep/sweep/journal.hpp"
+#include "storesep/sweep/result_file.hpp"
+#include "storesep/sweep/run.hpp"
+#include "storesep/sweep/study.hpp"
 
 namespace storesep::apps {
 

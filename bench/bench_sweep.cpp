@@ -22,12 +22,14 @@
 #include <string>
 
 #include "overhead.hpp"
-#include "storesep/sweep/sweep.hpp"
 #include "storesep/fitting/fit.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/flowfield/free_stream.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/flowfield/interference.hpp"
+#include "storesep/sweep/journal.hpp"
+#include "storesep/sweep/run.hpp"
+#include "storesep/sweep/study.hpp"
 
 namespace {
 

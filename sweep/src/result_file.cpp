@@ -1,6 +1,7 @@
-// The sweep result file (HDF5): the study, the case table, the envelope and
-// the kept trajectories. Layout in docs/sweep.md ("Result file"); keep the
-// two in agreement.
+// The sweep result file (result_file.hpp), written from the journal and read
+// back. Layout in docs/sweep.md ("Result file"); keep the two in agreement.
+#include "storesep/sweep/result_file.hpp"
+
 #include <fmt/format.h>
 #include <hdf5.h>
 
@@ -9,8 +10,9 @@
 #include <map>
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/trajectory_point.hpp"
 #include "storesep/core/version.hpp"
-#include "storesep/sweep/sweep.hpp"
+#include "storesep/sweep/journal.hpp"
 
 namespace storesep::sweep {
 

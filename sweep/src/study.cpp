@@ -1,6 +1,8 @@
 // Sweep studies: reading and checking the study file, expanding it into cases
 // (grid points times seeded draws) and the override deck of each case. The
 // format is specified in docs/sweep.md ("Study file"); keep the two in agreement.
+#include "storesep/sweep/study.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -11,8 +13,6 @@
 #include <set>
 #include <sstream>
 #include <toml++/toml.h>
-
-#include "storesep/sweep/sweep.hpp"
 
 namespace storesep::sweep {
 

@@ -20,8 +20,10 @@
 #include <string>
 #include <thread>
 
-#include "storesep/sweep/sweep.hpp"
 #include "storesep/flowfield/grid_set.hpp"
+#include "storesep/sweep/journal.hpp"
+#include "storesep/sweep/result_file.hpp"
+#include "storesep/sweep/study.hpp"
 #include "support/cli.hpp"
 #include "support/scratch_dir.hpp"
 

@@ -69,7 +69,7 @@ struct DeckText {
 };
 
 /// LoadDecks for decks held in memory, merged in order: a sweep's base decks,
-/// read once, plus the small override deck of each case (sweep.hpp).
+/// read once, plus the small override deck of each case (sweep/study.hpp).
 Deck LoadDeckTexts(const std::vector<DeckText>& decks);
 
 /// Deck texts parsed once (TOML syntax only), to be merged again and again

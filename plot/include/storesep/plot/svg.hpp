@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "storesep/core/record.hpp"
-#include "storesep/sweep/sweep.hpp"
+#include "storesep/sweep/result_file.hpp"
 
 namespace storesep::plot {
 
