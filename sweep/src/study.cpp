@@ -1,6 +1,8 @@
 // Sweep studies: reading and checking the study file, expanding it into cases
 // (grid points times seeded draws) and the override deck of each case. The
 // format is specified in docs/sweep.md ("Study file"); keep the two in agreement.
+#include "storesep/sweep/study.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -12,9 +14,14 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "storesep/core/sweep.hpp"
+namespace storesep::sweep {
 
-namespace storesep::core {
+using core::Deck;
+using core::DeckError;
+using core::DeckKeyPaths;
+using core::DeckProblem;
+using core::DeckText;
+using core::ParsedDecks;
 
 namespace {
 
@@ -737,4 +744,4 @@ Deck CaseDeck(const Study& study, std::int64_t case_index, const std::vector<dou
                                            CaseOverrideToml(study, inputs)});
 }
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep

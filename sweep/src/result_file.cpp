@@ -1,6 +1,7 @@
-// The sweep result file (HDF5): the study, the case table, the envelope and
-// the kept trajectories. Layout in docs/sweep.md ("Result file"); keep the
-// two in agreement.
+// The sweep result file (result_file.hpp), written from the journal and read
+// back. Layout in docs/sweep.md ("Result file"); keep the two in agreement.
+#include "storesep/sweep/result_file.hpp"
+
 #include <fmt/format.h>
 #include <hdf5.h>
 
@@ -9,10 +10,17 @@
 #include <map>
 
 #include "storesep/core/hdf5_util.hpp"
-#include "storesep/core/sweep.hpp"
+#include "storesep/core/trajectory_point.hpp"
 #include "storesep/core/version.hpp"
+#include "storesep/sweep/journal.hpp"
 
-namespace storesep::core {
+namespace storesep::sweep {
+
+using core::BuildVersion;
+using core::ColumnInfo;
+using core::kColumns;
+using core::kNumColumns;
+namespace hdf5 = core::hdf5;
 
 namespace {
 
@@ -414,4 +422,4 @@ SweepTable ReadSweepFile(const std::string& path) {
   return table;
 }
 
-}  // namespace storesep::core
+}  // namespace storesep::sweep
