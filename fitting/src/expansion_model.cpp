@@ -70,6 +70,25 @@ void ExpansionBasis::Validate() const {
 
 namespace {
 
+/// v_c = sum_i f_i theta_(6 i + c), c = 0..5: the six coefficients in one pass
+/// over the basis values, in four independent sums (one sum's additions
+/// wait on each other, 4 cycles each; perf: a single sum was 4x slower).
+/// Compiled twice and chosen at load time (GCC target_clones): with AVX2 and
+/// FMA where the processor has them (6 lanes in two registers, fused
+/// multiply-adds; results then differ from the generic build's in the last
+/// bits), else generic x86-64.
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+void WeightedSum6(const double* f, const double* theta, std::size_t p, double* v) {
+  double a[4][6] = {};
+  std::size_t i = 0;
+  for (; i + 4 <= p; i += 4)
+    for (std::size_t u = 0; u < 4; ++u)
+      for (std::size_t c = 0; c < 6; ++c) a[u][c] += f[i + u] * theta[6 * (i + u) + c];
+  for (; i < p; ++i)
+    for (std::size_t c = 0; c < 6; ++c) a[0][c] += f[i] * theta[6 * i + c];
+  for (std::size_t c = 0; c < 6; ++c) v[c] = (a[0][c] + a[1][c]) + (a[2][c] + a[3][c]);
+}
+
 // Powers 0..n-1 of the squashed coordinate t / sqrt(1 + t^2).
 void Powers(double t, int n, double* out) {
   const double u = t / std::sqrt(1.0 + t * t);
@@ -97,17 +116,22 @@ void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const
   if (quadratic_attitude)
     for (int i = 0; i < n; ++i)
       for (int j = i; j < n; ++j) A[na++] = lin[i] * lin[j];
+  // The lateral products Y_j X_i once (at most 9), then one product a term.
+  double YX[9];
+  int nyx = 0;
+  for (int j = 0; j < y_terms; ++j)
+    for (int i = 0; i < x_terms; ++i) YX[nyx++] = Y[j] * X[i];
   int m = 0;
   for (int l = 0; l < na; ++l)
-    for (int k = 0; k < z_terms; ++k)
-      for (int j = 0; j < y_terms; ++j)
-        for (int i = 0; i < x_terms; ++i) f[m++] = A[l] * Z[k] * Y[j] * X[i];
+    for (int k = 0; k < z_terms; ++k) {
+      const double az = A[l] * Z[k];
+      for (int t = 0; t < nyx; ++t) f[m++] = az * YX[t];
+    }
   const double z = pose.p_cg_P_ft.z();
   for (std::size_t b = 0; b < bump_centres_ft.size(); ++b) {
     const double t = (z - bump_centres_ft[b]) / bump_widths_ft[b];
     const double B = std::exp(-t * t);
-    for (int j = 0; j < y_terms; ++j)
-      for (int i = 0; i < x_terms; ++i) f[m++] = B * Y[j] * X[i];
+    for (int u = 0; u < nyx; ++u) f[m++] = B * YX[u];
   }
   if (wave) {
     const double xi = (pose.p_cg_P_ft.x() - wave_x_ft - wave_slope * z) / wave_width_ft;
@@ -168,18 +192,19 @@ ExpansionInterference::ExpansionInterference(ExpansionBasis basis,
       throw std::invalid_argument(fmt::format("expansion model: covariance of {} is not {}x{}",
                                               core::kCoefficientNames[c], p, p));
   }
+  stacked_.resize(6 * static_cast<std::size_t>(p));
+  for (int i = 0; i < p; ++i)
+    for (int c = 0; c < 6; ++c) stacked_[6 * static_cast<std::size_t>(i) + c] = parameters_[c][i];
 }
 
 flowfield::InterferenceSample ExpansionInterference::Evaluate(const flowfield::StorePose& pose,
                                                               double mach) const {
   std::array<double, kMaxFeatures> f;
   basis_.Features(pose, f.data());
-  const int p = basis_.NumFeatures();
-  const Eigen::Map<const Eigen::VectorXd> fv(f.data(), p);
-  std::array<double, 6> v;
-  for (int c = 0; c < 6; ++c) v[c] = fv.dot(parameters_[c]);
+  double v[6];
+  WeightedSum6(f.data(), stacked_.data(), stacked_.size() / 6, v);
   flowfield::InterferenceSample s;
-  s.coefficients = core::Coefficients::FromArray(v);
+  s.coefficients = core::Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]};
   s.extrapolated = !coverage_.Contains(pose) || std::abs(mach - mach_) > 0.005;
   return s;
 }

@@ -99,6 +99,22 @@ CaseResult CaseEvaluator::Evaluate(std::int64_t case_index) {
     if (!base_source_) base_source_ = factory_(study_.base.config);
     source = base_source_.get();
   }
+  if (deck.config.integration.tolerance_ft || deck.config.integration.tolerance_deg) {
+    const RunConfig& base = study_.base.config;
+    if (!step_) {
+      // A tolerance the base case cannot meet is the study's failure.
+      if (!base.integration.tolerance_ft && !base.integration.tolerance_deg) {
+        throw std::invalid_argument(
+            "integration.tolerance_ft: set in a case but not in the study's decks; the step is "
+            "chosen once, on the decks' own case");
+      }
+      if (!base_source_) base_source_ = factory_(base);
+      step_ = core::ChooseStep(base, *base_source_, false);
+    }
+    deck.config = core::WithStep(deck.config, *step_);
+    deck.config.integration.tolerance_ft.reset();
+    deck.config.integration.tolerance_deg.reset();
+  }
   const IntegrationConfig& ic = deck.config.integration;
   const double cycle_s = ic.record_every_step ? ic.dt_s : ic.dt_s * ic.kint;
   r.trajectory.reserve(static_cast<std::size_t>(

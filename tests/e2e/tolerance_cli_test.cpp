@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <regex>
 #include <string>
 #include <vector>
@@ -34,7 +36,15 @@ double ToleranceField(const std::string& json, const std::string& key) {
   return std::strtod(m[1].str().c_str(), nullptr);
 }
 
-class ToleranceCliTest : public storesep::testing::ScratchDirTest {};
+class ToleranceCliTest : public storesep::testing::ScratchDirTest {
+ protected:
+  static std::string ReadText(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+};
 
 TEST_F(ToleranceCliTest, TheChosenStepMeetsItsToleranceOnEverySampleDeck) {
   const std::vector<std::string> decks = {
@@ -90,6 +100,31 @@ TEST_F(ToleranceCliTest, RunRecordsTheChosenStep) {
   // The record's own cross-check re-integrates it on the chosen step.
   const CliResult check = Storesep("crosscheck " + Path("t.h5"));
   EXPECT_EQ(check.exit_code, 0) << check.output;
+}
+
+// A sweep chooses the step once, on its decks' own case, and runs every case
+// on it: the sample study's verdicts are those of its deck's 1-ms step.
+TEST_F(ToleranceCliTest, ASweepRunsEveryCaseOnTheStepChosenOnce) {
+  const std::string study = ReadText(std::string(STORESEP_DATA_DIR) + "/studies/envelope_mach_altitude.toml");
+  const std::string decks = "\"" + Deck("finned_store_2000lb.toml") + "\", \"" +
+                            Deck("wing_pylon_field.toml") + "\"";
+  const std::string tolerance = Write(
+      "tol.toml", "[integration]\nsampling = \"continuous\"\ntolerance_ft = 1e-4\n");
+  auto with_decks = [&](const std::string& list) {
+    std::string text = study;
+    const std::string from = "\"../decks/finned_store_2000lb.toml\", \"../decks/wing_pylon_field.toml\"";
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos);
+    return text.replace(at, from.size(), list);
+  };
+  const CliResult plain = Storesep("sweep " + Write("plain.toml", with_decks(decks)) + " -o " + Path("p.h5"));
+  const CliResult chosen = Storesep("sweep " + Write("tol_study.toml", with_decks(decks + ", \"" + tolerance + "\"")) +
+                                    " -o " + Path("t.h5"));
+  ASSERT_EQ(plain.exit_code, 0) << plain.output;
+  ASSERT_EQ(chosen.exit_code, 0) << chosen.output;
+  const auto verdicts = [](const std::string& out) { return out.substr(out.find("60 cases")); };
+  EXPECT_THAT(verdicts(chosen.output), HasSubstr("49 safe, 11 unsafe"));
+  EXPECT_THAT(verdicts(plain.output), HasSubstr("49 safe, 11 unsafe"));
 }
 
 TEST_F(ToleranceCliTest, BadSettingsExitTwoNamingTheKey) {

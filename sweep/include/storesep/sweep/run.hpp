@@ -10,11 +10,13 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "storesep/core/aero_source.hpp"
 #include "storesep/core/config.hpp"
+#include "storesep/core/step_choice.hpp"
 #include "storesep/sweep/case_result.hpp"
 #include "storesep/sweep/study.hpp"
 
@@ -39,6 +41,10 @@ class CaseEvaluator {
   std::unique_ptr<core::AeroSource> base_source_;
   bool base_source_failed_ = false;
   std::string base_source_error_;
+  /// The step a tolerance in the base decks chose (integration.tolerance_ft):
+  /// chosen once on the base decks' case and source, then every case runs on
+  /// it (a case that varies the tolerance keeps the base's choice).
+  std::optional<core::StepChoice> step_;
 };
 
 /// True if the study keeps case `result`'s trajectory.
