@@ -3,6 +3,9 @@
 // 5-fold cross-validation and covariance, and the cost of one evaluation.
 #include <benchmark/benchmark.h>
 
+#include <string>
+
+#include "storesep/core/coefficients.hpp"
 #include "storesep/fitting/fit.hpp"
 #include "storesep/flowfield/analytic.hpp"
 #include "storesep/flowfield/synthetic.hpp"
@@ -42,11 +45,18 @@ void BM_Fit10k(benchmark::State& state) {
   fitting::FitOptions o;
   o.cv_folds = static_cast<int>(state.range(0));
   o.compute_covariance = state.range(1) != 0;
+  Grid();  // made outside the timed loop: the fit's time only
   for (auto _ : state) {
     const fitting::FitResult r = fitting::FitInterference(Grid(), o);
     benchmark::DoNotOptimize(r.stats[0].rms_residual + 0.0);
     state.counters["points"] = static_cast<double>(r.points);
     state.counters["params_per_coefficient"] = r.parameters_per_coefficient;
+    // The cross-validated RMS per coefficient (with CV) and the chosen basis:
+    // a faster fit must not be a worse one (docs/fitting.md, "Measured").
+    if (o.cv_folds >= 2)
+      for (int c = 0; c < 6; ++c)
+        state.counters[std::string("cv_") + core::kCoefficientNames[c]] = r.stats[c].cv_rms;
+    state.SetLabel(r.selection.chosen);
   }
 }
 BENCHMARK(BM_Fit10k)->Args({0, 0})->Args({0, 1})->Args({5, 1})->Unit(benchmark::kSecond)->Iterations(1);
