@@ -77,6 +77,26 @@ void Powers(double t, int n, double* out) {
   for (int i = 1; i < n; ++i) out[i] = out[i - 1] * u;
 }
 
+// The attitude terms A_l at `pose` (1, the swept angles scaled, their
+// squares and products if quadratic) into A; returns their number, the
+// number of swept axes in *swept.
+int AttitudeTerms(const flowfield::StorePose& pose, const std::array<bool, 3>& swept_axes,
+                  const std::array<double, 3>& scale_rad, bool quadratic, double* A, int* swept) {
+  const double ang[3] = {pose.euler_rad.psi, pose.euler_rad.theta, pose.euler_rad.phi};
+  double lin[3];
+  int n = 0;
+  for (int d = 0; d < 3; ++d)
+    if (swept_axes[d]) lin[n++] = ang[d] / scale_rad[d];
+  int na = 0;
+  A[na++] = 1.0;
+  for (int i = 0; i < n; ++i) A[na++] = lin[i];
+  if (quadratic)
+    for (int i = 0; i < n; ++i)
+      for (int j = i; j < n; ++j) A[na++] = lin[i] * lin[j];
+  *swept = n;
+  return na;
+}
+
 }  // namespace
 
 void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const {
@@ -86,17 +106,8 @@ void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const
   const double s = pose.p_cg_P_ft.z() - z_origin_ft;
   double L = decay_length_ft;
   for (int k = 0; k < z_terms; ++k, L *= decay_ratio) Z[k] = 1.0 / (1.0 + (s / L) * (s / L));
-  const double ang[3] = {pose.euler_rad.psi, pose.euler_rad.theta, pose.euler_rad.phi};
-  double lin[3];
-  int n = 0;
-  for (int d = 0; d < 3; ++d)
-    if (attitude_swept[d]) lin[n++] = ang[d] / attitude_scale_rad[d];
-  int na = 0;
-  A[na++] = 1.0;
-  for (int i = 0; i < n; ++i) A[na++] = lin[i];
-  if (quadratic_attitude)
-    for (int i = 0; i < n; ++i)
-      for (int j = i; j < n; ++j) A[na++] = lin[i] * lin[j];
+  int n = 0;  // swept attitude axes
+  const int na = AttitudeTerms(pose, attitude_swept, attitude_scale_rad, quadratic_attitude, A, &n);
   int m = 0;
   for (int l = 0; l < na; ++l)
     for (int k = 0; k < z_terms; ++k)
@@ -116,6 +127,77 @@ void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const
       for (int k = 0; k < z_terms; ++k)
         for (int j = 0; j < y_terms; ++j) f[m++] = W * A[l] * Z[k] * Y[j];
   }
+}
+
+int ExpansionBasis::NumPoseFactors() const {
+  int n = 0;
+  for (bool s : attitude_swept) n += s ? 1 : 0;
+  return NumAttitudeTerms() * y_terms * x_terms + (wave ? (1 + n) * y_terms : 0);
+}
+
+void ExpansionBasis::ZFactors(double z_ft, double* out) const {
+  double Z[8];
+  const double s = z_ft - z_origin_ft;
+  double L = decay_length_ft;
+  for (int k = 0; k < z_terms; ++k, L *= decay_ratio) Z[k] = 1.0 / (1.0 + (s / L) * (s / L));
+  int m = 0;
+  const int na = NumAttitudeTerms();
+  for (int l = 0; l < na; ++l)
+    for (int k = 0; k < z_terms; ++k)
+      for (int j = 0; j < y_terms * x_terms; ++j) out[m++] = Z[k];
+  for (std::size_t b = 0; b < bump_centres_ft.size(); ++b) {
+    const double t = (z_ft - bump_centres_ft[b]) / bump_widths_ft[b];
+    const double B = std::exp(-t * t);
+    for (int j = 0; j < y_terms * x_terms; ++j) out[m++] = B;
+  }
+  if (wave) {
+    int n = 0;
+    for (bool sw : attitude_swept) n += sw ? 1 : 0;
+    for (int l = 0; l <= n; ++l)
+      for (int k = 0; k < z_terms; ++k)
+        for (int j = 0; j < y_terms; ++j) out[m++] = Z[k];
+  }
+}
+
+void ExpansionBasis::PoseFactors(const flowfield::StorePose& pose, double* h) const {
+  double X[3], Y[3], A[10];
+  Powers((pose.p_cg_P_ft.x() - x_centre_ft) / x_scale_ft, x_terms, X);
+  Powers((pose.p_cg_P_ft.y() - y_centre_ft) / y_scale_ft, y_terms, Y);
+  int n = 0;  // swept attitude axes
+  const int na = AttitudeTerms(pose, attitude_swept, attitude_scale_rad, quadratic_attitude, A, &n);
+  int m = 0;
+  for (int l = 0; l < na; ++l)
+    for (int j = 0; j < y_terms; ++j)
+      for (int i = 0; i < x_terms; ++i) h[m++] = A[l] * Y[j] * X[i];
+  if (wave) {
+    const double z = pose.p_cg_P_ft.z();
+    const double xi = (pose.p_cg_P_ft.x() - wave_x_ft - wave_slope * z) / wave_width_ft;
+    const double W = 0.5 * (1.0 - std::tanh(xi));
+    for (int l = 0; l <= n; ++l)
+      for (int j = 0; j < y_terms; ++j) h[m++] = W * A[l] * Y[j];
+  }
+}
+
+std::vector<int> ExpansionBasis::PoseFactorIndex() const {
+  std::vector<int> u;
+  u.reserve(NumFeatures());
+  const int na = NumAttitudeTerms();
+  for (int l = 0; l < na; ++l)
+    for (int k = 0; k < z_terms; ++k)
+      for (int j = 0; j < y_terms; ++j)
+        for (int i = 0; i < x_terms; ++i) u.push_back((l * y_terms + j) * x_terms + i);
+  for (std::size_t b = 0; b < bump_centres_ft.size(); ++b)
+    for (int j = 0; j < y_terms; ++j)
+      for (int i = 0; i < x_terms; ++i) u.push_back(j * x_terms + i);  // A_0 = 1
+  if (wave) {
+    int n = 0;
+    for (bool sw : attitude_swept) n += sw ? 1 : 0;
+    const int main = na * y_terms * x_terms;
+    for (int l = 0; l <= n; ++l)
+      for (int k = 0; k < z_terms; ++k)
+        for (int j = 0; j < y_terms; ++j) u.push_back(main + l * y_terms + j);
+  }
+  return u;
 }
 
 Eigen::VectorXd ExpansionBasis::SmoothnessWeights() const {

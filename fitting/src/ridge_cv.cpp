@@ -32,6 +32,21 @@ int BumpsFor(const BasisSize& size, int z_stations, int available) {
   return std::clamp(z_stations - size.z_terms, 0, available);
 }
 
+// M(cols, cols) and M(cols, :).
+Eigen::MatrixXd SubMatrix(const Eigen::MatrixXd& M, const std::vector<int>& cols) {
+  const int p = static_cast<int>(cols.size());
+  Eigen::MatrixXd S(p, p);
+  for (int b = 0; b < p; ++b)  // column by column (column-major)
+    for (int a = 0; a < p; ++a) S(a, b) = M(cols[a], cols[b]);
+  return S;
+}
+
+Eigen::MatrixXd SubRows(const Eigen::MatrixXd& M, const std::vector<int>& cols) {
+  Eigen::MatrixXd S(cols.size(), M.cols());
+  for (std::size_t a = 0; a < cols.size(); ++a) S.row(a) = M.row(cols[a]);
+  return S;
+}
+
 double Median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   const std::size_t h = v.size() / 2;
@@ -169,6 +184,60 @@ void RidgeCv::SetBasis(const ExpansionBasis& basis) {
   }
 }
 
+namespace {
+
+// `basis` with the decay length and origin of `like`: two bases equal after
+// this differ only in their decay length and origin.
+ExpansionBasis WithDecayOf(ExpansionBasis basis, const ExpansionBasis& like) {
+  basis.decay_length_ft = like.decay_length_ft;
+  basis.z_origin_ft = like.z_origin_ft;
+  return basis;
+}
+
+}  // namespace
+
+void RidgeCv::MakeStationGrams(const ExpansionBasis& basis) {
+  stations_ = StationGrams{};
+  stations_.shape = basis;
+  stations_.made = true;
+  if (!StationGram::WorthIt(poses_, rows_)) return;  // scattered depths: SetBasis
+  // The row sets: the folds, then the train-only rows.
+  for (const auto& f : fold_rows_) stations_.sets.emplace_back(basis, poses_, &Y_, f);
+  stations_.sets.emplace_back(basis, poses_, &Y_, train_only_);
+  yyk_.assign(fold_rows_.size(), Eigen::VectorXd());
+  for (std::size_t k = 0; k < fold_rows_.size(); ++k) yyk_[k] = stations_.sets[k].yy();
+  stations_.usable = true;
+}
+
+void RidgeCv::CutCurrent(const std::vector<int>& columns) {
+  if (columns.empty()) return;
+  G_ = SubMatrix(G_, columns);
+  B_ = SubRows(B_, columns);
+  for (auto& G : Gk_) G = SubMatrix(G, columns);
+  for (auto& B : Bk_) B = SubRows(B, columns);
+}
+
+void RidgeCv::SetBasisColumns(const ExpansionBasis& basis, const std::vector<int>& columns) {
+  if (!stations_.made || !(WithDecayOf(stations_.shape, basis) == basis)) MakeStationGrams(basis);
+  if (!stations_.usable) {
+    SetBasis(basis);
+    CutCurrent(columns);
+    return;
+  }
+  const int p = columns.empty() ? basis.NumFeatures() : static_cast<int>(columns.size());
+  const int k = static_cast<int>(fold_rows_.size());
+  Gk_.assign(k, Eigen::MatrixXd::Zero(p, p));
+  Bk_.assign(k, Eigen::MatrixXd::Zero(p, 6));
+  G_ = Eigen::MatrixXd::Zero(p, p);
+  B_ = Eigen::MatrixXd::Zero(p, 6);
+  stations_.sets[k].AddTo(basis, columns, &G_, &B_);  // the train-only rows
+  for (int f = 0; f < k; ++f) {
+    stations_.sets[f].AddTo(basis, columns, &Gk_[f], &Bk_[f]);
+    G_ += Gk_[f];
+    B_ += Bk_[f];
+  }
+}
+
 std::array<double, 6> RidgeCv::CvRms(const std::vector<int>& columns,
                                      const Eigen::VectorXd& weights, double lambda) const {
   const int pm = static_cast<int>(G_.rows());
@@ -179,17 +248,8 @@ std::array<double, 6> RidgeCv::CvRms(const std::vector<int>& columns,
   }
   const int p = static_cast<int>(cols.size());
   if (weights.size() != p) throw std::logic_error("RidgeCv: weights do not match the columns");
-  auto sub = [&](const Eigen::MatrixXd& M) {
-    Eigen::MatrixXd S(p, p);
-    for (int a = 0; a < p; ++a)
-      for (int b = 0; b < p; ++b) S(a, b) = M(cols[a], cols[b]);
-    return S;
-  };
-  auto subrows = [&](const Eigen::MatrixXd& M) {
-    Eigen::MatrixXd S(p, M.cols());
-    for (int a = 0; a < p; ++a) S.row(a) = M.row(cols[a]);
-    return S;
-  };
+  auto sub = [&](const Eigen::MatrixXd& M) { return SubMatrix(M, cols); };
+  auto subrows = [&](const Eigen::MatrixXd& M) { return SubRows(M, cols); };
   const Eigen::MatrixXd G = sub(G_), B = subrows(B_);
   // A tiny relative ridge keeps a rank-deficient basis (more functions than
   // a fold's data determine) factorable; lambda W^2 is the model's.
@@ -326,7 +386,7 @@ BasisChoice SelectBasis(RidgeCv& cv, const SelectionSpace& sp, const FitOptions&
   std::string termination = "converged";
   for (int round = 0; round < 3 && !out_of_time; ++round) {
     // Greedy over sizes at (L, lambda), on the largest basis's fold Grams.
-    cv.SetBasis(WithDecayLength(sp.largest, L, sp.z_min_ft));
+    cv.SetBasisColumns(WithDecayLength(sp.largest, L, sp.z_min_ft), {});
     BasisSize inc = best.size;
     double inc_score = score_size(inc, lambda);
     for (;;) {
@@ -398,10 +458,11 @@ BasisChoice SelectBasis(RidgeCv& cv, const SelectionSpace& sp, const FitOptions&
             throw nlopt::forced_stop();
           }
           const double Lx = std::pow(10.0, x[0]), lam = std::pow(10.0, x[1]);
-          const ExpansionBasis b =
-              CutBasis(WithDecayLength(c->sp->largest, Lx, c->sp->z_min_ft), c->size,
-                       c->sp->z_stations);
-          c->cv->SetBasis(b);
+          // The size's columns of the largest basis at Lx: from the station
+          // Grams, no pass over the data.
+          const ExpansionBasis largest = WithDecayLength(c->sp->largest, Lx, c->sp->z_min_ft);
+          const ExpansionBasis b = CutBasis(largest, c->size, c->sp->z_stations);
+          c->cv->SetBasisColumns(largest, ColumnsOf(c->sp->largest, c->size, c->sp->z_stations));
           ++*c->candidates;
           const double s = c->cv->Score({}, b.SmoothnessWeights(), lam);
           if (s < c->best) c->best = s, c->best_L = Lx, c->best_lambda = lam;

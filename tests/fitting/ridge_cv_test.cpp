@@ -149,6 +149,71 @@ TEST(RidgeCvTest, BlockedFoldsMatchExplicitRefits) {
   for (int c = 0; c < 6; ++c) EXPECT_NEAR(rms[c], std::sqrt(ss[c] / held), 1e-8 * rms[c]) << c;
 }
 
+// Features factor as f_m = s_m(z) h_{u_m}(pose) (relative 1e-14: the same
+// factors multiplied in another order), at two decay lengths.
+TEST(RidgeCvTest, FeaturesAreZFactorsTimesPoseFactors) {
+  ExpansionBasis a = Largest();
+  a.wave = true;
+  a.wave_x_ft = 0.4, a.wave_slope = -0.6, a.wave_width_ft = 0.3;
+  for (const ExpansionBasis& b : {a, WithDecayLength(a, 1.7, 0.0)}) {
+    const int p = b.NumFeatures();
+    const std::vector<int> u = b.PoseFactorIndex();
+    ASSERT_EQ(static_cast<int>(u.size()), p);
+    std::vector<double> f(p), s(p), h(b.NumPoseFactors());
+    for (double z : {0.0, 0.5, 3.0}) {
+      const auto pose = flowfield::StorePose::FromGrid(0.3, -0.2, z, 2.0, -4.0, 1.0);
+      b.Features(pose, f.data());
+      b.ZFactors(z, s.data());
+      b.PoseFactors(pose, h.data());
+      for (int m = 0; m < p; ++m) {
+        ASSERT_LT(u[m], b.NumPoseFactors());
+        EXPECT_NEAR(f[m], s[m] * h[u[m]], 1e-14 * std::abs(f[m])) << m << " z " << z;
+      }
+    }
+  }
+}
+
+// The station Grams at a new decay length, cut to a size's columns, against
+// SetBasis of that cut basis (relative 1e-10: sums of the same products in
+// another order), with random and with blocked folds.
+TEST(RidgeCvTest, StationGramsAtANewDecayLengthMatchSetBasis) {
+  ExpansionBasis big = Largest();
+  big.wave = true;
+  big.wave_x_ft = 0.4, big.wave_slope = -0.6, big.wave_width_ft = 0.3;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 400;
+  std::vector<flowfield::StorePose> poses;
+  Eigen::MatrixXd Y(n, 6);
+  std::vector<std::vector<int>> folds(4);
+  std::vector<int> top, rows;
+  for (int i = 0; i < n; ++i) {
+    const int band = i % 5;  // z station 0..4
+    poses.push_back(flowfield::StorePose::FromGrid(u(rng), 0.3 * u(rng), 0.5 * band, 3.0 * u(rng),
+                                                   5.0 * u(rng), 0.0));
+    for (int c = 0; c < 6; ++c) Y(i, c) = std::sin(c + poses[i].p_cg_P_ft.z()) + 0.01 * u(rng);
+    (band == 0 ? top : folds[band - 1]).push_back(i);
+    rows.push_back(i);
+  }
+  const BasisSize size{2, 1, 3, 1, true};
+  const std::vector<int> cols = ColumnsOf(big, size, 5);
+  for (bool blocked : {false, true}) {
+    RidgeCv grams = blocked ? RidgeCv(poses, Y, folds, top, {1, 1, 1, 1, 1, 1})
+                            : RidgeCv(poses, Y, rows, 4, 9, {1, 1, 1, 1, 1, 1});
+    RidgeCv direct = grams;
+    grams.SetBasisColumns(WithDecayLength(big, 0.5, 0.0), {});  // makes the station Grams
+    for (double L : {0.8, 2.5}) {
+      const ExpansionBasis at = WithDecayLength(big, L, 0.0);
+      const ExpansionBasis cut = CutBasis(at, size, 5);
+      grams.SetBasisColumns(at, cols);
+      direct.SetBasis(cut);
+      const Eigen::VectorXd w = cut.SmoothnessWeights();
+      const auto a = grams.CvRms({}, w, 0.3), b = direct.CvRms({}, w, 0.3);
+      for (int c = 0; c < 6; ++c) EXPECT_NEAR(a[c], b[c], 1e-10 * b[c]) << c << " L " << L;
+    }
+  }
+}
+
 TEST(RidgeCvTest, StationsClusterScatteredValues) {
   const std::vector<double> s = Stations({0.02, -0.01, 0.49, 0.51, 1.0, 0.0}, 0.1);
   ASSERT_EQ(s.size(), 3u);

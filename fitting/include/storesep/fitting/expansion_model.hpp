@@ -80,11 +80,25 @@ struct ExpansionBasis {
   int NumFeatures() const;
   /// Writes the NumFeatures() basis values at `pose` into f. Does not allocate.
   void Features(const flowfield::StorePose& pose, double* f) const;
+  /// The features factored as f_m(pose) = s_m(z) h_{u_m}(pose): s_m
+  /// (ZFactors) the feature's function of z alone (Z_k(z) for the main
+  /// tensor's and the wave's features, B_b(z) for the local z functions'),
+  /// h (PoseFactors, NumPoseFactors() values) the rest, which does not depend
+  /// on z's functions: A_l Y_j X_i (l, j, i in Features order), then for the
+  /// wave W A_l Y_j. Points at one z share s, so a Gram over many points is
+  /// a small Gram of h per z station, expanded (internal/ridge_cv.hpp).
+  /// Neither allocates.
+  int NumPoseFactors() const;
+  void ZFactors(double z_ft, double* s) const;
+  void PoseFactors(const flowfield::StorePose& pose, double* h) const;
+  /// u_m of each feature (NumFeatures() values).
+  std::vector<int> PoseFactorIndex() const;
   /// Smoothness weight of each feature: 1 + its polynomial degree in x, y
   /// and attitude + its z index (higher-order terms are penalised more).
   Eigen::VectorXd SmoothnessWeights() const;
   /// Throws std::invalid_argument naming the field if a value is impossible.
   void Validate() const;
+  bool operator==(const ExpansionBasis&) const = default;
 };
 
 /// The fitted model: implements flowfield::InterferenceModel, so it goes

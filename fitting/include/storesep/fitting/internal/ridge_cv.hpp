@@ -20,6 +20,7 @@
 
 #include "storesep/fitting/expansion_model.hpp"
 #include "storesep/fitting/fit.hpp"
+#include "storesep/fitting/internal/station_gram.hpp"
 
 namespace storesep::fitting::internal {
 
@@ -60,6 +61,17 @@ class RidgeCv {
 
   /// Makes `basis` the current one (one pass over the data: the fold Grams).
   void SetBasis(const ExpansionBasis& basis);
+  /// Makes `basis` restricted to `columns` (empty: all) the current basis,
+  /// as SetBasis of the cut basis would, but from small Grams per z station
+  /// where the points' z take few values (a grid's stations): a feature is
+  /// f_m = s_m(z) h_{u_m}(pose) (ExpansionBasis::ZFactors, PoseFactors), so
+  /// a fold's Gram is G_ab = sum over stations of s_a s_b Q(u_a, u_b), Q the
+  /// station's Gram of h (about 100 x 100 against p x p), and a basis that
+  /// differs from the last one only in its decay length (and origin) costs
+  /// no pass over the data. The station Grams are made on the first call
+  /// for a basis of a new shape; without few stations it is SetBasis and a
+  /// column cut.
+  void SetBasisColumns(const ExpansionBasis& basis, const std::vector<int>& columns);
   /// CV RMS per coefficient of the current basis restricted to `columns`
   /// (empty: all) with smoothness weights `weights` (their size) and ridge
   /// weight lambda.
@@ -83,6 +95,18 @@ class RidgeCv {
   std::vector<Eigen::MatrixXd> Gk_, Bk_;
   std::vector<Eigen::VectorXd> yyk_;
   Eigen::MatrixXd G_, B_;
+  // Station Grams of SetBasisColumns (internal/station_gram.hpp): per set
+  // of rows, the folds, then the train-only rows.
+  struct StationGrams {
+    ExpansionBasis shape;  // the basis they were made from
+    std::vector<StationGram> sets;
+    bool made = false;     // for `shape`
+    bool usable = false;     // false: too many stations or too large
+  };
+  StationGrams stations_;
+  void MakeStationGrams(const ExpansionBasis& basis);
+  // The current basis restricted to `columns` (G_, B_, Gk_, Bk_ cut).
+  void CutCurrent(const std::vector<int>& columns);
 };
 
 /// Robust noise scales and the rows a closed-form fit may use: ridge fits
