@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numeric>
 #include <nlopt.hpp>
@@ -17,13 +18,15 @@
 
 #include "storesep/core/units.hpp"
 #include "storesep/fitting/internal/costs.hpp"
+#include "storesep/fitting/internal/huber_ridge.hpp"
 #include "storesep/fitting/internal/ridge_cv.hpp"
+#include "storesep/fitting/internal/station_gram.hpp"
 #include "storesep/fitting/model_form_error.hpp"
 #include "storesep/flowfield/interference.hpp"
 
 namespace storesep::fitting {
 
-using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using internal::RowMatrix;
 
 bool FitOptions::IsValid(std::string* why) const {
   auto no = [&](const std::string& w) {
@@ -148,13 +151,20 @@ struct SingleFit {
   /// (LocalMisfit).
   std::vector<double> misfit;
   std::string report;
+  Eigen::VectorXd residual;  ///< y - F a at every row
+  /// The Gram of the rows inside the Huber threshold at `a` (closed-form
+  /// fits only): the warm start of the cross-validation folds.
+  internal::RowGram inside;
 };
 
 double Median(std::vector<double> v);
 
 /// The nearest grid neighbours of every row, in station units (each axis
 /// divided by its station spacing; an unswept axis does not count): the
-/// 2 per swept axis a product grid's cell has, at least 2.
+/// 2 per swept axis a product grid's cell has, at least 2. Ties in distance
+/// go to the lower row; each row's list is in increasing (distance, row).
+/// A k-d tree (median splits, leaves of kLeaf points) finds them: exact,
+/// in about n log n instead of the n^2 of comparing every pair.
 using Neighbours = std::vector<std::vector<int>>;
 Neighbours NearestNeighbours(const std::vector<flowfield::StorePose>& poses,
                              const std::array<std::vector<double>, 6>& stations) {
@@ -175,17 +185,89 @@ Neighbours NearestNeighbours(const std::vector<flowfield::StorePose>& poses,
     for (int d = 0; d < 6; ++d) v[i][d] *= scale[d];
   }
   Neighbours out(n);
-  std::vector<std::pair<double, int>> dist(n);
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) {
-      double d2 = 0.0;
-      for (int d = 0; d < 6; ++d) d2 += (v[i][d] - v[j][d]) * (v[i][d] - v[j][d]);
-      dist[j] = {j == i ? std::numeric_limits<double>::infinity() : d2, j};
+  const int m = std::min(k, n - 1);
+  if (m <= 0) return out;
+
+  // The tree: `index` permuted so that each node's points are a range; an
+  // inner node splits its range at the median of its widest axis.
+  constexpr int kLeaf = 16;
+  struct Node {
+    int begin, end;      // range in `index`
+    int axis = -1;       // -1: leaf
+    double split = 0.0;  // points [begin, mid) have v[axis] <= split <= points [mid, end)
+    int left = -1, right = -1;
+  };
+  std::vector<int> index(n);
+  std::iota(index.begin(), index.end(), 0);
+  std::vector<Node> nodes;
+  nodes.reserve(2 * n / kLeaf + 2);
+  auto build = [&](auto&& self, int begin, int end) -> int {
+    const int id = static_cast<int>(nodes.size());
+    nodes.push_back({begin, end});
+    if (end - begin <= kLeaf) return id;
+    int axis = 0;
+    double widest = -1.0;
+    for (int d = 0; d < 6; ++d) {
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (int t = begin; t < end; ++t) {
+        lo = std::min(lo, v[index[t]][d]);
+        hi = std::max(hi, v[index[t]][d]);
+      }
+      if (hi - lo > widest) widest = hi - lo, axis = d;
     }
-    const int m = std::min(k, n - 1);
-    if (m <= 0) continue;
-    std::partial_sort(dist.begin(), dist.begin() + m, dist.end());
-    for (int t = 0; t < m; ++t) out[i].push_back(dist[t].second);
+    if (!(widest > 0.0)) return id;  // all points alike: a leaf
+    const int mid = begin + (end - begin) / 2;
+    std::nth_element(index.begin() + begin, index.begin() + mid, index.begin() + end,
+                     [&](int a, int b) { return v[a][axis] < v[b][axis]; });
+    const double split = v[index[mid]][axis];
+    const int left = self(self, begin, mid);
+    const int right = self(self, mid, end);
+    nodes[id].axis = axis;
+    nodes[id].split = split;
+    nodes[id].left = left;
+    nodes[id].right = right;
+    return id;
+  };
+  build(build, 0, n);
+
+  // Query: the m smallest (d2, j) pairs, d2 as the pairwise comparison
+  // computed it. A subtree is skipped only if the plane's distance squared
+  // exceeds the m-th best d2 (every d2 in it is at least that: rounding is
+  // monotone), so ties are still found.
+  std::vector<std::pair<double, int>> best;  // max-heap on (d2, j)
+  auto visit = [&](auto&& self, int id, int i) -> void {
+    const Node& nd = nodes[id];
+    if (nd.axis < 0) {
+      for (int t = nd.begin; t < nd.end; ++t) {
+        const int j = index[t];
+        if (j == i) continue;
+        double d2 = 0.0;
+        for (int d = 0; d < 6; ++d) d2 += (v[i][d] - v[j][d]) * (v[i][d] - v[j][d]);
+        const std::pair<double, int> c{d2, j};
+        if (static_cast<int>(best.size()) < m) {
+          best.push_back(c);
+          std::push_heap(best.begin(), best.end());
+        } else if (c < best.front()) {
+          std::pop_heap(best.begin(), best.end());
+          best.back() = c;
+          std::push_heap(best.begin(), best.end());
+        }
+      }
+      return;
+    }
+    const double delta = v[i][nd.axis] - nd.split;
+    const int near = delta < 0.0 ? nd.left : nd.right;
+    const int far = delta < 0.0 ? nd.right : nd.left;
+    self(self, near, i);
+    if (static_cast<int>(best.size()) < m || delta * delta <= best.front().first)
+      self(self, far, i);
+  };
+  for (int i = 0; i < n; ++i) {
+    best.clear();
+    visit(visit, 0, i);
+    std::sort_heap(best.begin(), best.end());
+    out[i].reserve(m);
+    for (const auto& [d2, j] : best) out[i].push_back(j);
   }
   return out;
 }
@@ -195,13 +277,13 @@ Neighbours NearestNeighbours(const std::vector<flowfield::StorePose>& poses,
 /// - s^2) (0.6745 s is the median |e| of N(0, s^2) noise). A point the model
 /// family cannot follow has neighbours that share the misfit; a wild point
 /// has neighbours that do not (docs/fitting.md, "Outliers").
-std::vector<double> LocalMisfit(const RowMatrix& F, const Eigen::VectorXd& y,
-                                const Eigen::VectorXd& a, const std::vector<int>& rows,
+// `residual`: y - F a at every row.
+std::vector<double> LocalMisfit(const Eigen::VectorXd& residual, const std::vector<int>& rows,
                                 const Neighbours* neighbours, double s) {
-  std::vector<double> m(F.rows(), 0.0);
+  std::vector<double> m(residual.size(), 0.0);
   if (neighbours == nullptr) return m;
-  std::vector<double> e(F.rows(), std::numeric_limits<double>::quiet_NaN());
-  for (int r : rows) e[r] = y[r] - F.row(r).dot(a);
+  std::vector<double> e(residual.size(), std::numeric_limits<double>::quiet_NaN());
+  for (int r : rows) e[r] = residual[r];
   std::vector<double> absn;
   for (int r : rows) {
     absn.clear();
@@ -221,13 +303,105 @@ double Median(std::vector<double> v) {
   return v[h];
 }
 
-// Fits one coefficient on `rows` of (F, y).
+// Row Grams of the chosen basis from its station Grams where the rows share
+// few depths (internal/station_gram.hpp: a row costs nh^2 / 2 instead of
+// p^2 / 2, plus p^2 per station), else rank updates of F's rows.
+internal::GramUpdate FactoredUpdate(const ExpansionBasis& basis,
+                                    const std::vector<flowfield::StorePose>& poses,
+                                    const RowMatrix& F) {
+  return [&basis, &poses, &F](const std::vector<int>& rows, double sign, Eigen::MatrixXd* lower,
+                              const std::vector<double>& weights) {
+    // Below ~64 rows the expansion (p^2 per station) costs more than it saves.
+    if (rows.size() < 64 || !internal::StationGram::WorthIt(poses, rows)) {
+      internal::AddRows(F, rows, sign, lower, weights);
+      return;
+    }
+    const internal::StationGram sg(basis, poses, nullptr, rows, weights);
+    Eigen::MatrixXd T = Eigen::MatrixXd::Zero(F.cols(), F.cols());
+    sg.AddTo(basis, {}, &T, nullptr);
+    if (sign > 0.0)
+      *lower += T;
+    else
+      *lower -= T;
+  };
+}
+
+// Cauchy: Ceres from the closed-form start (the loss is not convex and
+// reweights every row at every step: the one nonlinear solve left). The
+// problem is kept for ceres::Covariance.
+struct CauchySolve {
+  std::unique_ptr<ceres::LossFunction> loss;
+  std::unique_ptr<ceres::Problem> problem;  // destroyed before `loss`
+  Eigen::VectorXd a;                        // the parameter block
+  std::string report;
+};
+
+std::unique_ptr<CauchySolve> SolveCauchy(const RowMatrix& F, const Eigen::VectorXd& y,
+                                         const std::vector<int>& rows,
+                                         const Eigen::VectorXd& weights, const FitOptions& o,
+                                         double scale, const Eigen::VectorXd& start) {
+  auto c = std::make_unique<CauchySolve>();
+  c->a = start;
+  const int p = static_cast<int>(F.cols());
+  c->loss = std::make_unique<ceres::CauchyLoss>(o.huber_delta);
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  c->problem = std::make_unique<ceres::Problem>(po);
+  for (int r : rows)
+    c->problem->AddResidualBlock(new internal::PointCost(F.row(r).data(), p, y[r], scale),
+                                 c->loss.get(), c->a.data());
+  // lambda / s^2: in data units the ridge normal equations (F'F + lambda W^2)
+  // a = F'y, as the closed-form fits.
+  if (o.regularisation > 0.0)
+    c->problem->AddResidualBlock(
+        new internal::RegularisationCost(weights, o.regularisation / (scale * scale)), nullptr,
+        c->a.data());
+  ceres::Solver::Options so;
+  so.logging_type = ceres::SILENT;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.num_threads = 1;
+  so.max_num_iterations = o.max_iterations;
+  so.initial_trust_region_radius = 1e12;
+  // Relative cost change 1e-7: far below the CV error's own sampling noise.
+  so.function_tolerance = 1e-7;
+  so.gradient_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-7;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, c->problem.get(), &summary);
+  c->report = summary.BriefReport();
+  if (!summary.IsSolutionUsable())
+    throw std::runtime_error("fit: Ceres found no usable solution: " + summary.message);
+  return c;
+}
+
+// ceres::Covariance (DENSE_SVD) of a Cauchy solve, in the residuals' units
+// (divided by the noise scale).
+Eigen::MatrixXd CauchyCovariance(CauchySolve& c) {
+  const int p = static_cast<int>(c.a.size());
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.null_space_rank = -1;
+  co.min_reciprocal_condition_number = 1e-14;
+  co.num_threads = 1;
+  ceres::Covariance cov(co);
+  std::vector<std::pair<const double*, const double*>> blocks = {{c.a.data(), c.a.data()}};
+  if (!cov.Compute(blocks, c.problem.get()))
+    throw std::runtime_error("fit: ceres::Covariance failed (parameters not determined)");
+  RowMatrix C(p, p);
+  cov.GetCovarianceBlock(c.a.data(), c.a.data(), C.data());
+  return C;
+}
+
+// Fits one coefficient on `rows` of (F, y). `gram`: a Gram of rows of F
+// (internal::RowGram; the Gram of every row for a full fit, a warm start's
+// for a fold): the closed-form solves add and take out rows from it.
 // A warm start (`start`) is a cross-validation fold: its rows come without
 // the full fit's outliers, so the hard-rejection pass is skipped.
 // `neighbours` (optional): rows beyond the threshold are rejected only if
 // they also stand out from their neighbours' misfit (LocalMisfit).
 SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector<int>& rows,
-                 const Eigen::VectorXd& weights, const FitOptions& o, bool covariance,
+                 internal::RowGram gram, const Eigen::VectorXd& weights, const FitOptions& o,
+                 bool covariance, const internal::GramUpdate* update,
                  const SingleFit* start = nullptr, const Neighbours* neighbours = nullptr) {
   const int p = static_cast<int>(F.cols());
   const int n = static_cast<int>(rows.size());
@@ -240,86 +414,69 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
     out.a = start->a;
     out.scale = start->scale;
   } else {
-  // Pass 1, a start and a noise scale: lightly regularised least squares by
-  // the normal equations, s = 1.4826 MAD of its residuals (robust to outliers).
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(p, p);
-  Eigen::VectorXd b = Eigen::VectorXd::Zero(p);
-  for (int r : rows) {
-    A.selfadjointView<Eigen::Lower>().rankUpdate(F.row(r).transpose());
-    b += F.row(r).transpose() * y[r];
-  }
-  A = A.selfadjointView<Eigen::Lower>();
-  const double ridge = std::max(o.regularisation, 1e-8 * std::max(1.0, A.diagonal().maxCoeff()));
-  A.diagonal() += (ridge * weights.array().square()).matrix();
-  out.a = A.ldlt().solve(b);
-  std::vector<double> absr;
-  absr.reserve(n);
-  for (int r : rows) absr.push_back(std::abs(y[r] - F.row(r).dot(out.a)));
-  out.scale = std::max(1.4826 * Median(absr), 1e-12);
+    // Pass 1, a start and a noise scale: lightly regularised least squares by
+    // the normal equations, s = 1.4826 MAD of its residuals (robust to
+    // outliers).
+    std::vector<char> want(F.rows(), 0);
+    for (int r : rows) want[r] = 1;
+    internal::MakeHold(F, want, &gram, update);
+    Eigen::MatrixXd A = gram.lower.selfadjointView<Eigen::Lower>();
+    Eigen::VectorXd yr = Eigen::VectorXd::Zero(F.rows());
+    for (int r : rows) yr[r] = y[r];
+    const Eigen::VectorXd b = F.transpose() * yr;
+    const double ridge =
+        std::max(o.regularisation, 1e-8 * std::max(1.0, A.diagonal().maxCoeff()));
+    A.diagonal() += (ridge * weights.array().square()).matrix();
+    out.a = A.ldlt().solve(b);
+    std::vector<double> absr;
+    absr.reserve(n);
+    for (int r : rows) absr.push_back(std::abs(y[r] - F.row(r).dot(out.a)));
+    out.scale = std::max(1.4826 * Median(absr), 1e-12);
   }
 
-  // Pass 2: the robust, regularised fit with Ceres.
-  ceres::Problem::Options po;
-  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(po);
-  std::unique_ptr<ceres::LossFunction> loss;
-  if (o.loss == Loss::kHuber) loss = std::make_unique<ceres::HuberLoss>(o.huber_delta);
-  if (o.loss == Loss::kCauchy) loss = std::make_unique<ceres::CauchyLoss>(o.huber_delta);
-  for (int r : rows)
-    problem.AddResidualBlock(new internal::PointCost(F.row(r).data(), p, y[r], out.scale),
-                             loss.get(), out.a.data());
-  // lambda / s^2: in data units the ridge normal equations (F'F + lambda W^2)
-  // a = F'y, as the basis selection's closed-form fits.
-  const double reg = o.regularisation / (out.scale * out.scale);
-  if (o.regularisation > 0.0)
-    problem.AddResidualBlock(new internal::RegularisationCost(weights, reg), nullptr,
-                             out.a.data());
-  ceres::Solver::Options so;
-  so.logging_type = ceres::SILENT;
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  so.num_threads = 1;
-  so.max_num_iterations = o.max_iterations;
-  // The problem is linear in the parameters: a large initial trust region
-  // makes Levenberg-Marquardt take Gauss-Newton steps at once.
-  so.initial_trust_region_radius = 1e12;
-  // Relative cost change 1e-7: far below the CV error's own sampling noise.
-  so.function_tolerance = 1e-7;
-  so.gradient_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-7;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  out.report = summary.BriefReport();
-  if (!summary.IsSolutionUsable())
-    throw std::runtime_error("fit: Ceres found no usable solution: " + summary.message);
+  // Pass 2: the robust, regularised fit. Huber and least squares in closed
+  // form (internal/huber_ridge.hpp: Newton on the Huber pieces, the minimum
+  // of the objective Ceres's HuberLoss had), Cauchy with Ceres. In data
+  // units the ridge normal equations are (F'F + lambda W^2) a = F'y.
+  const double threshold = o.loss == Loss::kHuber ? o.huber_delta * out.scale
+                                                  : std::numeric_limits<double>::infinity();
+  const Eigen::VectorXd ridge = (o.regularisation * weights.array().square()).matrix();
+  std::unique_ptr<CauchySolve> cauchy;
+  internal::HuberRidgeFit huber;
+  auto solve = [&](const std::vector<int>& use) {
+    if (o.loss == Loss::kCauchy) {
+      cauchy = SolveCauchy(F, y, use, weights, o, out.scale, out.a);
+      out.a = cauchy->a;
+      out.report = cauchy->report;
+    } else {
+      huber = internal::FitHuberRidge(F, y, use, ridge, threshold, out.a, std::move(gram),
+                                      o.max_iterations, update);
+      gram = huber.inside;
+      out.a = huber.a;
+      out.report = huber.report;
+    }
+  };
+  solve(rows);
 
   // Pass 3, hard rejection: points beyond k s are dropped and the fit
   // repeated (a redescending step: Huber's bounded but non-zero pull of gross
   // outliers is removed).
-  ceres::Problem* last = &problem;
-  std::unique_ptr<ceres::Problem> again;
+  std::vector<int> last = rows;
   auto limit = [&](int r) {
     return o.outlier_threshold_sigma * std::hypot(out.scale, out.misfit[r]);
   };
   out.misfit.assign(F.rows(), 0.0);
+  out.residual = y - F * out.a;
   if (o.loss != Loss::kLeastSquares && start == nullptr) {
-    out.misfit = LocalMisfit(F, y, out.a, rows, neighbours, out.scale);
+    out.misfit = LocalMisfit(out.residual, rows, neighbours, out.scale);
     std::vector<int> kept;
     kept.reserve(n);
     for (int r : rows)
-      if (std::abs(y[r] - F.row(r).dot(out.a)) < limit(r)) kept.push_back(r);
+      if (std::abs(out.residual[r]) < limit(r)) kept.push_back(r);
     if (kept.size() < rows.size() && static_cast<int>(kept.size()) > p) {
-      again = std::make_unique<ceres::Problem>(po);
-      last = again.get();
-      for (int r : kept)
-        again->AddResidualBlock(new internal::PointCost(F.row(r).data(), p, y[r], out.scale),
-                               loss.get(), out.a.data());
-      if (o.regularisation > 0.0)
-        again->AddResidualBlock(new internal::RegularisationCost(weights, reg), nullptr,
-                                out.a.data());
-      ceres::Solve(so, again.get(), &summary);
-      out.report = summary.BriefReport();
-      if (!summary.IsSolutionUsable())
-        throw std::runtime_error("fit: Ceres found no usable solution: " + summary.message);
+      solve(kept);
+      last = std::move(kept);
+      out.residual = y - F * out.a;
     }
   }
 
@@ -327,7 +484,7 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   double ss = 0.0;
   int inliers = 0;
   for (int r : rows) {
-    const double e = y[r] - F.row(r).dot(out.a);
+    const double e = out.residual[r];
     if (std::abs(e) < o.outlier_threshold_sigma * out.scale) {
       ss += e * e;
       ++inliers;
@@ -336,21 +493,17 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
   out.sigma = std::sqrt(ss / std::max(1, inliers - p));
 
   if (covariance) {
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::DENSE_SVD;
-    co.null_space_rank = -1;
-    co.min_reciprocal_condition_number = 1e-14;
-    co.num_threads = 1;
-    ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> blocks = {{out.a.data(), out.a.data()}};
-    if (!cov.Compute(blocks, last))
-      throw std::runtime_error("fit: ceres::Covariance failed (parameters not determined)");
-    RowMatrix C(p, p);
-    cov.GetCovarianceBlock(out.a.data(), out.a.data(), C.data());
-    // Residuals were divided by s: rescale to the estimated noise.
-    const double k = out.sigma / out.scale;
-    out.covariance = k * k * Eigen::MatrixXd(C);
+    // The inverse Hessian of the last problem (Ceres's covariance of its
+    // corrected residuals), rescaled to the estimated noise.
+    if (cauchy) {
+      const double k = out.sigma / out.scale;  // Ceres's residuals were divided by s
+      out.covariance = k * k * CauchyCovariance(*cauchy);
+    } else {
+      out.covariance = out.sigma * out.sigma *
+                       internal::HuberInverseHessian(F, y, last, ridge, threshold, huber, update);
+    }
   }
+  if (!cauchy) out.inside = std::move(huber.inside);
   return out;
 }
 
@@ -362,7 +515,9 @@ SingleFit FitOne(const RowMatrix& F, const Eigen::VectorXd& y, const std::vector
 // is kept only if it scores lower. The features split as F = [F_b | W M]
 // with W the wave's step at each point and M (the wave features' other
 // factors) fixed, so each trial geometry costs only the W M blocks of the
-// normal equations.
+// normal equations. Points that share (x, z) share W (a product grid has
+// one group per x-z node): their blocks are summed once per group, so that
+// a trial geometry costs a sum over the groups, not over the points.
 class WaveScreen {
  public:
   WaveScreen(const ExpansionBasis& basis, const std::vector<flowfield::StorePose>& poses,
@@ -376,34 +531,39 @@ class WaveScreen {
     const int p = b.NumFeatures();
     pw_ = b.NumWaveFeatures();
     pb_ = p - pw_;
-    RowMatrix F(n_, p);
     x_.resize(n_);
     z_.resize(n_);
     for (int i = 0; i < n_; ++i) {
-      b.Features(poses[i], F.row(i).data());
       x_[i] = poses[i].p_cg_P_ft.x();
       z_[i] = poses[i].p_cg_P_ft.z();
     }
-    Fb_ = F.leftCols(pb_);
-    M_ = F.rightCols(pw_);
-    Gbb_ = Fb_.transpose() * Fb_;
-    Bb_ = Fb_.transpose() * Y_;
     yy_ = Y_.colwise().squaredNorm().transpose();
+    Eigen::MatrixXd R;  // the base fit's residuals
+    if (!Group(b, poses, &R)) {
+      RowMatrix F(n_, p);
+      for (int i = 0; i < n_; ++i) b.Features(poses[i], F.row(i).data());
+      Fb_ = F.leftCols(pb_);
+      M_ = F.rightCols(pw_);
+      Gbb_ = Eigen::MatrixXd::Zero(pb_, pb_);
+      Gbb_.selfadjointView<Eigen::Lower>().rankUpdate(Fb_.transpose());
+      Gbb_ = Gbb_.selfadjointView<Eigen::Lower>();
+      Bb_ = Fb_.transpose() * Y_;
+      R = Y_ - Fb_ * Solve(Gbb_, Bb_);
+    }
     // Noise scales: 1.4826 MAD of the base fit's residuals (robust).
-    const Eigen::MatrixXd A = Solve(Gbb_, Bb_);
-    const Eigen::MatrixXd R = Y_ - Fb_ * A;
     for (int c = 0; c < 6; ++c) {
       std::vector<double> absr(n_);
       for (int i = 0; i < n_; ++i) absr[i] = std::abs(R(i, c));
       scale_[c] = std::max(1.4826 * Median(absr), 1e-12);
     }
-    base_score_ = Score(Gbb_, Bb_, A, pb_);
+    base_score_ = Score(Gbb_, Bb_, Solve(Gbb_, Bb_), pb_);
   }
 
   double base_score() const { return base_score_; }
 
   /// GCV score with the wave at front x = wave_x + slope z, width (ft).
   double Score(double wave_x_ft, double slope, double width_ft) const {
+    if (!groups_.empty()) return GroupedScore(wave_x_ft, slope, width_ft);
     Eigen::VectorXd W(n_);
     for (int i = 0; i < n_; ++i)
       W[i] = 0.5 * (1.0 - std::tanh((x_[i] - wave_x_ft - slope * z_[i]) / width_ft));
@@ -421,6 +581,102 @@ class WaveScreen {
   }
 
  private:
+  // The x-z groups' blocks F_b'M, M'M and M'Y, and the base Gram G_bb, B_b,
+  // from the small Grams of the pose factors (f = s o h[u],
+  // internal/station_gram.hpp: the points of a group share z, so s), and
+  // the base fit's residuals (*R). False (nothing made) if the points do
+  // not share few x-z nodes: a rig grid's scattered poses.
+  struct XzGroup {
+    double x = 0.0, z = 0.0;
+    Eigen::MatrixXd bw, ww, wy;  // F_b'M, M'M, M'Y over the group's points
+  };
+  bool Group(const ExpansionBasis& b, const std::vector<flowfield::StorePose>& poses,
+             Eigen::MatrixXd* R) {
+    std::vector<int> order(n_);
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int i, int j) {
+      return x_[i] < x_[j] || (x_[i] == x_[j] && z_[i] < z_[j]);
+    });
+    std::vector<std::pair<int, int>> ranges;  // [begin, end) in `order`
+    for (int i = 0; i < n_; ++i)
+      if (i == 0 || x_[order[i]] != x_[order[i - 1]] || z_[order[i]] != z_[order[i - 1]])
+        ranges.push_back({i, i + 1});
+      else
+        ranges.back().second = i + 1;
+    // Worth it only with several points a group.
+    if (static_cast<int>(ranges.size()) * 8 > n_) return false;
+    const int p = pb_ + pw_, nh = b.NumPoseFactors();
+    const std::vector<int> u = b.PoseFactorIndex();
+    std::vector<double> s(p);
+    // Expanded block of the group's small Gram Q: rows r0.., columns c0...
+    auto expand = [&](const Eigen::MatrixXd& Q, int r0, int rows, int c0, int cols) {
+      Eigen::MatrixXd E(rows, cols);
+      for (int c = 0; c < cols; ++c)
+        for (int r = 0; r < rows; ++r)
+          E(r, c) = s[r0 + r] * s[c0 + c] * Q(u[r0 + r], u[c0 + c]);
+      return E;
+    };
+    Gbb_ = Eigen::MatrixXd::Zero(pb_, pb_);
+    Bb_ = Eigen::MatrixXd::Zero(pb_, 6);
+    std::vector<RowMatrix> H(ranges.size());
+    for (std::size_t g = 0; g < ranges.size(); ++g) {
+      const auto [lo, hi] = ranges[g];
+      const int m = hi - lo;
+      H[g].resize(m, nh);
+      Eigen::MatrixXd Yg(m, 6);
+      for (int i = 0; i < m; ++i) {
+        b.PoseFactors(poses[order[lo + i]], H[g].row(i).data());
+        Yg.row(i) = Y_.row(order[lo + i]);
+      }
+      Eigen::MatrixXd Q = Eigen::MatrixXd::Zero(nh, nh);
+      Q.selfadjointView<Eigen::Lower>().rankUpdate(H[g].transpose());
+      Q = Q.selfadjointView<Eigen::Lower>();
+      const Eigen::MatrixXd V = H[g].transpose() * Yg;
+      XzGroup xg;
+      xg.x = x_[order[lo]];
+      xg.z = z_[order[lo]];
+      b.ZFactors(xg.z, s.data());
+      Gbb_ += expand(Q, 0, pb_, 0, pb_);
+      xg.bw = expand(Q, 0, pb_, pb_, pw_);
+      xg.ww = expand(Q, pb_, pw_, pb_, pw_);
+      xg.wy.resize(pw_, 6);
+      for (int a = 0; a < pb_; ++a) Bb_.row(a) += s[a] * V.row(u[a]);
+      for (int a = 0; a < pw_; ++a) xg.wy.row(a) = s[pb_ + a] * V.row(u[pb_ + a]);
+      groups_.push_back(std::move(xg));
+    }
+    // Residuals of the base fit: F_b A = H (sum over features of s_a A_a
+    // onto their pose factor).
+    const Eigen::MatrixXd A = Solve(Gbb_, Bb_);
+    R->resize(n_, 6);
+    for (std::size_t g = 0; g < ranges.size(); ++g) {
+      b.ZFactors(groups_[g].z, s.data());
+      Eigen::MatrixXd At = Eigen::MatrixXd::Zero(nh, 6);
+      for (int a = 0; a < pb_; ++a) At.row(u[a]) += s[a] * A.row(a);
+      const Eigen::MatrixXd fit = H[g] * At;
+      for (int i = ranges[g].first; i < ranges[g].second; ++i)
+        R->row(order[i]) = Y_.row(order[i]) - fit.row(i - ranges[g].first);
+    }
+    return true;
+  }
+  double GroupedScore(double wave_x_ft, double slope, double width_ft) const {
+    const int p = pb_ + pw_;
+    Eigen::MatrixXd G(p, p);
+    Eigen::MatrixXd B(p, 6);
+    G.topLeftCorner(pb_, pb_) = Gbb_;
+    G.topRightCorner(pb_, pw_).setZero();
+    G.bottomRightCorner(pw_, pw_).setZero();
+    B.topRows(pb_) = Bb_;
+    B.bottomRows(pw_).setZero();
+    for (const XzGroup& g : groups_) {
+      const double W = 0.5 * (1.0 - std::tanh((g.x - wave_x_ft - slope * g.z) / width_ft));
+      G.topRightCorner(pb_, pw_) += W * g.bw;
+      G.bottomRightCorner(pw_, pw_) += (W * W) * g.ww;
+      B.bottomRows(pw_) += W * g.wy;
+    }
+    G.bottomLeftCorner(pw_, pb_) = G.topRightCorner(pb_, pw_).transpose();
+    return Score(G, B, Solve(G, B), p);
+  }
+
   static Eigen::MatrixXd Solve(const Eigen::MatrixXd& G, const Eigen::MatrixXd& B) {
     Eigen::MatrixXd A = G;
     A.diagonal().array() += 1e-10 * std::max(1.0, G.diagonal().maxCoeff());
@@ -447,6 +703,7 @@ class WaveScreen {
   Eigen::VectorXd yy_;
   std::array<double, 6> scale_{};
   double base_score_ = 0.0;
+  std::vector<XzGroup> groups_;  // empty: the direct path (Fb_, M_)
 };
 
 /// `basis` with the oblique wave whose screening score is lowest, or
@@ -688,42 +945,126 @@ struct LackOfFit {
   std::array<double, 6> bias_variance{};
 };
 
-LackOfFit EstimateLackOfFit(const ExpansionBasis& basis, const ExpansionBasis& large,
+LackOfFit EstimateLackOfFit(const RowMatrix& F, const internal::RowGram& gram,
+                            const internal::GramUpdate* update,
+                            const ExpansionBasis& basis, const ExpansionBasis& large,
                             double lambda, const std::vector<flowfield::StorePose>& poses,
                             const Eigen::MatrixXd& Y, const std::vector<int>& rows) {
   LackOfFit out;
   out.pure_noise_variance.fill(std::numeric_limits<double>::quiet_NaN());
   const int n = static_cast<int>(rows.size());
-  auto fit = [&](const ExpansionBasis& b, double lam, Eigen::VectorXd* rss, double* nu) {
-    const int p = b.NumFeatures();
-    RowMatrix F(n, p);
-    Eigen::MatrixXd Yr(n, 6);
-    for (int i = 0; i < n; ++i) {
-      b.Features(poses[rows[i]], F.row(i).data());
-      Yr.row(i) = Y.row(rows[i]);
-    }
-    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p);
-    G.selfadjointView<Eigen::Lower>().rankUpdate(F.transpose());
-    G = G.selfadjointView<Eigen::Lower>();
+  // RSS per coefficient and nu of the ridge fit with Gram G (both triangles)
+  // and right-hand sides B; `residuals` gives Y - F a on the rows.
+  auto fit = [&](const Eigen::MatrixXd& G, const Eigen::MatrixXd& B, const Eigen::VectorXd& ridge,
+                 const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& residuals,
+                 Eigen::VectorXd* rss, double* nu) {
     Eigen::MatrixXd A = G;
-    A.diagonal() += (lam * b.SmoothnessWeights().array().square() +
-                     1e-10 * std::max(1.0, G.diagonal().maxCoeff()))
-                        .matrix();
+    A.diagonal() += (ridge.array() + 1e-10 * std::max(1.0, G.diagonal().maxCoeff())).matrix();
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
-    const Eigen::MatrixXd a = ldlt.solve(F.transpose() * Yr);
-    *rss = (Yr - F * a).colwise().squaredNorm().transpose();
+    const Eigen::MatrixXd a = ldlt.solve(B);
+    *rss = residuals(a).colwise().squaredNorm().transpose();
     const Eigen::MatrixXd AG = ldlt.solve(G);  // tr H = tr(A^-1 G)
-    *nu = 2.0 * AG.trace() - (AG * AG).trace();
+    // tr H^2 = tr(AG AG) = sum_ij AG_ij AG_ji.
+    *nu = 2.0 * AG.trace() - AG.cwiseProduct(AG.transpose()).sum();
   };
   if (n <= 2 * large.NumFeatures()) return out;
+  Eigen::MatrixXd Yr(n, 6);
+  for (int i = 0; i < n; ++i) Yr.row(i) = Y.row(rows[i]);
   Eigen::VectorXd rss_c, rss_l;
   double nu_c = 0, nu_l = 0;
-  fit(basis, lambda, &rss_c, &nu_c);
-  fit(large, 0.0, &rss_l, &nu_l);
+  {
+    // The chosen basis: the fit's Gram less the rows not used.
+    internal::RowGram g = gram;
+    std::vector<char> want(F.rows(), 0);
+    for (int r : rows) want[r] = 1;
+    internal::MakeHold(F, want, &g, update);
+    const Eigen::MatrixXd G = g.lower.selfadjointView<Eigen::Lower>();
+    Eigen::MatrixXd Yz = Eigen::MatrixXd::Zero(F.rows(), 6);
+    for (int r : rows) Yz.row(r) = Y.row(r);
+    const Eigen::MatrixXd B = F.transpose() * Yz;
+    fit(G, B, lambda * basis.SmoothnessWeights().array().square().matrix(),
+        [&](const Eigen::MatrixXd& a) {
+          const Eigen::MatrixXd Fa = F * a;
+          Eigen::MatrixXd R(n, 6);
+          for (int i = 0; i < n; ++i) R.row(i) = Yr.row(i) - Fa.row(rows[i]);
+          return R;
+        },
+        &rss_c, &nu_c);
+  }
+  if (internal::StationGram::WorthIt(poses, rows)) {
+    // The large basis from its station Grams (internal/station_gram.hpp):
+    // RSS = y'y - 2 a'B + a'G a, no pass over its features.
+    const int p = large.NumFeatures();
+    const internal::StationGram sg(large, poses, &Y, rows);
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p), B = Eigen::MatrixXd::Zero(p, 6);
+    sg.AddTo(large, {}, &G, &B);
+    Eigen::MatrixXd A = G;
+    A.diagonal().array() += 1e-10 * std::max(1.0, G.diagonal().maxCoeff());
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+    const Eigen::MatrixXd a = ldlt.solve(B);
+    rss_l.resize(6);
+    for (int c = 0; c < 6; ++c)
+      rss_l[c] = std::max(0.0, sg.yy()[c] - 2.0 * a.col(c).dot(B.col(c)) +
+                                   a.col(c).dot(G * a.col(c)));
+    const Eigen::MatrixXd AG = ldlt.solve(G);
+    nu_l = 2.0 * AG.trace() - AG.cwiseProduct(AG.transpose()).sum();
+  } else {
+    const int p = large.NumFeatures();
+    RowMatrix FL(n, p);
+    for (int i = 0; i < n; ++i) large.Features(poses[rows[i]], FL.row(i).data());
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p);
+    G.selfadjointView<Eigen::Lower>().rankUpdate(FL.transpose());
+    G = G.selfadjointView<Eigen::Lower>();
+    fit(G, FL.transpose() * Yr, Eigen::VectorXd::Zero(p),
+        [&](const Eigen::MatrixXd& a) -> Eigen::MatrixXd { return Yr - FL * a; }, &rss_l, &nu_l);
+  }
   for (int c = 0; c < 6; ++c) {
     const double s2 = rss_l[c] / (n - nu_l);
     out.pure_noise_variance[c] = s2;
     out.bias_variance[c] = std::max(0.0, rss_c[c] / n - s2 * (n - nu_c) / n);
+  }
+  return out;
+}
+
+// f_i' C_c f_i at every row i for the six covariances C_c: per z station
+// the p x p form folded onto the pose factors (f = s o h[u],
+// internal/station_gram.hpp), so a row costs nh^2 instead of p^2; rows at
+// scattered depths directly. Empty covariances give zeros.
+Eigen::MatrixXd QuadraticForms(const ExpansionBasis& basis,
+                               const std::vector<flowfield::StorePose>& poses,
+                               const RowMatrix& F, const std::array<Eigen::MatrixXd, 6>& C) {
+  const int n = static_cast<int>(F.rows()), p = static_cast<int>(F.cols());
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(n, 6);
+  std::vector<int> all(n);
+  std::iota(all.begin(), all.end(), 0);
+  if (!internal::StationGram::WorthIt(poses, all)) {
+    for (int c = 0; c < 6; ++c)
+      if (C[c].size() != 0) out.col(c) = (F * C[c]).cwiseProduct(F).rowwise().sum();
+    return out;
+  }
+  std::vector<int> order = all;
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return poses[a].p_cg_P_ft.z() < poses[b].p_cg_P_ft.z();
+  });
+  const int nh = basis.NumPoseFactors();
+  const std::vector<int> u = basis.PoseFactorIndex();
+  std::vector<double> s(p);
+  for (int b = 0; b < n;) {
+    int e = b;
+    const double z = poses[order[b]].p_cg_P_ft.z();
+    while (e < n && poses[order[e]].p_cg_P_ft.z() == z) ++e;
+    RowMatrix H(e - b, nh);
+    for (int i = b; i < e; ++i) basis.PoseFactors(poses[order[i]], H.row(i - b).data());
+    basis.ZFactors(z, s.data());
+    for (int c = 0; c < 6; ++c) {
+      if (C[c].size() == 0) continue;
+      Eigen::MatrixXd P = Eigen::MatrixXd::Zero(nh, nh);
+      for (int j = 0; j < p; ++j)
+        for (int i = 0; i < p; ++i) P(u[i], u[j]) += s[i] * s[j] * C[c](i, j);
+      const Eigen::VectorXd q = (H * P).cwiseProduct(H).rowwise().sum();
+      for (int i = b; i < e; ++i) out(order[i], c) = q[i - b];
+    }
+    b = e;
   }
   return out;
 }
@@ -807,6 +1148,11 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   const Neighbours neighbours = NearestNeighbours(poses, stations);
   std::vector<int> all(n);
   std::iota(all.begin(), all.end(), 0);
+  // One Gram of the design matrix for every closed-form solve: the six
+  // coefficients, the folds (the full Gram less the fold's), the lack of fit
+  // and the held-out blocks of the model-form error.
+  const internal::GramUpdate update = FactoredUpdate(basis, poses, F);
+  const internal::RowGram all_gram = internal::GramOf(F, all, &update);
 
   FitResult result;
   result.points = n;
@@ -827,10 +1173,13 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
   for (int c = 0; c < 6; ++c) {
     report(c, core::kCoefficientNames[c]);
     const Eigen::VectorXd y = Y.col(c);
-    SingleFit f = FitOne(F, y, all, w, fo, options.compute_covariance, nullptr, &neighbours);
+    SingleFit f =
+        FitOne(F, y, all, all_gram, w, fo, options.compute_covariance, &update, nullptr,
+               &neighbours);
     params[c] = f.a;
     full[c].a = f.a;
     full[c].scale = f.scale;
+    full[c].inside = std::move(f.inside);
     covs[c] = std::move(f.covariance);
     auto& st = result.stats[c];
     st.noise_sigma = f.sigma;
@@ -838,7 +1187,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     double ss = 0.0;
     int in = 0;
     for (int i = 0; i < n; ++i) {
-      const double e = y[i] - F.row(i).dot(f.a);
+      const double e = f.residual[i];
       // An outlier stands out from the noise and from its neighbours'
       // model-form misfit; beyond the noise alone but shared by its
       // neighbours it is the model family's misfit, and kept.
@@ -875,6 +1224,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     for (int k = 0; k < options.cv_folds; ++k) {
       std::vector<int> train, test;
       for (int i = 0; i < n; ++i) (i % options.cv_folds == k ? test : train).push_back(perm[i]);
+      const internal::RowGram test_gram = internal::GramOf(F, test, &update);
       for (int c = 0; c < 6; ++c) {
         report(6 * (1 + k) + c, fmt::format("cross-validation fold {} of {}, {}", k + 1,
                                             options.cv_folds, core::kCoefficientNames[c]));
@@ -883,10 +1233,28 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
         kept.reserve(train.size());
         for (int r : train)
           if (!outlier[c][r]) kept.push_back(r);
-        const SingleFit f = FitOne(F, y, kept, w, fo, false, &full[c]);
+        // The warm start's Gram: the full fit's inside rows less the fold's
+        // (its Gram taken out at once; the fold's rows the inside Gram did
+        // not hold put back).
+        internal::RowGram start = full[c].inside;
+        if (start.lower.size() != 0) {
+          start.lower -= test_gram.lower;
+          std::vector<int> back;
+          for (int r : test) {
+            if (start.held[r])
+              start.held[r] = 0;
+            else
+              back.push_back(r);
+          }
+          update(back, 1.0, &start.lower, {});
+        } else {
+          start = all_gram;  // a Cauchy fit keeps no inside Gram
+        }
+        const SingleFit f =
+            FitOne(F, y, kept, std::move(start), w, fo, false, &update, &full[c]);
         for (int r : test) {
           if (outlier[c][r]) continue;
-          const double e = y[r] - F.row(r).dot(f.a);
+          const double e = f.residual[r];
           ss[c] += e * e;
           ++cnt[c];
         }
@@ -903,13 +1271,18 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     // which holds the lack of fit too (that budget left b ~ 0: 34 % of true
     // errors within one sigma on wing_pylon; docs/fitting.md, "Uncertainty").
     const double kscale = options.cv_folds / (options.cv_folds - 1.0);
+    // f_i' C_c f_i (the leverages times sigma^2).
+    const Eigen::MatrixXd forms = options.compute_covariance
+                                      ? QuadraticForms(basis, poses, F, covs)
+                                      : Eigen::MatrixXd();
     std::vector<int> common;
     for (int i = 0; i < n; ++i) {
       bool ok = true;
       for (int c = 0; c < 6; ++c) ok = ok && !outlier[c][i];
       if (ok) common.push_back(i);
     }
-    const LackOfFit lof = EstimateLackOfFit(basis, LargeBasisFor(set, options, basis),
+    const LackOfFit lof = EstimateLackOfFit(F, all_gram, &update, basis,
+                                            LargeBasisFor(set, options, basis),
                                             fo.regularisation, poses, Y, common);
     for (int c = 0; c < 6; ++c) {
       auto& st = result.stats[c];
@@ -921,8 +1294,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
       const bool pure = std::isfinite(lof.pure_noise_variance[c]);
       const double s2 = pure ? lof.pure_noise_variance[c] : s2c;
       Eigen::VectorXd h = Eigen::VectorXd::Constant(n, static_cast<double>(p) / n);
-      if (options.compute_covariance && s2c > 0.0)
-        h = (F * covs[c]).cwiseProduct(F).rowwise().sum() / s2c;
+      if (options.compute_covariance && s2c > 0.0) h = forms.col(c) / s2c;
       double expected = 0.0;
       int count = 0;
       for (int i = 0; i < n; ++i) {
@@ -941,6 +1313,10 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     // The model-form error away from the data: blocks of stations held out.
     ModelFormInputs mf;
     mf.features = &F;
+    mf.gram_lower = &all_gram.lower;
+    mf.add_gram = [&update](const std::vector<int>& rows, Eigen::MatrixXd* lower) {
+      update(rows, 1.0, lower, {});
+    };
     mf.ridge = (fo.regularisation * w.array().square()).matrix();
     mf.values = &Y;
     for (const auto& pose : poses) mf.poses.push_back(PoseVectorOf(pose));

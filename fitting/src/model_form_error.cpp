@@ -233,9 +233,14 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
   out.z_reference_ft = std::min(in.z_reference_ft, deepest - std::max(out.resolution[2], 0.1));
 
   // Held-out blocks: the full Gram less the block's, one LDLT per block.
-  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(p, p);
-  G.selfadjointView<Eigen::Lower>().rankUpdate(F.transpose());
-  G = G.selfadjointView<Eigen::Lower>();
+  Eigen::MatrixXd G;
+  if (in.gram_lower != nullptr) {
+    G = in.gram_lower->selfadjointView<Eigen::Lower>();
+  } else {
+    G = Eigen::MatrixXd::Zero(p, p);
+    G.selfadjointView<Eigen::Lower>().rankUpdate(F.transpose());
+    G = G.selfadjointView<Eigen::Lower>();
+  }
   const Eigen::MatrixXd B = F.transpose() * Y;
   std::array<std::array<double, 6>, 6> num{}, den{};
   for (int d = 0; d < 6; ++d) {
@@ -245,16 +250,32 @@ ModelFormError EstimateModelFormError(const ModelFormInputs& in,
     const std::size_t keep = static_cast<std::size_t>(std::max(2, in.exponent[d]));
     if (m < keep + 1) continue;
     for (const int side : {-1, +1}) {
+      // The block's Gram grows with k (a block holds the previous one): only
+      // the rows it adds are new, in one blocked rank update.
+      Eigen::MatrixXd Gb = Eigen::MatrixXd::Zero(p, p);
+      Eigen::MatrixXd Bb = Eigen::MatrixXd::Zero(p, 6);
+      std::vector<char> in_block(n, 0);
       for (int k = 1; k <= 2 && static_cast<std::size_t>(k) + keep <= m; ++k) {
         const std::vector<int> rows = BlockRows(in, d, side, k);
-        if (rows.empty() || n - static_cast<int>(rows.size()) < 2) continue;
-        Eigen::MatrixXd Gb = Eigen::MatrixXd::Zero(p, p);
-        Eigen::MatrixXd Bb = Eigen::MatrixXd::Zero(p, 6);
-        for (const int r : rows) {
-          Gb.noalias() += F.row(r).transpose() * F.row(r);
-          Bb.noalias() += F.row(r).transpose() * Y.row(r);
+        std::vector<int> added;
+        for (const int r : rows)
+          if (!in_block[r]) added.push_back(r), in_block[r] = 1;
+        if (!added.empty()) {
+          Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Fa(added.size(), p);
+          Eigen::MatrixXd Ya(added.size(), 6);
+          for (std::size_t i = 0; i < added.size(); ++i) {
+            Fa.row(i) = F.row(added[i]);
+            Ya.row(i) = Y.row(added[i]);
+          }
+          if (in.add_gram)
+            in.add_gram(added, &Gb);
+          else
+            Gb.selfadjointView<Eigen::Lower>().rankUpdate(Fa.transpose());
+          Bb.noalias() += Fa.transpose() * Ya;
         }
-        Eigen::MatrixXd A = G - Gb;
+        if (rows.empty() || n - static_cast<int>(rows.size()) < 2) continue;
+        Eigen::MatrixXd A = G;
+        A.triangularView<Eigen::Lower>() -= Gb;
         A.diagonal() += in.ridge;
         const Eigen::MatrixXd a = Eigen::LDLT<Eigen::MatrixXd>(A).solve(B - Bb);
         // The nearest training station along the axis.

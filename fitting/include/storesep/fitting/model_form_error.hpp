@@ -22,6 +22,7 @@
 // position axes' rates (position).
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -123,6 +124,13 @@ class ModelFormErrorSource final : public core::AeroSource {
 struct ModelFormInputs {
   /// Features of the chosen basis at the grid's poses (n x p, row major).
   const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>* features = nullptr;
+  /// The Gram of every row of `features` (lower triangle; the upper is not
+  /// read), if the caller has it; else it is computed.
+  const Eigen::MatrixXd* gram_lower = nullptr;
+  /// Adds the Gram of some rows of `features` to a lower triangle (the
+  /// upper may be written too), if the caller has a faster way than rank
+  /// updates of the rows (fit.cpp: the basis's station Grams).
+  std::function<void(const std::vector<int>& rows, Eigen::MatrixXd* lower)> add_gram;
   Eigen::VectorXd ridge;        ///< lambda w_m^2 (+ conditioning) on the Gram diagonal
   const Eigen::MatrixXd* values = nullptr;  ///< n x 6 interference coefficients
   std::vector<PoseVector> poses;            ///< n poses
