@@ -133,6 +133,9 @@ HuberRidgeFit FitHuberRidge(const RowMatrix& F, const Eigen::VectorXd& y,
     c = F.transpose() * v;
   }
   std::vector<int> add, remove;
+  Eigen::MatrixXd H(p, p);  // kept across steps: no reallocation
+  Eigen::LLT<Eigen::MatrixXd> llt(p);
+  Eigen::VectorXd a_full(p), e_full(n);
   std::string stop = "iteration limit";
   for (out.iterations = 0; out.iterations < max_iterations;) {
     // The Hessian of the current piece: the inside rows' Gram plus the ridge.
@@ -147,9 +150,9 @@ HuberRidgeFit FitHuberRidge(const RowMatrix& F, const Eigen::VectorXd& y,
     Add(F, remove, -1.0, &gram.lower, update);
     for (int r : add) gram.held[r] = 1, c += y[r] * F.row(r).transpose();
     for (int r : remove) gram.held[r] = 0, c -= y[r] * F.row(r).transpose();
-    Eigen::MatrixXd H = gram.lower;
+    H = gram.lower;
     H.diagonal() += ridge;
-    Eigen::LLT<Eigen::MatrixXd> llt(H);
+    llt.compute(H);
     if (llt.info() != Eigen::Success) {
       H.diagonal().array() += 1e-10 * std::max(1.0, H.diagonal().maxCoeff());
       llt.compute(H);
@@ -158,8 +161,8 @@ HuberRidgeFit FitHuberRidge(const RowMatrix& F, const Eigen::VectorXd& y,
     }
     // Newton step to the piece's minimum; its residuals in one pass, and
     // those of a shorter step by linearity.
-    const Eigen::VectorXd a_full = llt.solve(c);
-    const Eigen::VectorXd e_full = y - F * a_full;
+    a_full = llt.solve(c);
+    e_full.noalias() = y - F * a_full;
     ++out.iterations;
     // Backtracking: Phi is convex and the step descends, so halving finds a
     // decrease unless the step is below round-off.

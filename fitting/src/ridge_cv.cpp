@@ -256,12 +256,14 @@ std::array<double, 6> RidgeCv::CvRms(const std::vector<int>& columns,
   const double jitter = 1e-10 * std::max(1.0, G.diagonal().maxCoeff());
   std::array<double, 6> ss{};
   double count = 0;
+  Eigen::MatrixXd A(p, p);  // kept across the folds: no reallocation
+  Eigen::LLT<Eigen::MatrixXd> llt(p);
   for (std::size_t f = 0; f < fold_rows_.size(); ++f) {
     const Eigen::MatrixXd Gf = sub(Gk_[f]);
     const Eigen::MatrixXd Bf = subrows(Bk_[f]);
-    Eigen::MatrixXd A = G - Gf;
+    A = G - Gf;
     A.diagonal() += (lambda * weights.array().square() + jitter).matrix();
-    const Eigen::LLT<Eigen::MatrixXd> llt(A);
+    llt.compute(A);
     if (llt.info() != Eigen::Success) {
       ss.fill(std::numeric_limits<double>::infinity());
       return ss;
