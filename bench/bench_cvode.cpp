@@ -4,9 +4,9 @@
 // tight CVODE reference (Adams, rtol 1e-13), then 1-s trajectories are timed.
 // Cases: the smooth sample case (finned_store_2000lb.toml + no_ejectors.toml,
 // source sampled at every evaluation, as a model run is), and the sample deck
-// itself with its stroke-cut ejectors, where Adams-Moulton's error is first
-// order in dt (the Section 3.8 step-function effect) and 1e-6 ft is out of its
-// reach: it runs at the deck's settings and at a tenth of the deck's dt.
+// itself with its stroke-cut ejectors, where Adams-Moulton, fourth order
+// through the located cut-offs since issue 16, is calibrated the same way;
+// the deck's own settings (data-cycle sampling at K_int 10) are shown beside.
 // After the Google Benchmark table, a summary gives error, evaluations, time
 // per trajectory and the ratios to Adams-Moulton.
 #include <benchmark/benchmark.h>
@@ -146,18 +146,12 @@ int main(int argc, char** argv) {
     k.aero = std::make_unique<ClosedFormAero>(k.base.aero.closed_form);
     const Vec3 ref =
         RunOnce(WithCvode(k.base, IntegratorMethod::kCvodeAdams, 1e-13), *k.aero).position_ft;
+    k.entries.push_back(CalibrateAdamsMoulton(k.base, *k.aero, ref));
     if (ejectors) {
-      // Adams-Moulton as the deck runs it, and with a ten times smaller step.
-      for (const auto& [n, sampling, kint, label] :
-           {std::tuple{1000, Sampling::kDataCycle, 10, "deck: dt 1 ms, K_int 10, data cycle"},
-            std::tuple{1000, Sampling::kContinuous, 1, "dt 1 ms, continuous"},
-            std::tuple{10000, Sampling::kContinuous, 1, "dt 0.1 ms, continuous"}}) {
-        Entry e{"adams_moulton", label, WithAdamsMoulton(k.base, n, sampling, kint)};
-        e.error_ft = ErrorOf(e.config, *k.aero, ref, &e.evaluations);
-        k.entries.push_back(e);
-      }
-    } else {
-      k.entries.push_back(CalibrateAdamsMoulton(k.base, *k.aero, ref));
+      Entry e{"adams_moulton", "deck: dt 1 ms, K_int 10, data cycle",
+              WithAdamsMoulton(k.base, 1000, Sampling::kDataCycle, 10)};
+      e.error_ft = ErrorOf(e.config, *k.aero, ref, &e.evaluations);
+      k.entries.push_back(e);
     }
     k.entries.push_back(CalibrateCvode(k.base, IntegratorMethod::kCvodeAdams, *k.aero, ref));
     k.entries.push_back(CalibrateCvode(k.base, IntegratorMethod::kCvodeBdf, *k.aero, ref));
