@@ -325,9 +325,9 @@ TEST(CrosscheckTest, StudyShowsFourthOrderOnASmoothCase) {
 // fourth-order error is below that on every deck). Before the history was
 // rebuilt at events: 2.0-2.7 on the ejector deck, 0.0-1.6 on the pivot
 // release. The ejector-plane restraint's attitude is the exception, 3.0-3.1
-// from 4 to 2 ms (its cause not found: before the first event it already
-// shows 3.3, 4.0, 4.6 from 8 to 1 ms), asserted at 2.9 so that a regression
-// shows.
+// from 4 to 2 ms (not the event nor the restraint: the largest deviation of
+// an oscillating attitude error; docs/integration.md), asserted at 2.9 so
+// that a regression shows.
 TEST(CrosscheckTest, StudyShowsFourthOrderThroughEventsOnEverySampleDeck) {
   CrosscheckOptions o;
   o.study_levels = 4;
