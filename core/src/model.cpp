@@ -164,8 +164,6 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
   k.v_air_B = k.R_BI * Vec3(free_stream_.U_fps, 0.0, 0.0) + k.v_cg_B;
   k.U_R = k.v_air_B.norm();
   k.q_A = 0.5 * free_stream_.rho_slugft3 * k.U_R * k.U_R;
-  k.alpha = std::atan2(k.v_air_B.z(), k.v_air_B.x());
-  k.beta = std::asin(k.v_air_B.y() / k.U_R);
 
   // Store relative to the aircraft (App. J): the flight-axis origin flies a
   // circle of radius U_A / q_p at U_A while the inertial origin goes straight
@@ -206,8 +204,8 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
   q.mach = free_stream_.mach;
   q.q_psf = k.q_A;
   q.U_R_fps = k.U_R;
-  q.alpha_rad = k.alpha;
-  q.beta_rad = k.beta;
+  q.alpha_rad = k.alpha();
+  q.beta_rad = k.beta();
   q.w_B_radps = k.w_IB_B;
   q.p_cg_P_ft = k.p_cg_P;
   q.p_cg_F_ft = k.p_cg_F;
@@ -629,8 +627,9 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   put_euler(C::kPsi, k.R_BF);
   put3(C::kU, k.v_cg_B);
   put3(C::kP, k.w_IB_B * kDegPerRad);
-  pt[C::kAlpha] = RadToDeg(k.alpha);
-  pt[C::kBeta] = RadToDeg(k.beta);
+  const double alpha = k.alpha(), beta = k.beta();
+  pt[C::kAlpha] = RadToDeg(alpha);
+  pt[C::kBeta] = RadToDeg(beta);
   const auto total = L.total.ToArray();
   const auto measured = Cx.ToArray();
   for (std::size_t i = 0; i < Coefficients::kSize; ++i) {
@@ -673,8 +672,8 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
 
   // Coefficients in stability, wind and aeroballistic axes (Section 3.6).
   const StoreConfig& s = config_.store;
-  const double ca = std::cos(k.alpha), sa = std::sin(k.alpha);
-  const double cb = std::cos(k.beta), sb = std::sin(k.beta);
+  const double ca = std::cos(alpha), sa = std::sin(alpha);
+  const double cb = std::cos(beta), sb = std::sin(beta);
   const Coefficients& T = L.total;
   pt[C::kCLs] = T.CN * ca - T.CA * sa;
   pt[C::kCDs] = T.CA * ca + T.CN * sa;

@@ -1,4 +1,5 @@
 #pragma once
+#include <cmath>
 // The trajectory generation equations of Vol. II for one run: the staging and
 // once-only calculations (App. A), then, at every evaluation, the conversion
 // (App. C), offset-coefficient (D), total-coefficient (E), thrust (F), ejector
@@ -54,8 +55,11 @@ struct Kinematics {
   Vec3 v_air_B;     ///< (V_X, V_Y, V_Z): store velocity relative to the air, body axes, ft/s
   double U_R = 0.0; ///< |v_air_B|, ft/s
   double q_A = 0.0; ///< 0.5 rho_A U_R^2, psf
-  double alpha = 0.0;  ///< alpha_s = atan(V_Z / V_X), rad
-  double beta = 0.0;   ///< beta_s = asin(V_Y / U_R), rad
+  /// alpha_s = atan(V_Z / V_X), rad: formed where asked (Query, FillPoint), not
+  /// by every conversion, since the trajectory equations do not use it.
+  double alpha() const { return std::atan2(v_air_B.z(), v_air_B.x()); }
+  /// beta_s = asin(V_Y / U_R), rad.
+  double beta() const { return std::asin(v_air_B.y() / U_R); }
   double theta_p = 0.0;  ///< theta_p = q_p t, aircraft pitch since release, rad
   Mat3 R_FI;        ///< inertial to flight axes ([AA]' of App. A/J)
   Mat3 R_BF;        ///< flight to body ([EE] of App. I)
