@@ -281,19 +281,11 @@ ToleranceCheck CheckTolerance(const IntegrationConfig& asked, const IntegrationC
     t.predicted_ft = chosen.chosen->predicted_ft;
     t.predicted_deg = chosen.chosen->predicted_deg;
   }
-  double final2 = 0.0, max2 = 0.0;
-  for (std::size_t k = 0; k < kStates; ++k) {
-    const Column c = kCrosscheckStates[k];
-    if (c == Column::kX || c == Column::kY || c == Column::kZ) {
-      final2 += against.last[k] * against.last[k];
-      max2 += against.max[k] * against.max[k];
-    } else if (IsAngle(c)) {
-      t.final_deg = std::max(t.final_deg, against.last[k]);
-      t.max_deg = std::max(t.max_deg, against.max[k]);
-    }
-  }
-  t.final_ft = std::sqrt(final2);
-  t.max_ft = std::sqrt(max2);
+  const PositionAttitude final = Summed(against.last), largest = Summed(against.max);
+  t.final_ft = final.ft;
+  t.final_deg = final.deg;
+  t.max_ft = largest.ft;
+  t.max_deg = largest.deg;
   t.holds = against.n > 0 && t.final_ft <= t.tolerance_ft && t.final_deg <= t.tolerance_deg;
   return t;
 }

@@ -15,8 +15,7 @@ namespace {
 
 Vec3 ToVec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
 
-/// sin(x)/x - 1 and (1 - cos x)/x, with their series near 0 (no 0/0).
-/// sin(x) / x - 1 from x and sin x, without the 0/0 at x = 0.
+/// sin(x) / x - 1 from x and sin x, with its series near 0 (no 0/0).
 double SincMinusOne(double x, double sin_x) {
   return std::abs(x) < 1e-4 ? -x * x / 6.0 * (1.0 - x * x / 20.0) : sin_x / x - 1.0;
 }

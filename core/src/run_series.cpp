@@ -1,5 +1,6 @@
 #include "run_series.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "storesep/core/cvode_integrator.hpp"
@@ -49,6 +50,18 @@ Comparison Compare(const Series& a, const Series& b) {
     ++j;
   }
   return c;
+}
+
+PositionAttitude Summed(const StateArray& per_state) {
+  PositionAttitude e;
+  double s2 = 0.0;
+  for (std::size_t k = 0; k < kStates; ++k) {
+    const Column c = kCrosscheckStates[k];
+    if (c == Column::kX || c == Column::kY || c == Column::kZ) s2 += per_state[k] * per_state[k];
+    if (IsAngle(c)) e.deg = std::max(e.deg, per_state[k]);
+  }
+  e.ft = std::sqrt(s2);
+  return e;
 }
 
 IntegrationWork WorkOf(const Simulation& sim, const RunSummary& summary) {

@@ -46,6 +46,13 @@ struct Comparison {
 /// Deviations of a from b on their common times (each point of b used once, in order).
 Comparison Compare(const Series& a, const Series& b);
 
+/// Per-state deviations summed up: position as the root sum of squares of
+/// x, y, z (ft), attitude the largest of psi, theta, phi (deg).
+struct PositionAttitude {
+  double ft = 0.0, deg = 0.0;
+};
+PositionAttitude Summed(const StateArray& per_state);
+
 /// Collects a run's points.
 class PointSink final : public RecordSink {
  public:

@@ -22,23 +22,11 @@ constexpr int kLevels = 10;
 /// sample decks' events (ejector strokes of about 50 ms) are resolved.
 constexpr double kCoarsest_s = 0.016;
 
-struct Errors {
-  double ft = 0.0, deg = 0.0;
-};
+using Errors = series::PositionAttitude;
 
-/// The largest deviations between two levels: position as the root sum of
-/// squares of the x, y, z maxima, attitude the largest of psi, theta, phi.
+/// The largest deviations between two levels (series::Summed of the maxima).
 Errors Between(const series::Series& coarse, const series::Series& fine) {
-  const series::Comparison c = series::Compare(coarse, fine);
-  Errors e;
-  double s2 = 0.0;
-  for (std::size_t k = 0; k < series::kStates; ++k) {
-    const Column col = kCrosscheckStates[k];
-    if (col == Column::kX || col == Column::kY || col == Column::kZ) s2 += c.max[k] * c.max[k];
-    if (series::IsAngle(col)) e.deg = std::max(e.deg, c.max[k]);
-  }
-  e.ft = std::sqrt(s2);
-  return e;
+  return series::Summed(series::Compare(coarse, fine).max);
 }
 
 /// Observed order from two successive differences, limited to [1, 4]: none
@@ -50,12 +38,83 @@ double Order(double d_coarse, double d_fine) {
   return std::clamp(std::log2(d_coarse / d_fine), 1.0, 4.0);
 }
 
+struct Tolerance {
+  double ft = 0.0, deg = 0.0;
+  bool Within(const Errors& e) const { return kSafety * e.ft <= ft && kSafety * e.deg <= deg; }
+};
+
+/// One pilot run of `config` at dt and K_int: its points; an abnormal end is
+/// the tolerance's error.
+series::Series Pilot(const RunConfig& config, const AeroSource& aero, double dt, int kint) {
+  RunConfig c = config;
+  c.integration.tolerance_ft.reset();
+  c.integration.tolerance_deg.reset();
+  c.integration.dt_s = dt;
+  c.integration.kint = kint;
+  c.integration.record_every_step = false;
+  IntegrationWork work;
+  series::Series points = series::RunSeries(c, aero, &work);
+  if (!IsNormalTermination(work.termination.kind)) {
+    throw std::invalid_argument(fmt::format(
+        "integration.tolerance_ft: the pilot run at dt = {:g} s ended: {}", dt,
+        work.termination.reason));
+  }
+  return points;
+}
+
+/// The step a tolerance allows, before rounding: from level j's step hj,
+/// whose error bound is `bound`, up to `ratio` times it, the error growing
+/// with the local orders q.
+struct Allowed {
+  double hj = 0.0, ratio = 1.0;
+  Errors bound;
+  double q_ft = 4.0, q_deg = 4.0;
+  /// The bound's prediction at dt >= hj.
+  Errors At(double dt) const {
+    const double r = std::max(dt / hj, 1.0);
+    return {bound.ft * std::pow(r, q_ft), bound.deg * std::pow(r, q_deg)};
+  }
+};
+
+/// Given the finest level's error e_k (within tolerance) and the differences
+/// of successive levels (diff[i] between levels i-1 and i): every level's
+/// error bounded by e_k plus the differences up to it (the triangle
+/// inequality); the coarsest level within tolerance, and between it and the
+/// next coarser one the error interpolated with their local order, so that no
+/// error is extrapolated beyond a measured level.
+Allowed Pick(const std::vector<Errors>& diff, const Errors& e_k, const Tolerance& tol,
+             const std::vector<double>& pilot_dt_s) {
+  const int k = static_cast<int>(diff.size()) - 1;
+  std::vector<Errors> bound(static_cast<std::size_t>(k) + 1);
+  bound[k] = e_k;
+  for (int j = k - 1; j >= 0; --j) {
+    bound[j] = {bound[j + 1].ft + diff[j + 1].ft, bound[j + 1].deg + diff[j + 1].deg};
+  }
+  int j = k;
+  while (j > 0 && tol.Within(bound[j - 1])) --j;
+  Allowed a;
+  a.hj = pilot_dt_s[j];
+  a.bound = bound[j];
+  if (j > 0) {
+    const auto local = [](double coarse, double fine) {
+      return fine > 0.0 && coarse > fine ? std::log2(coarse / fine) : 4.0;
+    };
+    a.q_ft = local(bound[j - 1].ft, bound[j].ft);
+    a.q_deg = local(bound[j - 1].deg, bound[j].deg);
+    const auto grow = [](double e, double t, double q) {
+      return e > 0.0 ? std::pow(t / (kSafety * e), 1.0 / q) : std::numeric_limits<double>::infinity();
+    };
+    a.ratio = std::min({grow(bound[j].ft, tol.ft, a.q_ft), grow(bound[j].deg, tol.deg, a.q_deg), 2.0});
+  }
+  return a;
+}
+
 }  // namespace
 
 StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold_data_cycle) {
   const IntegrationConfig& ic = config.integration;
-  const double tol_ft = ic.tolerance_ft.value_or(std::numeric_limits<double>::infinity());
-  const double tol_deg = ic.tolerance_deg.value_or(std::numeric_limits<double>::infinity());
+  const Tolerance tol{ic.tolerance_ft.value_or(std::numeric_limits<double>::infinity()),
+                      ic.tolerance_deg.value_or(std::numeric_limits<double>::infinity())};
   const double span = config.termination.t_final_s - config.initial.t_s;
   const double data_cycle = ic.dt_s * ic.kint;
   // Level k: dt = h0 / 2^k. Model-driven: h0 = span / n0, so that every
@@ -66,22 +125,9 @@ StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold
   std::vector<series::Series> runs;
   std::vector<Errors> diff(1);
   for (int k = 0; k < kLevels; ++k) {
-    RunConfig c = config;
-    c.integration.tolerance_ft.reset();
-    c.integration.tolerance_deg.reset();
-    c.integration.dt_s = h0 / static_cast<double>(1 << k);
-    c.integration.kint = hold_data_cycle ? (1 << k) : 1;
-    c.integration.record_every_step = false;
-    series::PointSink sink;
-    Simulation sim(c, aero);
-    const RunSummary summary = sim.Run(&sink, RecordHeader{});
-    if (!IsNormalTermination(summary.termination.kind)) {
-      throw std::invalid_argument(fmt::format(
-          "integration.tolerance_ft: the pilot run at dt = {:g} s ended: {}", c.integration.dt_s,
-          summary.termination.reason));
-    }
-    runs.push_back(series::FromPoints(sink.points));
-    choice.pilot_dt_s.push_back(c.integration.dt_s);
+    const double dt_k = h0 / static_cast<double>(1 << k);
+    runs.push_back(Pilot(config, aero, dt_k, hold_data_cycle ? (1 << k) : 1));
+    choice.pilot_dt_s.push_back(dt_k);
     choice.pilot_error_ft.push_back(kNaN);
     choice.pilot_error_deg.push_back(kNaN);
     if (k == 0) continue;
@@ -90,41 +136,12 @@ StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold
     // Richardson: the finest level's error, per quantity, with its own order.
     const double p_ft = Order(diff[k - 1].ft, diff[k].ft);
     const double p_deg = Order(diff[k - 1].deg, diff[k].deg);
-    const double e_ft = diff[k].ft / (std::exp2(p_ft) - 1.0);
-    const double e_deg = diff[k].deg / (std::exp2(p_deg) - 1.0);
-    choice.pilot_error_ft[k] = e_ft;
-    choice.pilot_error_deg[k] = e_deg;
-    if (kSafety * e_ft > tol_ft || kSafety * e_deg > tol_deg) continue;
-    // Every level's error bounded by the finest's plus the differences up to
-    // it (the triangle inequality); the coarsest level within tolerance, and
-    // between it and the next coarser one the error interpolated with their
-    // local order, so that no error is extrapolated beyond a measured level.
-    std::vector<Errors> bound(static_cast<std::size_t>(k) + 1);
-    bound[k] = {e_ft, e_deg};
-    for (int j = k - 1; j >= 0; --j) {
-      bound[j] = {bound[j + 1].ft + diff[j + 1].ft, bound[j + 1].deg + diff[j + 1].deg};
-    }
-    const auto within = [&](const Errors& e) {
-      return kSafety * e.ft <= tol_ft && kSafety * e.deg <= tol_deg;
-    };
-    int j = k;
-    while (j > 0 && within(bound[j - 1])) --j;
-    const double hj = choice.pilot_dt_s[j];
-    double ratio = 1.0;
-    double q_ft = 4.0, q_deg = 4.0;
-    if (j > 0) {
-      const auto local = [](double coarse, double fine) {
-        return fine > 0.0 && coarse > fine ? std::log2(coarse / fine) : 4.0;
-      };
-      q_ft = local(bound[j - 1].ft, bound[j].ft);
-      q_deg = local(bound[j - 1].deg, bound[j].deg);
-      const auto grow = [](double e, double tol, double q) {
-        return e > 0.0 ? std::pow(tol / (kSafety * e), 1.0 / q)
-                       : std::numeric_limits<double>::infinity();
-      };
-      ratio = std::min({grow(bound[j].ft, tol_ft, q_ft), grow(bound[j].deg, tol_deg, q_deg), 2.0});
-    }
-    double dt = hj * ratio;
+    const Errors e_k{diff[k].ft / (std::exp2(p_ft) - 1.0), diff[k].deg / (std::exp2(p_deg) - 1.0)};
+    choice.pilot_error_ft[k] = e_k.ft;
+    choice.pilot_error_deg[k] = e_k.deg;
+    if (!tol.Within(e_k)) continue;
+    const Allowed allowed = Pick(diff, e_k, tol, choice.pilot_dt_s);
+    double dt = allowed.hj * allowed.ratio;
     if (hold_data_cycle) {
       // K_int 1 or even (Vol. II Fig. 13), dt = data cycle / K_int.
       int kint = static_cast<int>(std::ceil(data_cycle / dt - 1e-9));
@@ -136,10 +153,11 @@ StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold
       choice.kint = 1;
     }
     choice.dt_s = dt;
+    const Errors predicted = allowed.At(dt);
     choice.chosen.order = std::min(p_ft, p_deg);
-    choice.chosen.predicted_ft = bound[j].ft * std::pow(std::max(dt / hj, 1.0), q_ft);
-    choice.chosen.predicted_deg = bound[j].deg * std::pow(std::max(dt / hj, 1.0), q_deg);
-    choice.chosen.finest_pilot_s = choice.pilot_dt_s[k];
+    choice.chosen.predicted_ft = predicted.ft;
+    choice.chosen.predicted_deg = predicted.deg;
+    choice.chosen.finest_pilot_s = dt_k;
     choice.chosen.data_cycle_held = hold_data_cycle;
     return choice;
   }
@@ -147,7 +165,7 @@ StepChoice ChooseStep(const RunConfig& config, const AeroSource& aero, bool hold
   throw std::invalid_argument(fmt::format(
       "integration.tolerance_ft / tolerance_deg ({:g} ft, {:g} deg) not met at dt = {:g} s, the "
       "finest pilot: its estimated error is {:.3g} ft, {:.3g} deg{}",
-      tol_ft, tol_deg, choice.pilot_dt_s[last], choice.pilot_error_ft[last],
+      tol.ft, tol.deg, choice.pilot_dt_s[last], choice.pilot_error_ft[last],
       choice.pilot_error_deg[last],
       hold_data_cycle ? " (with the data cycle held, the coefficients' extrapolation between "
                         "data points may set it)"
