@@ -4,7 +4,9 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include "storesep/core/units.hpp"
@@ -70,23 +72,35 @@ void ExpansionBasis::Validate() const {
 
 namespace {
 
-/// v_c = sum_i f_i theta_(6 i + c), c = 0..5: the six coefficients in one pass
-/// over the basis values, in four independent sums (one sum's additions
-/// wait on each other, 4 cycles each; perf: a single sum was 4x slower).
-/// Compiled twice and chosen at load time (GCC target_clones): with AVX2 and
-/// FMA where the processor has them (6 lanes in two registers, fused
-/// multiply-adds; results then differ from the generic build's in the last
-/// bits), else generic x86-64.
+using Lanes4 = double __attribute__((vector_size(32)));
+
+[[gnu::always_inline]] inline Lanes4 Load4(const double* p) {
+  Lanes4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+/// v_c = sum_i f_i rows[c stride + i], c = 0..5: the six coefficients in one
+/// pass over the basis values, four basis functions a lane and two sums a
+/// coefficient (twelve independent chains: one sum's additions wait on each
+/// other). `stride` is a multiple of 8, f and rows zero beyond the basis.
+/// Compiled twice and chosen at load time (GCC target_clones): AVX2 and FMA
+/// where the processor has them (results then differ from the generic
+/// build's in the last bits), else generic x86-64.
 __attribute__((target_clones("arch=x86-64-v3", "default")))
-void WeightedSum6(const double* f, const double* theta, std::size_t p, double* v) {
-  double a[4][6] = {};
-  std::size_t i = 0;
-  for (; i + 4 <= p; i += 4)
-    for (std::size_t u = 0; u < 4; ++u)
-      for (std::size_t c = 0; c < 6; ++c) a[u][c] += f[i + u] * theta[6 * (i + u) + c];
-  for (; i < p; ++i)
-    for (std::size_t c = 0; c < 6; ++c) a[0][c] += f[i] * theta[6 * i + c];
-  for (std::size_t c = 0; c < 6; ++c) v[c] = (a[0][c] + a[1][c]) + (a[2][c] + a[3][c]);
+void WeightedSums(const double* f, const double* rows, std::size_t stride, double* v) {
+  Lanes4 a[6][2] = {};
+  for (std::size_t i = 0; i < stride; i += 8) {
+    const Lanes4 f0 = Load4(f + i), f1 = Load4(f + i + 4);
+    for (std::size_t c = 0; c < 6; ++c) {
+      a[c][0] += f0 * Load4(rows + c * stride + i);
+      a[c][1] += f1 * Load4(rows + c * stride + i + 4);
+    }
+  }
+  for (std::size_t c = 0; c < 6; ++c) {
+    const Lanes4 s = a[c][0] + a[c][1];
+    v[c] = (s[0] + s[1]) + (s[2] + s[3]);
+  }
 }
 
 // Powers 0..n-1 of the squashed coordinate t / sqrt(1 + t^2).
@@ -274,17 +288,19 @@ ExpansionInterference::ExpansionInterference(ExpansionBasis basis,
       throw std::invalid_argument(fmt::format("expansion model: covariance of {} is not {}x{}",
                                               core::kCoefficientNames[c], p, p));
   }
-  stacked_.resize(6 * static_cast<std::size_t>(p));
-  for (int i = 0; i < p; ++i)
-    for (int c = 0; c < 6; ++c) stacked_[6 * static_cast<std::size_t>(i) + c] = parameters_[c][i];
+  stride_ = (static_cast<std::size_t>(p) + 7) / 8 * 8;
+  rows_.assign(6 * stride_, 0.0);
+  for (int c = 0; c < 6; ++c)
+    for (int i = 0; i < p; ++i) rows_[c * stride_ + static_cast<std::size_t>(i)] = parameters_[c][i];
 }
 
 flowfield::InterferenceSample ExpansionInterference::Evaluate(const flowfield::StorePose& pose,
                                                               double mach) const {
-  std::array<double, kMaxFeatures> f;
+  alignas(32) std::array<double, kMaxFeatures> f;
   basis_.Features(pose, f.data());
+  std::fill(f.begin() + basis_.NumFeatures(), f.begin() + static_cast<std::ptrdiff_t>(stride_), 0.0);
   double v[6];
-  WeightedSum6(f.data(), stacked_.data(), stacked_.size() / 6, v);
+  WeightedSums(f.data(), rows_.data(), stride_, v);
   flowfield::InterferenceSample s;
   s.coefficients = core::Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]};
   s.extrapolated = !coverage_.Contains(pose) || std::abs(mach - mach_) > 0.005;

@@ -53,7 +53,8 @@ HermiteAxis::HermiteAxis(std::vector<double> nodes) : x_(std::move(nodes)) {
   }
 }
 
-double HermiteAxis::Weights(double x, Stencil* s) const {
+template <bool kSlopes>
+double HermiteAxis::Fill(double x, Stencil* s) const {
   const std::size_t n = x_.size();
   double distance = 0.0;
   if (x < x_.front()) {
@@ -80,11 +81,15 @@ double HermiteAxis::Weights(double x, Stencil* s) const {
   const double h = x_[i + 1] - x_[i];
   const double t = (x - x_[i]) / h;
   const double t2 = t * t, t3 = t2 * t;
-  // Cubic Hermite basis and its derivatives with respect to t.
+  // Cubic Hermite basis and its derivatives with respect to t (these only
+  // for the slopes: a value needs none, and values are most calls).
   const double h00 = 2.0 * t3 - 3.0 * t2 + 1.0, h10 = t3 - 2.0 * t2 + t;
   const double h01 = -2.0 * t3 + 3.0 * t2, h11 = t3 - t2;
-  const double d00 = 6.0 * t2 - 6.0 * t, d10 = 3.0 * t2 - 4.0 * t + 1.0;
-  const double d01 = -6.0 * t2 + 6.0 * t, d11 = 3.0 * t2 - 2.0 * t;
+  double d00 = 0.0, d10 = 0.0, d01 = 0.0, d11 = 0.0;
+  if constexpr (kSlopes) {
+    d00 = 6.0 * t2 - 6.0 * t, d10 = 3.0 * t2 - 4.0 * t + 1.0;
+    d01 = -6.0 * t2 + 6.0 * t, d11 = 3.0 * t2 - 2.0 * t;
+  }
 
   const int first = std::clamp(static_cast<int>(i) - 1, 0, std::max(0, static_cast<int>(n) - 4));
   s->first = first;
@@ -93,7 +98,7 @@ double HermiteAxis::Weights(double x, Stencil* s) const {
   s->dw = {0.0, 0.0, 0.0, 0.0};
   auto add = [&](int node, double w, double dw) {
     s->w[node - first] += w;
-    s->dw[node - first] += dw;
+    if constexpr (kSlopes) s->dw[node - first] += dw;
   };
   add(static_cast<int>(i), h00, d00 / h);
   add(static_cast<int>(i) + 1, h01, d01 / h);
@@ -106,6 +111,10 @@ double HermiteAxis::Weights(double x, Stencil* s) const {
   }
   return distance;
 }
+
+double HermiteAxis::Weights(double x, Stencil* s) const { return Fill<false>(x, s); }
+
+double HermiteAxis::WeightsAndSlopes(double x, Stencil* s) const { return Fill<true>(x, s); }
 
 TensorTable::TensorTable(std::vector<HermiteAxis> axes, std::vector<Values> values)
     : axes_(std::move(axes)), values_(std::move(values)) {
@@ -161,8 +170,14 @@ TensorTable::Values TensorTable::Derivative(std::span<const double> x, int axis)
   Values out{};
   if (axes_.empty()) return out;
   std::array<HermiteAxis::Stencil, kMaxDims> st;
-  for (int d = 0; d < dims(); ++d) axes_[d].Weights(x[d], &st[d]);
-  st[axis].w = st[axis].dw;
+  for (int d = 0; d < dims(); ++d) {
+    if (d == axis) {
+      axes_[d].WeightsAndSlopes(x[d], &st[d]);
+      st[d].w = st[d].dw;
+    } else {
+      axes_[d].Weights(x[d], &st[d]);
+    }
+  }
   Accumulate(st.data(), 0, 1.0, 0, &out);
   return out;
 }

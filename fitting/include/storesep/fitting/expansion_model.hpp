@@ -146,10 +146,11 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
  private:
   ExpansionBasis basis_;
   std::array<Eigen::VectorXd, 6> parameters_;
-  /// The same parameters a row per basis function, the six coefficients side
-  /// by side (p x 6, row-major): Evaluate forms all six in one pass over the
+  /// The same parameters a row per coefficient, each row zero-padded to
+  /// stride_ (a multiple of 8): Evaluate forms all six in one pass over the
   /// basis values.
-  std::vector<double> stacked_;
+  std::vector<double> rows_;
+  std::size_t stride_ = 0;
   std::array<Eigen::MatrixXd, 6> covariance_;
   PoseBox coverage_;
   double mach_ = 0.0;

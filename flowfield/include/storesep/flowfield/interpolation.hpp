@@ -38,9 +38,12 @@ class HermiteAxis {
   };
 
   /// Weights at x clamped into [front(), back()] (the boundary value is held
-  /// outside: dw is then the one-sided derivative at the boundary). Returns the
-  /// distance of x outside the axis (0 inside). Does not allocate.
+  /// outside), dw left zero. Returns the distance of x outside the axis (0
+  /// inside). Does not allocate.
   double Weights(double x, Stencil* stencil) const;
+  /// Weights and their derivatives dw (outside the axis: the one-sided
+  /// derivative at the boundary). Returns as Weights.
+  double WeightsAndSlopes(double x, Stencil* stencil) const;
 
   std::size_t size() const { return x_.size(); }
   const std::vector<double>& nodes() const { return x_; }
@@ -48,6 +51,9 @@ class HermiteAxis {
   double back() const { return x_.back(); }
 
  private:
+  template <bool kSlopes>
+  double Fill(double x, Stencil* stencil) const;
+
   std::vector<double> x_;
   /// Node slope d_i = sum_k slope_[i][k] f[slope_first_[i] + k], k < 3.
   std::vector<std::array<double, 3>> slope_;
