@@ -53,7 +53,7 @@ gtest_discover_tests(storesep_rig_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 
 file(GLOB STORESEP_E2E_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*.cpp)
 if(STORESEP_E2E_TESTS AND TARGET storesep)
   add_executable(storesep_e2e_tests ${STORESEP_E2E_TESTS})
-  target_link_libraries(storesep_e2e_tests PRIVATE storesep::core GTest::gtest_main fmt::fmt)
+  target_link_libraries(storesep_e2e_tests PRIVATE storesep::core GTest::gtest_main fmt::fmt HDF5::HDF5)
   target_include_directories(storesep_e2e_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(storesep_e2e_tests PRIVATE
     STORESEP_EXE="$<TARGET_FILE:storesep>" STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")

@@ -183,40 +183,22 @@ void RequirePlainName(const std::string& name, const std::string& path, std::str
 // --------------------------------------------------------------------------
 // Reading helpers.
 
+/// The checked readers' error handling for a record: messages name the file.
+hdf5::Checker RecordChecker(const std::string& path) {
+  return hdf5::Checker(path, "trajectory record", [path](const std::string& message) {
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, message));
+  });
+}
+
 /// Reads a scalar string (fixed or variable length) through `read`, which is
 /// H5Aread or H5Dread bound to the object.
 template <typename ReadFn>
 std::string ReadScalarString(hid_t file_type, hid_t space, ReadFn read, const std::string& path,
                              std::string_view op) {
-  if (H5Tget_class(file_type) != H5T_STRING) {
-    throw std::runtime_error(fmt::format("trajectory record '{}': {}: not a string", path, op));
-  }
-  if (Check(H5Sget_simple_extent_npoints(space), path, op) != 1) {
-    throw std::runtime_error(
-        fmt::format("trajectory record '{}': {}: not a single string", path, op));
-  }
-  if (Check(H5Tis_variable_str(file_type), path, op) > 0) {
-    Handle mem_type = VariableStringType(path);
-    char* text = nullptr;
-    Check(read(mem_type.get(), &text), path, op);
-    std::string value = text != nullptr ? std::string(text) : std::string();
-    Check(H5Dvlen_reclaim(mem_type.get(), space, H5P_DEFAULT, &text), path, op);
-    return value;
-  }
-  const std::size_t size = H5Tget_size(file_type);
-  if (size == 0) ThrowHdf5(path, op);
-  Handle mem_type = MakeType(H5Tcopy(file_type), path, op);
-  std::string buffer(size, '\0');
-  Check(read(mem_type.get(), buffer.data()), path, op);
-  const H5T_str_t pad = H5Tget_strpad(file_type);
-  if (pad == H5T_STR_ERROR) ThrowHdf5(path, op);
-  if (pad == H5T_STR_SPACEPAD) {
-    buffer.erase(buffer.find_last_not_of(' ') + 1);
-  } else {
-    // NULLTERM and NULLPAD: the text ends at the first NUL, if any.
-    buffer.resize(std::strlen(buffer.c_str()));
-  }
-  return buffer;
+  const hdf5::Checker c = RecordChecker(path);
+  std::vector<std::string> v = hdf5::ReadStringElements(file_type, space, read, c, op);
+  if (v.size() != 1) c.Refuse(fmt::format("{}: not a single string", op));
+  return std::move(v.front());
 }
 
 bool HasAttribute(hid_t object, const char* name, const std::string& path) {

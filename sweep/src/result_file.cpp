@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <map>
 
 #include "storesep/core/hdf5_util.hpp"
@@ -296,126 +297,110 @@ std::map<std::string, std::int64_t> WriteSweepFile(const Study& study,
 
 namespace {
 
+/// The result file as read: every dataset and attribute through the checked
+/// readers of core/hdf5_util.hpp (type, rank, size), so that a damaged or
+/// foreign file is an error naming the file and the part, not a crash.
 class FileReader {
  public:
-  explicit FileReader(std::string path) : path_(std::move(path)) {
-    file_ = H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-    if (file_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': cannot open as HDF5", path_));
+  explicit FileReader(const std::string& path)
+      : check_(path, "sweep file", [path](const std::string& m) {
+          throw std::runtime_error(fmt::format("sweep file '{}': {}", path, m));
+        }) {
+    if (!std::filesystem::is_regular_file(path))
+      throw std::runtime_error(fmt::format("sweep file '{}': not a regular file", path));
+    file_ = hdf5::File(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), check_,
+                       "opening as HDF5");
   }
-  ~FileReader() { H5Fclose(file_); }
-  FileReader(const FileReader&) = delete;
-  FileReader& operator=(const FileReader&) = delete;
-  hid_t root() const { return file_; }
+  hid_t root() const { return file_.get(); }
+  const hdf5::Checker& check() const { return check_; }
 
+  hdf5::Handle Open(hid_t parent, const std::string& name) const {
+    if (!hdf5::HasLink(parent, name.c_str(), check_)) check_.Refuse(fmt::format("no '{}'", name));
+    return hdf5::Group(H5Gopen2(parent, name.c_str(), H5P_DEFAULT), check_, "opening " + name);
+  }
   bool Exists(hid_t parent, const std::string& name) const {
-    return H5Lexists(parent, name.c_str(), H5P_DEFAULT) > 0;
+    return hdf5::HasLink(parent, name.c_str(), check_);
   }
   std::string StringAttribute(hid_t object, const std::string& name) const {
-    if (H5Aexists(object, name.c_str()) <= 0) {
-      throw std::runtime_error(fmt::format("sweep file '{}': no attribute '{}'", path_, name));
-    }
-    Id a(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, path_, name);
-    Id type(H5Aget_type(a.get()), H5Tclose, path_, name);
-    char* p = nullptr;
-    Check(H5Aread(a.get(), type.get(), &p), path_, name);
-    std::string s = p ? p : "";
-    H5free_memory(p);
-    return s;
+    if (!hdf5::HasAttribute(object, name.c_str(), check_))
+      check_.Refuse(fmt::format("no attribute '{}'", name));
+    return hdf5::ReadStringAttribute(object, name, check_);
   }
-  std::vector<double> Doubles(hid_t parent, const std::string& name) const {
-    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
-    std::vector<double> v(Size(d.get()));
-    Check(H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+  /// A dataset of one value per case: `cases` of them.
+  template <typename T>
+  std::vector<T> PerCase(hid_t parent, const std::string& name, std::size_t cases) const {
+    std::vector<T> v = hdf5::ReadNumericDataset<T>(parent, name, check_);
+    if (v.size() != cases) check_.Refuse(fmt::format("'{}' holds {} values for {} cases", name, v.size(), cases));
     return v;
   }
-  std::vector<std::int64_t> Integers(hid_t parent, const std::string& name) const {
-    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
-    std::vector<std::int64_t> v(Size(d.get()));
-    Check(H5Dread(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path_, name);
+  std::vector<std::string> PerCaseStrings(hid_t parent, const std::string& name,
+                                          std::size_t cases) const {
+    std::vector<std::string> v = hdf5::ReadStringDataset(parent, name, check_);
+    if (v.size() != cases) check_.Refuse(fmt::format("'{}' holds {} values for {} cases", name, v.size(), cases));
     return v;
-  }
-  std::vector<std::string> Strings(hid_t parent, const std::string& name) const {
-    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
-    Id type(H5Dget_type(d.get()), H5Tclose, path_, name);
-    std::vector<char*> ptrs(Size(d.get()), nullptr);
-    Check(H5Dread(d.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), path_, name);
-    std::vector<std::string> v;
-    for (char* p : ptrs) {
-      v.emplace_back(p ? p : "");
-      H5free_memory(p);
-    }
-    return v;
-  }
-  std::string Text(hid_t parent, const std::string& name) const {
-    Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
-    Id type(H5Dget_type(d.get()), H5Tclose, path_, name);
-    char* p = nullptr;
-    Check(H5Dread(d.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p), path_, name);
-    std::string s = p ? p : "";
-    H5free_memory(p);
-    return s;
   }
 
  private:
-  std::size_t Size(hid_t dataset) const {
-    Id space(H5Dget_space(dataset), H5Sclose, path_, "dataspace");
-    const hssize_t n = H5Sget_simple_extent_npoints(space.get());
-    if (n < 0) throw std::runtime_error(fmt::format("sweep file '{}': bad dataspace", path_));
-    return static_cast<std::size_t>(n);
-  }
-
-  std::string path_;
-  hid_t file_ = -1;
+  hdf5::Checker check_;
+  hdf5::Handle file_;
 };
 
 }  // namespace
 
 SweepTable ReadSweepFile(const std::string& path) {
   QuietErrors quiet;
-  FileReader f(path);
-  if (H5Aexists(f.root(), "format") <= 0 || f.StringAttribute(f.root(), "format") != kFormatName) {
+  const FileReader f(path);
+  const hdf5::Checker& check = f.check();
+  if (!hdf5::HasAttribute(f.root(), "format", check) ||
+      f.StringAttribute(f.root(), "format") != kFormatName) {
     throw std::runtime_error(fmt::format("sweep file '{}': not a storesep sweep result", path));
   }
   SweepTable table;
-  Id study(H5Gopen2(f.root(), "study", H5P_DEFAULT), H5Gclose, path, "opening /study");
-  table.study_toml = f.Text(study.get(), "study_toml");
-  table.parameter_keys = f.Strings(study.get(), "parameter_keys");
-  Id env(H5Gopen2(f.root(), "envelope", H5P_DEFAULT), H5Gclose, path, "opening /envelope");
+  const hdf5::Handle study = f.Open(f.root(), "study");
+  table.study_toml = hdf5::ReadTextDataset(study.get(), "study_toml", check);
+  table.parameter_keys = hdf5::ReadStringDataset(study.get(), "parameter_keys", check);
+  const hdf5::Handle env = f.Open(f.root(), "envelope");
   table.envelope = {f.StringAttribute(env.get(), "x_parameter"),
                     f.StringAttribute(env.get(), "y_parameter")};
-  Id c(H5Gopen2(f.root(), "cases", H5P_DEFAULT), H5Gclose, path, "opening /cases");
-  Id in(H5Gopen2(c.get(), "inputs", H5P_DEFAULT), H5Gclose, path, "opening /cases/inputs");
-  const std::vector<std::int64_t> index = f.Integers(c.get(), "case");
-  const std::vector<std::int64_t> failed = f.Integers(c.get(), "failed");
-  const std::vector<std::int64_t> points = f.Integers(c.get(), "points");
-  const std::vector<std::string> reason = f.Strings(c.get(), "reason");
-  const std::vector<std::string> termination = f.Strings(c.get(), "termination");
+  const hdf5::Handle c = f.Open(f.root(), "cases");
+  const hdf5::Handle in = f.Open(c.get(), "inputs");
+  const std::vector<std::int64_t> index = hdf5::ReadNumericDataset<std::int64_t>(c.get(), "case", check);
+  const std::size_t n = index.size();
+  const auto failed = f.PerCase<std::int64_t>(c.get(), "failed", n);
+  const auto points = f.PerCase<std::int64_t>(c.get(), "points", n);
+  const auto reason = f.PerCaseStrings(c.get(), "reason", n);
+  const auto termination = f.PerCaseStrings(c.get(), "termination", n);
   std::vector<std::vector<double>> inputs;
-  for (const std::string& k : table.parameter_keys) inputs.push_back(f.Doubles(in.get(), k));
-  const auto metric = [&](const char* name) { return f.Doubles(c.get(), name); };
+  for (const std::string& k : table.parameter_keys) inputs.push_back(f.PerCase<double>(in.get(), k, n));
+  const auto metric = [&](const char* name) { return f.PerCase<double>(c.get(), name, n); };
   const auto miss = metric("miss_distance_ft"), tca = metric("t_closest_approach_s"),
              sep = metric("final_separation_ft"), pitch = metric("peak_pitch_deg"),
              yaw = metric("peak_yaw_deg"), roll = metric("peak_roll_deg"), tend = metric("t_end_s");
-  Id traj(H5Gopen2(f.root(), "trajectories", H5P_DEFAULT), H5Gclose, path, "opening /trajectories");
-  for (std::size_t i = 0; i < index.size(); ++i) {
+  const hdf5::Handle traj = f.Open(f.root(), "trajectories");
+  for (std::size_t i = 0; i < n; ++i) {
     CaseResult r;
     r.case_index = index[i];
-    for (const auto& column : inputs) r.inputs.push_back(column.at(i));
-    r.failed = static_cast<std::uint32_t>(failed.at(i));
-    r.reason = reason.at(i);
-    r.termination = termination.at(i);
-    r.points = points.at(i);
-    r.miss_distance_ft = miss.at(i);
-    r.t_closest_approach_s = tca.at(i);
-    r.final_separation_ft = sep.at(i);
-    r.peak_pitch_deg = pitch.at(i);
-    r.peak_yaw_deg = yaw.at(i);
-    r.peak_roll_deg = roll.at(i);
-    r.t_end_s = tend.at(i);
+    for (const auto& column : inputs) r.inputs.push_back(column[i]);
+    if (failed[i] < 0 || failed[i] > std::numeric_limits<std::uint32_t>::max())
+      check.Refuse(fmt::format("case {}: failed = {} is not a set of criteria", index[i], failed[i]));
+    r.failed = static_cast<std::uint32_t>(failed[i]);
+    r.reason = reason[i];
+    r.termination = termination[i];
+    r.points = points[i];
+    r.miss_distance_ft = miss[i];
+    r.t_closest_approach_s = tca[i];
+    r.final_separation_ft = sep[i];
+    r.peak_pitch_deg = pitch[i];
+    r.peak_yaw_deg = yaw[i];
+    r.peak_roll_deg = roll[i];
+    r.t_end_s = tend[i];
     const std::string name = TrajectoryName(r.case_index);
     if (f.Exists(traj.get(), name)) {
-      Id g(H5Gopen2(traj.get(), name.c_str(), H5P_DEFAULT), H5Gclose, path, name);
-      r.trajectory = f.Doubles(g.get(), "points");
+      const hdf5::Handle g = f.Open(traj.get(), name);
+      std::vector<hsize_t> dims;
+      r.trajectory = hdf5::ReadNumericDataset<double>(g.get(), "points", check, 2, &dims);
+      if (dims.size() != 2 || dims[1] != kNumColumns)
+        check.Refuse(fmt::format("{}/points is not a table of {} columns", name, kNumColumns));
     }
     table.cases.push_back(std::move(r));
   }

@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 namespace storesep::core::hdf5 {
@@ -68,6 +69,12 @@ class Checker {
   [[noreturn]] void Fail(std::string_view operation) const {
     const std::string detail = TakeHdf5ErrorDetail();
     raise_(fmt::format("{} failed{}{}", operation, detail.empty() ? "" : ": HDF5 says ", detail));
+    throw std::logic_error("error factory returned");  // never reached
+  }
+  /// A file whose content is not what the reader expects (no HDF5 error
+  /// behind it): the message as given.
+  [[noreturn]] void Refuse(const std::string& message) const {
+    raise_(message);
     throw std::logic_error("error factory returned");  // never reached
   }
   const std::string& path() const { return path_; }
@@ -191,39 +198,128 @@ inline bool HasLink(hid_t group, const char* name, const Checker& c) {
   return c(H5Lexists(group, name, H5P_DEFAULT), fmt::format("looking for '{}'", name)) > 0;
 }
 
+/// The most any one dataset or attribute read may allocate: a damaged file
+/// can claim any extent, and a read must not allocate without limit.
+inline constexpr std::uint64_t kMaxReadBytes = std::uint64_t{1} << 30;
+
+/// Elements of a dataspace, after checking that `element_bytes` each stay
+/// within kMaxReadBytes.
+inline std::size_t CheckedElements(hid_t space, std::size_t element_bytes, const Checker& c,
+                                   std::string_view op) {
+  const hssize_t n = c(H5Sget_simple_extent_npoints(space), op);
+  if (element_bytes == 0) c.Refuse(fmt::format("{}: elements of size 0", op));
+  if (static_cast<std::uint64_t>(n) > kMaxReadBytes / element_bytes) {
+    c.Refuse(fmt::format("{}: {} elements of {} bytes exceed the {} bytes a read may take", op, n,
+                       element_bytes, kMaxReadBytes));
+  }
+  return static_cast<std::size_t>(n);
+}
+
+/// Reads every element of a string attribute or dataset (fixed or variable
+/// length, the file's type checked first: reading another type as strings
+/// would hand back pointers that are not) through `read(mem_type, buffer)`,
+/// H5Aread or H5Dread bound to the object.
+template <typename ReadFn>
+std::vector<std::string> ReadStringElements(hid_t file_type, hid_t space, ReadFn read,
+                                            const Checker& c, std::string_view op) {
+  if (H5Tget_class(file_type) != H5T_STRING) c.Refuse(fmt::format("{}: not a string", op));
+  std::vector<std::string> out;
+  if (c(H5Tis_variable_str(file_type), op) > 0) {
+    const std::size_t n = CheckedElements(space, sizeof(char*), c, op);
+    Handle mem_type = VariableStringType(c);
+    std::vector<char*> text(n, nullptr);
+    if (n > 0) c(read(mem_type.get(), text.data()), op);
+    out.reserve(n);
+    for (const char* t : text) out.emplace_back(t != nullptr ? t : "");
+    if (n > 0) c(H5Dvlen_reclaim(mem_type.get(), space, H5P_DEFAULT, text.data()), op);
+    return out;
+  }
+  const std::size_t size = H5Tget_size(file_type);
+  const std::size_t n = CheckedElements(space, size, c, op);
+  const H5T_str_t pad = H5Tget_strpad(file_type);
+  if (pad == H5T_STR_ERROR) c.Fail(op);
+  Handle mem_type = Type(H5Tcopy(file_type), c, op);
+  std::string buffer(n * size, '\0');
+  if (n > 0) c(read(mem_type.get(), buffer.data()), op);
+  out.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::string s = buffer.substr(i * size, size);
+    if (pad == H5T_STR_SPACEPAD) {
+      s.erase(s.find_last_not_of(' ') + 1);
+    } else {
+      s.resize(std::strlen(s.c_str()));  // NULLTERM, NULLPAD: up to the first NUL
+    }
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
 /// Reads a scalar string attribute (fixed or variable length).
 inline std::string ReadStringAttribute(hid_t object, const std::string& name, const Checker& c) {
   const std::string op = fmt::format("reading string attribute '{}'", name);
   Handle attr = Attribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), c, op);
   Handle type = Type(H5Aget_type(attr.get()), c, op);
   Handle space = Space(H5Aget_space(attr.get()), c, op);
-  if (H5Tget_class(type.get()) != H5T_STRING) c.Fail(op + ": not a string");
-  if (c(H5Sget_simple_extent_npoints(space.get()), op) != 1) c.Fail(op + ": not a single string");
-  if (c(H5Tis_variable_str(type.get()), op) > 0) {
-    Handle mem_type = VariableStringType(c);
-    char* text = nullptr;
-    c(H5Aread(attr.get(), mem_type.get(), &text), op);
-    std::string value = text != nullptr ? std::string(text) : std::string();
-    c(H5Dvlen_reclaim(mem_type.get(), space.get(), H5P_DEFAULT, &text), op);
-    return value;
+  std::vector<std::string> v = ReadStringElements(
+      type.get(), space.get(),
+      [&](hid_t mem_type, void* buffer) { return H5Aread(attr.get(), mem_type, buffer); }, c, op);
+  if (v.size() != 1) c.Refuse(op + ": not a single string");
+  return std::move(v.front());
+}
+
+/// Reads a string dataset whole (any rank, in storage order).
+inline std::vector<std::string> ReadStringDataset(hid_t parent, const std::string& name,
+                                                  const Checker& c) {
+  const std::string op = fmt::format("reading string dataset '{}'", name);
+  Handle d = Dataset(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), c, op);
+  Handle type = Type(H5Dget_type(d.get()), c, op);
+  Handle space = Space(H5Dget_space(d.get()), c, op);
+  return ReadStringElements(
+      type.get(), space.get(),
+      [&](hid_t mem_type, void* buffer) {
+        return H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer);
+      },
+      c, op);
+}
+
+/// Reads a dataset holding one string.
+inline std::string ReadTextDataset(hid_t parent, const std::string& name, const Checker& c) {
+  std::vector<std::string> v = ReadStringDataset(parent, name, c);
+  if (v.size() != 1) c.Refuse(fmt::format("reading dataset '{}': not a single string", name));
+  return std::move(v.front());
+}
+
+/// Reads a numeric dataset whole as `T` (double or std::int64_t: a real
+/// dataset read as integers is refused, not truncated), its extent in *dims
+/// if given. Checks the class, the rank (at most `max_rank`) and the size.
+template <typename T>
+std::vector<T> ReadNumericDataset(hid_t parent, const std::string& name, const Checker& c,
+                                  int max_rank = 1, std::vector<hsize_t>* dims = nullptr) {
+  static_assert(std::is_same_v<T, double> || std::is_same_v<T, std::int64_t>);
+  const std::string op = fmt::format("reading dataset '{}'", name);
+  Handle d = Dataset(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), c, op);
+  Handle type = Type(H5Dget_type(d.get()), c, op);
+  const H5T_class_t cls = H5Tget_class(type.get());
+  if (std::is_same_v<T, double> ? (cls != H5T_FLOAT && cls != H5T_INTEGER) : cls != H5T_INTEGER)
+    c.Refuse(fmt::format("{}: not {}", op, std::is_same_v<T, double> ? "numbers" : "integers"));
+  Handle space = Space(H5Dget_space(d.get()), c, op);
+  const int rank = c(H5Sget_simple_extent_ndims(space.get()), op);
+  if (rank > max_rank) c.Refuse(fmt::format("{}: rank {}, at most {} expected", op, rank, max_rank));
+  if (dims != nullptr) {
+    dims->assign(static_cast<std::size_t>(rank), 0);
+    c(H5Sget_simple_extent_dims(space.get(), dims->data(), nullptr), op);
   }
-  const std::size_t size = H5Tget_size(type.get());
-  if (size == 0) c.Fail(op);
-  std::string buffer(size, '\0');
-  c(H5Aread(attr.get(), type.get(), buffer.data()), op);
-  if (H5Tget_strpad(type.get()) == H5T_STR_SPACEPAD) {
-    buffer.erase(buffer.find_last_not_of(' ') + 1);
-  } else {
-    buffer.resize(std::strlen(buffer.c_str()));
-  }
-  return buffer;
+  std::vector<T> v(CheckedElements(space.get(), sizeof(T), c, op));
+  const hid_t mem = std::is_same_v<T, double> ? H5T_NATIVE_DOUBLE : H5T_NATIVE_INT64;
+  if (!v.empty()) c(H5Dread(d.get(), mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), op);
+  return v;
 }
 
 inline std::int64_t ReadInt64Attribute(hid_t object, const std::string& name, const Checker& c) {
   const std::string op = fmt::format("reading integer attribute '{}'", name);
   Handle attr = Attribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), c, op);
   Handle type = Type(H5Aget_type(attr.get()), c, op);
-  if (H5Tget_class(type.get()) != H5T_INTEGER) c.Fail(op + ": not an integer");
+  if (H5Tget_class(type.get()) != H5T_INTEGER) c.Refuse(op + ": not an integer");
   std::int64_t value = 0;
   c(H5Aread(attr.get(), H5T_NATIVE_INT64, &value), op);
   return value;
@@ -234,7 +330,7 @@ inline double ReadDoubleAttribute(hid_t object, const std::string& name, const C
   Handle attr = Attribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), c, op);
   Handle type = Type(H5Aget_type(attr.get()), c, op);
   const H5T_class_t cls = H5Tget_class(type.get());
-  if (cls != H5T_FLOAT && cls != H5T_INTEGER) c.Fail(op + ": not a number");
+  if (cls != H5T_FLOAT && cls != H5T_INTEGER) c.Refuse(op + ": not a number");
   double value = 0.0;
   c(H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value), op);
   return value;

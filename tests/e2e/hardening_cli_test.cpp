@@ -1,0 +1,109 @@
+// Issue 18: bad input that used to crash or hang a command, each reproduced
+// here first. Every case: exit code 2, the problem named, nothing written.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <hdf5.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using storesep::testing::CliResult;
+using storesep::testing::Storesep;
+using ::testing::HasSubstr;
+
+class HardeningCli : public storesep::testing::ScratchDirTest {
+ protected:
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  /// `plot FILE` must refuse FILE: exit 2, the file named, no figure.
+  void ExpectPlotRefuses(const std::string& file) {
+    const std::string svg = Path("figure.svg");
+    fs::remove(svg);
+    const CliResult r = Storesep("plot " + file + " -o " + svg);
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_THAT(r.output, HasSubstr(file));
+    EXPECT_FALSE(fs::exists(svg));
+  }
+};
+
+/// An HDF5 file whose root attribute `format` is `type` holding `value`.
+void WriteFormatAttribute(const std::string& path, hid_t type, const void* value) {
+  const hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  const hid_t space = H5Screate(H5S_SCALAR);
+  const hid_t attr = H5Acreate2(file, "format", type, space, H5P_DEFAULT, H5P_DEFAULT);
+  H5Awrite(attr, type, value);
+  H5Aclose(attr);
+  H5Sclose(space);
+  H5Fclose(file);
+}
+
+// Was exit 139: the sweep reader read the attribute with the file's own type
+// into a char*.
+TEST_F(HardeningCli, PlotRefusesAFormatAttributeThatIsAnInteger) {
+  const std::int64_t seven = 7;
+  WriteFormatAttribute(Path("int_format.h5"), H5T_NATIVE_INT64, &seven);
+  ExpectPlotRefuses(Path("int_format.h5"));
+}
+
+TEST_F(HardeningCli, PlotRefusesAFixedLengthFormatStringWithNothingBehindIt) {
+  for (const char* text : {"storesep-sweep", "storesep-trajectory"}) {
+    const hid_t type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, std::string(text).size());
+    WriteFormatAttribute(Path("fixed_format.h5"), type, text);
+    H5Tclose(type);
+    ExpectPlotRefuses(Path("fixed_format.h5"));
+  }
+}
+
+// Still exit 139 (issue 18, open): a bit flipped in a file's metadata can
+// crash libhdf5 itself. Flips of bit 4 at every 5th byte of the first 6 KB of
+// a 4-case result file: 20 of 1200 crash, each in H5HG_read under H5Aread
+// (a variable-length string whose global-heap reference is damaged; the
+// global heap has no checksum in the HDF5 format), reached through the
+// record reader that `plot` tries first. Disabled until the readers verify
+// a file before handing it to HDF5; run it with
+// --gtest_also_run_disabled_tests (about 90 s).
+TEST_F(HardeningCli, DISABLED_PlotNeverCrashesOnABitFlippedSweepResult) {
+  const std::string study = Path("study.toml");
+  std::ofstream(study) << "[study]\nname = \"flip\"\ndecks = [\"" STORESEP_DATA_DIR
+                          "/decks/finned_store_2000lb.toml\"]\nseed = 3\nsamples = 4\n"
+                          "[[parameter]]\nkey = \"store.cmq_per_rad\"\n"
+                          "distribution = \"uniform\"\nlow = 0.5\nhigh = 1.5\nrelative = true\n"
+                          "[[parameter]]\nkey = \"flight.mach\"\ndistribution = \"uniform\"\n"
+                          "low = 0.6\nhigh = 0.95\n"
+                          "[safety]\nclearance_ft = 2.5\nclearance_time_s = 0.3\n";
+  const CliResult sweep = Storesep("sweep " + study + " -o " + Path("result.h5"));
+  ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+  std::ostringstream bytes;
+  bytes << std::ifstream(Path("result.h5"), std::ios::binary).rdbuf();
+  const std::string original = bytes.str();
+  ASSERT_GT(original.size(), 6000u);
+  int refused = 0, read = 0, crashed = 0;
+  for (std::size_t at = 0; at < 6000; at += 5) {
+    std::string damaged = original;
+    damaged[at] = static_cast<char>(damaged[at] ^ 0x10);
+    std::ofstream(Path("flipped.h5"), std::ios::binary) << damaged;
+    const std::string svg = Path("flipped.svg");
+    fs::remove(svg);
+    const CliResult r = Storesep("plot " + Path("flipped.h5") + " -o " + svg);
+    if (r.exit_code == 2) {
+      ++refused;
+      EXPECT_FALSE(fs::exists(svg)) << "byte " << at;
+    } else if (r.exit_code == 0) {
+      ++read;
+    } else {
+      ++crashed;
+      ADD_FAILURE() << "byte " << at << ": exit " << r.exit_code << "\n" << r.output;
+    }
+  }
+  std::printf("bit flips: %d refused, %d still read, %d crashed\n", refused, read, crashed);
+}
+
+}  // namespace
