@@ -424,8 +424,10 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
   // Inertial-axis velocities: [TOBODY]' (u, v, w).
   Pdot->segment<3>(state::kXI) = k.v_cg_I;
   // Direction-cosine derivative (App. I Section D, P10-P18): Tdot = -[w x] T,
-  // e.g. Pdot10 = T(2,1) r - T(3,1) q.
-  Eigen::Map<Mat3>(Pdot->data() + state::kTobody) = -Skew(w) * k.R_BI;
+  // e.g. Pdot10 = T(2,1) r - T(3,1) q. Column by column -w x T_j = T_j x w:
+  // the same two products a term as the matrix product, without its zeros.
+  Eigen::Map<Mat3> Tdot(Pdot->data() + state::kTobody);
+  for (int j = 0; j < 3; ++j) Tdot.col(j) = k.R_BI.col(j).cross(w);
   if (loads) *loads = L;
 }
 
