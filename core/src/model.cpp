@@ -174,7 +174,6 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
   if (q_p_ == 0.0) {
     // Unaccelerated flight: the flight axes are the inertial axes (no trigonometry).
     k.p_cg_NF = k.p_cg_I;
-    k.R_FI.setIdentity();
     k.R_BF = k.R_BI;
     k.p_cg_F = k.p_cg_I;
   } else {
@@ -184,17 +183,18 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
                           -Ut * OneMinusCosOverX(k.theta_p, c));
     k.p_cg_NF = k.p_cg_I - aircraft_I;
     // Flight axes pitched by theta_p from the inertial axes: [AA]' = TME(0, theta_p, 0, 2).
-    k.R_FI << c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c;
-    k.R_BF = k.R_BI * k.R_FI.transpose();
-    k.p_cg_F = k.R_FI * k.p_cg_NF;
+    Mat3 R_FI;
+    R_FI << c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c;
+    k.R_BF = k.R_BI * R_FI.transpose();
+    k.p_cg_F = R_FI * k.p_cg_NF;
   }
-  k.p_cg_P = R_PF_ * k.p_cg_F;
-  k.R_BP = k.R_BF * R_PF_.transpose();
+}
 
-  // Lanyard length Z_L,C (App. C): the aircraft point moves with the
-  // flight-axis origin (the report does not rotate it with theta_p either).
+double TrajectoryModel::LanyardLength(const Kinematics& k) const {
+  // The aircraft point moves with the flight-axis origin (the report does not
+  // rotate it with theta_p either).
   const Vec3 store_point_NF = k.p_cg_NF + k.R_BI.transpose() * lanyard_store_B_;
-  k.lanyard_ft = (store_point_NF - lanyard_aircraft_F_).norm();
+  return (store_point_NF - lanyard_aircraft_F_).norm();
 }
 
 AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
@@ -206,9 +206,9 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
   q.alpha_rad = k.alpha();
   q.beta_rad = k.beta();
   q.w_B_radps = k.w_IB_B;
-  q.p_cg_P_ft = k.p_cg_P;
+  q.p_cg_P_ft = p_cg_P(k);
   q.p_cg_F_ft = k.p_cg_F;
-  q.R_BP = k.R_BP;
+  q.R_BP = R_BP(k);
   q.R_BF = k.R_BF;
   q.R_BI = k.R_BI;
   q.v_cg_I_fps = k.v_cg_I;
@@ -217,20 +217,22 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
 }
 
 std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) const {
+  // The store's X axis in pylon axes, BPYLON's first row: R_BP(0, :)^T = R_PF R_BF(0, :)^T.
+  const Vec3 x_B_P = R_PF_ * k.R_BF.row(0).transpose();
   if (config_.ejector.direction == EjectorDirection::kCarriage) {
     // The contact point's travel along the rack's line: d_P . (p_cg_P +
     // R_BP^T (X_E, 0, 0) - p_E,0), with R_BP^T (X_E, 0, 0) = X_E R_BP(0, :)^T.
-    const Vec3 x_B_P = k.R_BP.row(0).transpose();
-    return {ejector_line_P_.dot(k.p_cg_P + x_e1_ft_ * x_B_P - piston1_P0_),
-            ejector_line_P_.dot(k.p_cg_P + x_e2_ft_ * x_B_P - piston2_P0_)};
+    const Vec3 p = p_cg_P(k);
+    return {ejector_line_P_.dot(p + x_e1_ft_ * x_B_P - piston1_P0_),
+            ejector_line_P_.dot(p + x_e2_ft_ * x_B_P - piston2_P0_)};
   }
   // App. G Section C: the piston displacement along the ejector line, with
   // Delta theta, Delta psi the store's Euler pitch and yaw relative to the
   // pylon axes and Z_I - R_p (1 - cos theta_p) = Z_C.
   // sin(Delta theta) = -BPYLON(1,3); sin(Delta psi) from atan2's arguments.
-  const double sin_dtheta = std::clamp(-k.R_BP(0, 2), -1.0, 1.0);
-  const double h = std::hypot(k.R_BP(0, 0), k.R_BP(0, 1));
-  const double sin_dpsi = h > 0.0 ? k.R_BP(0, 1) / h : 0.0;
+  const double sin_dtheta = std::clamp(-x_B_P.z(), -1.0, 1.0);
+  const double h = std::hypot(x_B_P.x(), x_B_P.y());
+  const double sin_dpsi = h > 0.0 ? x_B_P.y() / h : 0.0;
   const double c = cos_ejector_roll_, sn = sin_ejector_roll_;
   const double Z = k.p_cg_NF.z(), Y = k.p_cg_I.y();
   return {(Z - x_e1_ft_ * sin_dtheta) * c - (Y + x_e1_ft_ * sin_dpsi) * sn,
@@ -350,7 +352,7 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
     const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
     const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
     const Vec3 d_B = e.direction == EjectorDirection::kCarriage
-                         ? Vec3(k.R_BP * ejector_line_P_)
+                         ? Vec3(R_BP(k) * ejector_line_P_)
                          : Vec3(0.0, -sin_omega_m_, cos_omega_m_);
     ejector.F_B = FE * d_B;
     ejector.M_B = ME * Vec3(0.0, -d_B.z(), d_B.y());
@@ -378,7 +380,7 @@ void TrajectoryModel::Restrain(const Kinematics& k, MotionOption motion, Loads* 
   in.M_B = L->M_B;
   // Hook motion from the accelerating aircraft (App. I Section B2).
   in.a_aircraft_B = k.R_BF * Vec3(0.0, 0.0, a_zp_);
-  in.R_BP = k.R_BP;
+  in.R_BP = R_BP(k);
   if (motion == MotionOption::kEjectorPlane) {
     // [EJ] = TME(nu_o + theta_p, eta_o, omega_m + I_R, 1), inertial to ejector,
     // and [EBODY] = [TOBODY][EJ]' (App. I Section C5C).
@@ -464,8 +466,9 @@ MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
     // Delta theta_CK = asin(-BPYLON(1,3)): the pivot lets go after the pitch
     // travel Delta theta_R, or as soon as it would have to push the store away
     // from the pylon (R_P,Z >= 0; a hook only pulls), docs/equations.md.
-    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0))));
-    const double R_PZ = (k.R_BP.transpose() * L->R_B).z();
+    const Mat3 bpylon = R_BP(k);
+    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0))));
+    const double R_PZ = (bpylon.transpose() * L->R_B).z();
     if ((st.pitch_release_deg && travel >= *st.pitch_release_deg) || R_PZ >= 0.0) {
       L->R_B.setZero();  // termination equations C6
       L->R_M_B.setZero();
@@ -499,7 +502,7 @@ void TrajectoryModel::Commit(double t, const Kinematics& k, const Coefficients& 
     if (stroke1 >= e.forward.cutoff) flags->ejector1_cut = true;
     if (stroke2 >= e.aft.cutoff) flags->ejector2_cut = true;
   }
-  if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
+  if (lanyard && LanyardLength(k) >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
   if (motion == MotionOption::kFree) return;
 
   // Latch the restraint the state is in (the MOTION table's release criteria,
@@ -573,7 +576,7 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
       if (flags.lanyard_pull_s) {
         onset = *flags.lanyard_pull_s + th.delay_s;
       } else {
-        g[4] = k.lanyard_ft - th.lanyard_length_ft;
+        g[4] = LanyardLength(k) - th.lanyard_length_ft;
       }
       break;
   }
@@ -587,14 +590,15 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
   // Restraint release (App. I): the criteria Commit applies.
   const StagingConfig& st = config_.staging;
   if (IsPivot(flags.motion)) {
+    const Mat3 bpylon = R_BP(k);
     if (st.pitch_release_deg) {
-      g[8] = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)))) -
+      g[8] = std::abs(RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0)))) -
              *st.pitch_release_deg;
     }
     Loads L = ComputeLoads(t, k, Cx, flags);
     Vec3 a, wdot, a_hook;
     Restrain(k, flags.motion, &L, &a, &wdot, &a_hook);
-    g[9] = (k.R_BP.transpose() * L.R_B).z();
+    g[9] = (bpylon.transpose() * L.R_B).z();
   } else if (IsRail(flags.motion)) {
     const double travel = std::abs(HookDisplacement_P(k).x());
     if (flags.motion == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate) {
@@ -607,6 +611,7 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
 void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficients& Cx,
                                 const ModuleFlags& flags, TrajectoryPoint* point) const {
   const Kinematics k = Convert(t, P);
+  const Mat3 bpylon = R_BP(k);
   Loads L = ComputeLoads(t, k, Cx, flags);
   Vec3 a, wdot, a_hook;
   const MotionOption motion = MotionInForce(t, k, flags, &L, &a, &wdot, &a_hook);
@@ -641,8 +646,8 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kUR] = k.U_R;
   put3(C::kXI, k.p_cg_I);
   put3(C::kXNF, k.p_cg_NF);
-  put3(C::kXP, k.p_cg_P);
-  put_euler(C::kPsiP, k.R_BP);
+  put3(C::kXP, p_cg_P(k));
+  put_euler(C::kPsiP, bpylon);
   put3(C::kXA, R_AF_ * k.p_cg_F);
   put_euler(C::kPsiA, k.R_BF * R_AF_.transpose());
   // Earth axes: release point fixed to the earth; the inertial origin has moved
@@ -699,17 +704,17 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kStroke1] = L.stroke1;
   pt[C::kStroke2] = L.stroke2;
   pt[C::kFT] = L.F_TX_lb;
-  pt[C::kLanyard] = k.lanyard_ft;
+  pt[C::kLanyard] = LanyardLength(k);
 
   // Staged release: restraint state and reactions (App. I B7, C4-C5).
   pt[C::kMotion] = static_cast<double>(motion);
   put3(C::kRX, L.R_B);
   put3(C::kRl, L.R_M_B);
-  put3(C::kRPX, k.R_BP.transpose() * L.R_B);
-  put3(C::kRPl, k.R_BP.transpose() * L.R_M_B);
+  put3(C::kRPX, bpylon.transpose() * L.R_B);
+  put3(C::kRPl, bpylon.transpose() * L.R_M_B);
   put3(C::kHookXP, HookDisplacement_P(k));
   put3(C::kUHook, P.segment<3>(state::kUHook));
-  pt[C::kPitchTravel] = RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)));
+  pt[C::kPitchTravel] = RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0)));
   pt[C::kThetaAircraft] = RadToDeg(k.theta_p);
 }
 

@@ -184,7 +184,7 @@ bool Simulation::Step() {
   const IntegrationConfig& ic = model_.config().integration;
   if (ic.step != StepOption::kNone && !step_done_ && integrator_->at_data_point()) {
     const bool both = ic.step == StepOption::kDoubleBoth;
-    if (CurrentKinematics().lanyard_ft >= ic.zstep_ft && integrator_->CanDouble(both)) {
+    if (model_.LanyardLength(CurrentKinematics()) >= ic.zstep_ft && integrator_->CanDouble(both)) {
       integrator_->Double(both);
       step_done_ = true;
       summary_.step_doubled_at_s = t();
@@ -230,7 +230,7 @@ bool Simulation::CheckTermination(Termination* out) const {
     }
   }
   if (tc.max_attitude_deg) {
-    const EulerAngles a = EulerFromMatrix(CurrentKinematics().R_BP);
+    const EulerAngles a = EulerFromMatrix(model_.R_BP(CurrentKinematics()));
     const double pitch = RadToDeg(a.theta), yaw = RadToDeg(a.psi);
     if (std::abs(pitch) >= *tc.max_attitude_deg || std::abs(yaw) >= *tc.max_attitude_deg) {
       const bool is_pitch = std::abs(pitch) >= std::abs(yaw);

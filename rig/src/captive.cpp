@@ -107,7 +107,7 @@ bool EndReached(const core::Simulation& sim, const core::RunConfig& c, core::Ter
     }
   }
   if (tc.max_attitude_deg) {
-    const core::EulerAngles a = core::EulerFromMatrix(sim.model().Convert(t, sim.P()).R_BP);
+    const core::EulerAngles a = core::EulerFromMatrix(sim.model().R_BP(sim.model().Convert(t, sim.P())));
     const double pitch = core::RadToDeg(a.theta), yaw = core::RadToDeg(a.psi);
     if (std::abs(pitch) >= *tc.max_attitude_deg || std::abs(yaw) >= *tc.max_attitude_deg) {
       const bool is_pitch = std::abs(pitch) >= std::abs(yaw);

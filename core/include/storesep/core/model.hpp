@@ -61,13 +61,13 @@ struct Kinematics {
   /// beta_s = asin(V_Y / U_R), rad.
   double beta() const { return std::asin(v_air_B.y() / U_R); }
   double theta_p = 0.0;  ///< theta_p = q_p t, aircraft pitch since release, rad
-  Mat3 R_FI;        ///< inertial to flight axes ([AA]' of App. A/J)
   Mat3 R_BF;        ///< flight to body ([EE] of App. I)
-  Mat3 R_BP;        ///< BPYLON: pylon to body
   Vec3 p_cg_NF;     ///< (X_C, Y_C, Z_C): cg from the flight-axis origin, nonrotating flight axes, ft
   Vec3 p_cg_F;      ///< (X, Y, Z): the same in flight axes, ft
-  Vec3 p_cg_P;      ///< the same in pylon axes, ft
-  double lanyard_ft = 0.0;  ///< Z_L,C
+  // BPYLON, the pylon-axis position and the lanyard length are formed where
+  // asked (TrajectoryModel::R_BP, p_cg_P, LanyardLength), not by every
+  // conversion: a free-flight derivative needs at most BPYLON's first row,
+  // for the ejector strokes.
 };
 
 /// Modules D-I results at one evaluation.
@@ -107,6 +107,13 @@ class TrajectoryModel {
   Kinematics Convert(double t, const StateVector& P) const;
   /// The same into *k (a caller that keeps the results saves their copy).
   void Convert(double t, const StateVector& P, Kinematics* k) const;
+
+  /// BPYLON, pylon to body (App. I): R_BP = R_BF R_PF^T.
+  Mat3 R_BP(const Kinematics& k) const { return k.R_BF * R_PF_.transpose(); }
+  /// (X_P, Y_P, Z_P): the cg from its carriage position in pylon axes, ft.
+  Vec3 p_cg_P(const Kinematics& k) const { return R_PF_ * k.p_cg_F; }
+  /// Z_L,C (App. C): lanyard attachment distance, ft.
+  double LanyardLength(const Kinematics& k) const;
 
   /// What the aero source is asked at this state.
   AeroQuery Query(double t, const Kinematics& k) const;
