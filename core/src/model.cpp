@@ -58,6 +58,9 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config, ModuleOverrides overri
       -s.ixy_slugft2, s.iyy_slugft2, -s.iyz_slugft2,          //
       -s.ixz_slugft2, -s.iyz_slugft2, s.izz_slugft2;
   inertia_inv_ = inertia_.inverse();
+  // Moment-reference offsets in reference lengths (App. E, ComputeLoads).
+  moment_shift_m_ = s.dx_m_cg_ft / s.l1_ft;
+  moment_shift_n_ = s.dx_n_cg_ft / s.l2_ft;
 
   // Carriage attitude. The report builds TOBODY_o from the rig's pitch-yaw-roll
   // and the sting prebend (App. A-3); without a rig the store's attitude to the
@@ -287,9 +290,9 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
   L.total.CY = Cx.CY + offsets.CY;
   L.total.CA = Cx.CA + offsets.CA;
   L.total.Cl = Cx.Cl + offsets.Cl + s.clp_per_rad * p * s.l3_ft * damping;
-  L.total.Cm = Cx.Cm - (s.dx_m_cg_ft / s.l1_ft) * Cx.CN + offsets.Cm +
+  L.total.Cm = Cx.Cm - moment_shift_m_ * Cx.CN + offsets.Cm +
                s.cmq_per_rad * q * s.l1_ft * damping;
-  L.total.Cn = Cx.Cn - (s.dx_n_cg_ft / s.l2_ft) * Cx.CY + offsets.Cn +
+  L.total.Cn = Cx.Cn - moment_shift_n_ * Cx.CY + offsets.Cn +
                s.cnr_per_rad * r * s.l2_ft * damping;
 
   // Thrust (App. F): longitudinal force only, moments from jet damping.

@@ -200,6 +200,8 @@ class TrajectoryModel {
   double mass_ = 0.0;   ///< m = Wt / 32.174, slug
   Mat3 inertia_;        ///< [I] about the cg (App. A), slug-ft^2
   Mat3 inertia_inv_;    ///< [I]^-1
+  double moment_shift_m_ = 0.0;  ///< Delta X_m,cg / l_1
+  double moment_shift_n_ = 0.0;  ///< Delta X_n,cg / l_2
   Vec3 W_I_;            ///< (W'_X, W'_Y, W'_Z), weight in inertial axes, lb
   double a_zp_ = 0.0;   ///< a_Z,p = (1 - N_Z) 32.174, aircraft acceleration along Z_F, ft/s^2
   double q_p_ = 0.0;    ///< q_p = -a_Z,p / U_A, rad/s
