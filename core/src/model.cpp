@@ -445,8 +445,9 @@ MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
   // side (a release at a Runge-Kutta stage would make it first order).
   const StagingConfig& st = config_.staging;
   MotionOption m = flags.motion;
+  if (m == MotionOption::kFree) return m;  // released for good: no restraint to test
   if (flags.hold_switches) {
-    if (m != MotionOption::kFree) Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
+    Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
     return m;
   }
   if (IsRail(m)) {
