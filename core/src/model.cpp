@@ -234,7 +234,8 @@ std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) c
   // pylon axes and Z_I - R_p (1 - cos theta_p) = Z_C.
   // sin(Delta theta) = -BPYLON(1,3); sin(Delta psi) from atan2's arguments.
   const double sin_dtheta = std::clamp(-x_B_P.z(), -1.0, 1.0);
-  const double h = std::hypot(x_B_P.x(), x_B_P.y());
+  // A unit vector's components: no overflow for hypot to guard against.
+  const double h = std::sqrt(x_B_P.x() * x_B_P.x() + x_B_P.y() * x_B_P.y());
   const double sin_dpsi = h > 0.0 ? x_B_P.y() / h : 0.0;
   const double c = cos_ejector_roll_, sn = sin_ejector_roll_;
   const double Z = k.p_cg_NF.z(), Y = k.p_cg_I.y();
