@@ -298,6 +298,7 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
 
   // Thrust (App. F): longitudinal force only, moments from jet damping.
   ThrustOutput thrust;
+  bool thrusting = true;  // whether thrust adds to the forces and moments
   if (overrides_.thrust) {
     thrust = overrides_.thrust->Thrust(context);
     L.F_TX_lb = thrust.F_B.x();
@@ -321,20 +322,23 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
         }
         break;
     }
-    if (t_t) {
+    thrusting = t_t.has_value();
+    if (thrusting) {
       const bool second = th.breakpoint_s && *t_t_switch >= *th.breakpoint_s;
       L.F_TX_lb = EvaluatePoly5(second ? th.poly2_lb : th.poly1_lb, *t_t);
+      thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
+      thrust.M_B = Vec3(th.jet_damping_roll_fts * p, th.jet_damping_pitch_fts * q,
+                        th.jet_damping_yaw_fts * r) * L.F_TX_lb;
     }
-    thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
-    thrust.M_B = Vec3(th.jet_damping_roll_fts * p, th.jet_damping_pitch_fts * q,
-                      th.jet_damping_yaw_fts * r) * L.F_TX_lb;
   }
 
   // Ejectors (App. G).
   EjectorOutput ejector;
+  bool ejecting = false;  // whether the ejectors add to the forces and moments
   const EjectorConfig& e = config_.ejector;
   if (overrides_.ejector) {
     ejector = overrides_.ejector->Eject(context);
+    ejecting = true;
   } else if (e.mode != EjectMode::kNone) {
     std::tie(L.stroke1, L.stroke2) = EjectorStrokes(k);
     // The report's equations write the stroke polynomials "(Eject <= 2)" and the
@@ -353,22 +357,33 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
     // Component resolution (App. G Section D): the line of action d_B, fixed in
     // body axes or in pylon axes; the moment of F_i d_B at (X_Ei, 0, 0) about
     // the cg is X_Ei F_i (0, -d_B,z, d_B,y).
-    const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
-    const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
-    const Vec3 d_B = e.direction == EjectorDirection::kCarriage
-                         ? Vec3(R_BP(k) * ejector_line_P_)
-                         : Vec3(0.0, -sin_omega_m_, cos_omega_m_);
-    ejector.F_B = FE * d_B;
-    ejector.M_B = ME * Vec3(0.0, -d_B.z(), d_B.y());
+    ejecting = ejector.F_E1_lb != 0.0 || ejector.F_E2_lb != 0.0;
+    if (ejecting) {
+      const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
+      const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
+      const Vec3 d_B = e.direction == EjectorDirection::kCarriage
+                           ? Vec3(R_BP(k) * ejector_line_P_)
+                           : Vec3(0.0, -sin_omega_m_, cos_omega_m_);
+      ejector.F_B = FE * d_B;
+      ejector.M_B = ME * Vec3(0.0, -d_B.z(), d_B.y());
+    }
   }
   L.F_E1_lb = ejector.F_E1_lb;
   L.F_E2_lb = ejector.F_E2_lb;
 
-  // Full-scale forces and moments about the cg (App. H).
+  // Full-scale forces and moments about the cg (App. H). Thrust and ejectors
+  // add theirs only while they push: adding their zeros would change nothing.
   const double qA = k.q_A * s.ref_area_ft2;
-  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN) + thrust.F_B + ejector.F_B;
-  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn) +
-          thrust.M_B + ejector.M_B;
+  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN);
+  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn);
+  if (thrusting) {
+    L.F_B += thrust.F_B;
+    L.M_B += thrust.M_B;
+  }
+  if (ejecting) {
+    L.F_B += ejector.F_B;
+    L.M_B += ejector.M_B;
+  }
   return L;
 }
 
