@@ -58,6 +58,9 @@ TrajectoryModel::TrajectoryModel(const RunConfig& config, ModuleOverrides overri
       -s.ixy_slugft2, s.iyy_slugft2, -s.iyz_slugft2,          //
       -s.ixz_slugft2, -s.iyz_slugft2, s.izz_slugft2;
   inertia_inv_ = inertia_.inverse();
+  // Moment-reference offsets in reference lengths (App. E, ComputeLoads).
+  moment_shift_m_ = s.dx_m_cg_ft / s.l1_ft;
+  moment_shift_n_ = s.dx_n_cg_ft / s.l2_ft;
 
   // Carriage attitude. The report builds TOBODY_o from the rig's pitch-yaw-roll
   // and the sting prebend (App. A-3); without a rig the store's attitude to the
@@ -174,7 +177,6 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
   if (q_p_ == 0.0) {
     // Unaccelerated flight: the flight axes are the inertial axes (no trigonometry).
     k.p_cg_NF = k.p_cg_I;
-    k.R_FI.setIdentity();
     k.R_BF = k.R_BI;
     k.p_cg_F = k.p_cg_I;
   } else {
@@ -184,17 +186,18 @@ void TrajectoryModel::Convert(double t, const StateVector& P, Kinematics* out) c
                           -Ut * OneMinusCosOverX(k.theta_p, c));
     k.p_cg_NF = k.p_cg_I - aircraft_I;
     // Flight axes pitched by theta_p from the inertial axes: [AA]' = TME(0, theta_p, 0, 2).
-    k.R_FI << c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c;
-    k.R_BF = k.R_BI * k.R_FI.transpose();
-    k.p_cg_F = k.R_FI * k.p_cg_NF;
+    Mat3 R_FI;
+    R_FI << c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c;
+    k.R_BF = k.R_BI * R_FI.transpose();
+    k.p_cg_F = R_FI * k.p_cg_NF;
   }
-  k.p_cg_P = R_PF_ * k.p_cg_F;
-  k.R_BP = k.R_BF * R_PF_.transpose();
+}
 
-  // Lanyard length Z_L,C (App. C): the aircraft point moves with the
-  // flight-axis origin (the report does not rotate it with theta_p either).
+double TrajectoryModel::LanyardLength(const Kinematics& k) const {
+  // The aircraft point moves with the flight-axis origin (the report does not
+  // rotate it with theta_p either).
   const Vec3 store_point_NF = k.p_cg_NF + k.R_BI.transpose() * lanyard_store_B_;
-  k.lanyard_ft = (store_point_NF - lanyard_aircraft_F_).norm();
+  return (store_point_NF - lanyard_aircraft_F_).norm();
 }
 
 AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
@@ -206,9 +209,9 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
   q.alpha_rad = k.alpha();
   q.beta_rad = k.beta();
   q.w_B_radps = k.w_IB_B;
-  q.p_cg_P_ft = k.p_cg_P;
+  q.p_cg_P_ft = p_cg_P(k);
   q.p_cg_F_ft = k.p_cg_F;
-  q.R_BP = k.R_BP;
+  q.R_BP = R_BP(k);
   q.R_BF = k.R_BF;
   q.R_BI = k.R_BI;
   q.v_cg_I_fps = k.v_cg_I;
@@ -217,20 +220,23 @@ AeroQuery TrajectoryModel::Query(double t, const Kinematics& k) const {
 }
 
 std::pair<double, double> TrajectoryModel::EjectorStrokes(const Kinematics& k) const {
+  // The store's X axis in pylon axes, BPYLON's first row: R_BP(0, :)^T = R_PF R_BF(0, :)^T.
+  const Vec3 x_B_P = R_PF_ * k.R_BF.row(0).transpose();
   if (config_.ejector.direction == EjectorDirection::kCarriage) {
     // The contact point's travel along the rack's line: d_P . (p_cg_P +
     // R_BP^T (X_E, 0, 0) - p_E,0), with R_BP^T (X_E, 0, 0) = X_E R_BP(0, :)^T.
-    const Vec3 x_B_P = k.R_BP.row(0).transpose();
-    return {ejector_line_P_.dot(k.p_cg_P + x_e1_ft_ * x_B_P - piston1_P0_),
-            ejector_line_P_.dot(k.p_cg_P + x_e2_ft_ * x_B_P - piston2_P0_)};
+    const Vec3 p = p_cg_P(k);
+    return {ejector_line_P_.dot(p + x_e1_ft_ * x_B_P - piston1_P0_),
+            ejector_line_P_.dot(p + x_e2_ft_ * x_B_P - piston2_P0_)};
   }
   // App. G Section C: the piston displacement along the ejector line, with
   // Delta theta, Delta psi the store's Euler pitch and yaw relative to the
   // pylon axes and Z_I - R_p (1 - cos theta_p) = Z_C.
   // sin(Delta theta) = -BPYLON(1,3); sin(Delta psi) from atan2's arguments.
-  const double sin_dtheta = std::clamp(-k.R_BP(0, 2), -1.0, 1.0);
-  const double h = std::hypot(k.R_BP(0, 0), k.R_BP(0, 1));
-  const double sin_dpsi = h > 0.0 ? k.R_BP(0, 1) / h : 0.0;
+  const double sin_dtheta = std::clamp(-x_B_P.z(), -1.0, 1.0);
+  // A unit vector's components: no overflow for hypot to guard against.
+  const double h = std::sqrt(x_B_P.x() * x_B_P.x() + x_B_P.y() * x_B_P.y());
+  const double sin_dpsi = h > 0.0 ? x_B_P.y() / h : 0.0;
   const double c = cos_ejector_roll_, sn = sin_ejector_roll_;
   const double Z = k.p_cg_NF.z(), Y = k.p_cg_I.y();
   return {(Z - x_e1_ft_ * sin_dtheta) * c - (Y + x_e1_ft_ * sin_dpsi) * sn,
@@ -285,13 +291,14 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
   L.total.CY = Cx.CY + offsets.CY;
   L.total.CA = Cx.CA + offsets.CA;
   L.total.Cl = Cx.Cl + offsets.Cl + s.clp_per_rad * p * s.l3_ft * damping;
-  L.total.Cm = Cx.Cm - (s.dx_m_cg_ft / s.l1_ft) * Cx.CN + offsets.Cm +
+  L.total.Cm = Cx.Cm - moment_shift_m_ * Cx.CN + offsets.Cm +
                s.cmq_per_rad * q * s.l1_ft * damping;
-  L.total.Cn = Cx.Cn - (s.dx_n_cg_ft / s.l2_ft) * Cx.CY + offsets.Cn +
+  L.total.Cn = Cx.Cn - moment_shift_n_ * Cx.CY + offsets.Cn +
                s.cnr_per_rad * r * s.l2_ft * damping;
 
   // Thrust (App. F): longitudinal force only, moments from jet damping.
   ThrustOutput thrust;
+  bool thrusting = true;  // whether thrust adds to the forces and moments
   if (overrides_.thrust) {
     thrust = overrides_.thrust->Thrust(context);
     L.F_TX_lb = thrust.F_B.x();
@@ -315,20 +322,23 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
         }
         break;
     }
-    if (t_t) {
+    thrusting = t_t.has_value();
+    if (thrusting) {
       const bool second = th.breakpoint_s && *t_t_switch >= *th.breakpoint_s;
       L.F_TX_lb = EvaluatePoly5(second ? th.poly2_lb : th.poly1_lb, *t_t);
+      thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
+      thrust.M_B = Vec3(th.jet_damping_roll_fts * p, th.jet_damping_pitch_fts * q,
+                        th.jet_damping_yaw_fts * r) * L.F_TX_lb;
     }
-    thrust.F_B = Vec3(L.F_TX_lb, 0.0, 0.0);
-    thrust.M_B = Vec3(th.jet_damping_roll_fts * p, th.jet_damping_pitch_fts * q,
-                      th.jet_damping_yaw_fts * r) * L.F_TX_lb;
   }
 
   // Ejectors (App. G).
   EjectorOutput ejector;
+  bool ejecting = false;  // whether the ejectors add to the forces and moments
   const EjectorConfig& e = config_.ejector;
   if (overrides_.ejector) {
     ejector = overrides_.ejector->Eject(context);
+    ejecting = true;
   } else if (e.mode != EjectMode::kNone) {
     std::tie(L.stroke1, L.stroke2) = EjectorStrokes(k);
     // The report's equations write the stroke polynomials "(Eject <= 2)" and the
@@ -347,22 +357,33 @@ Loads TrajectoryModel::ComputeLoads(double t, const Kinematics& k, const Coeffic
     // Component resolution (App. G Section D): the line of action d_B, fixed in
     // body axes or in pylon axes; the moment of F_i d_B at (X_Ei, 0, 0) about
     // the cg is X_Ei F_i (0, -d_B,z, d_B,y).
-    const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
-    const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
-    const Vec3 d_B = e.direction == EjectorDirection::kCarriage
-                         ? Vec3(k.R_BP * ejector_line_P_)
-                         : Vec3(0.0, -sin_omega_m_, cos_omega_m_);
-    ejector.F_B = FE * d_B;
-    ejector.M_B = ME * Vec3(0.0, -d_B.z(), d_B.y());
+    ejecting = ejector.F_E1_lb != 0.0 || ejector.F_E2_lb != 0.0;
+    if (ejecting) {
+      const double FE = ejector.F_E1_lb + ejector.F_E2_lb;
+      const double ME = ejector.F_E1_lb * x_e1_ft_ + ejector.F_E2_lb * x_e2_ft_;
+      const Vec3 d_B = e.direction == EjectorDirection::kCarriage
+                           ? Vec3(R_BP(k) * ejector_line_P_)
+                           : Vec3(0.0, -sin_omega_m_, cos_omega_m_);
+      ejector.F_B = FE * d_B;
+      ejector.M_B = ME * Vec3(0.0, -d_B.z(), d_B.y());
+    }
   }
   L.F_E1_lb = ejector.F_E1_lb;
   L.F_E2_lb = ejector.F_E2_lb;
 
-  // Full-scale forces and moments about the cg (App. H).
+  // Full-scale forces and moments about the cg (App. H). Thrust and ejectors
+  // add theirs only while they push: adding their zeros would change nothing.
   const double qA = k.q_A * s.ref_area_ft2;
-  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN) + thrust.F_B + ejector.F_B;
-  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn) +
-          thrust.M_B + ejector.M_B;
+  L.F_B = k.W_B + qA * Vec3(-L.total.CA, L.total.CY, -L.total.CN);
+  L.M_B = qA * Vec3(s.l3_ft * L.total.Cl, s.l1_ft * L.total.Cm, s.l2_ft * L.total.Cn);
+  if (thrusting) {
+    L.F_B += thrust.F_B;
+    L.M_B += thrust.M_B;
+  }
+  if (ejecting) {
+    L.F_B += ejector.F_B;
+    L.M_B += ejector.M_B;
+  }
   return L;
 }
 
@@ -378,7 +399,7 @@ void TrajectoryModel::Restrain(const Kinematics& k, MotionOption motion, Loads* 
   in.M_B = L->M_B;
   // Hook motion from the accelerating aircraft (App. I Section B2).
   in.a_aircraft_B = k.R_BF * Vec3(0.0, 0.0, a_zp_);
-  in.R_BP = k.R_BP;
+  in.R_BP = R_BP(k);
   if (motion == MotionOption::kEjectorPlane) {
     // [EJ] = TME(nu_o + theta_p, eta_o, omega_m + I_R, 1), inertial to ejector,
     // and [EBODY] = [TOBODY][EJ]' (App. I Section C5C).
@@ -424,8 +445,10 @@ void TrajectoryModel::Derivative(double t, const Kinematics& k, const Coefficien
   // Inertial-axis velocities: [TOBODY]' (u, v, w).
   Pdot->segment<3>(state::kXI) = k.v_cg_I;
   // Direction-cosine derivative (App. I Section D, P10-P18): Tdot = -[w x] T,
-  // e.g. Pdot10 = T(2,1) r - T(3,1) q.
-  Eigen::Map<Mat3>(Pdot->data() + state::kTobody) = -Skew(w) * k.R_BI;
+  // e.g. Pdot10 = T(2,1) r - T(3,1) q. Column by column -w x T_j = T_j x w:
+  // the same two products a term as the matrix product, without its zeros.
+  Eigen::Map<Mat3> Tdot(Pdot->data() + state::kTobody);
+  for (int j = 0; j < 3; ++j) Tdot.col(j) = k.R_BI.col(j).cross(w);
   if (loads) *loads = L;
 }
 
@@ -438,8 +461,9 @@ MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
   // side (a release at a Runge-Kutta stage would make it first order).
   const StagingConfig& st = config_.staging;
   MotionOption m = flags.motion;
+  if (m == MotionOption::kFree) return m;  // released for good: no restraint to test
   if (flags.hold_switches) {
-    if (m != MotionOption::kFree) Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
+    Restrain(k, m, L, a_cg_B, wdot_B, a_hook_B);
     return m;
   }
   if (IsRail(m)) {
@@ -462,8 +486,9 @@ MotionOption TrajectoryModel::MotionInForce(double t, const Kinematics& k,
     // Delta theta_CK = asin(-BPYLON(1,3)): the pivot lets go after the pitch
     // travel Delta theta_R, or as soon as it would have to push the store away
     // from the pylon (R_P,Z >= 0; a hook only pulls), docs/equations.md.
-    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0))));
-    const double R_PZ = (k.R_BP.transpose() * L->R_B).z();
+    const Mat3 bpylon = R_BP(k);
+    const double travel = std::abs(RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0))));
+    const double R_PZ = (bpylon.transpose() * L->R_B).z();
     if ((st.pitch_release_deg && travel >= *st.pitch_release_deg) || R_PZ >= 0.0) {
       L->R_B.setZero();  // termination equations C6
       L->R_M_B.setZero();
@@ -497,7 +522,7 @@ void TrajectoryModel::Commit(double t, const Kinematics& k, const Coefficients& 
     if (stroke1 >= e.forward.cutoff) flags->ejector1_cut = true;
     if (stroke2 >= e.aft.cutoff) flags->ejector2_cut = true;
   }
-  if (lanyard && k.lanyard_ft >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
+  if (lanyard && LanyardLength(k) >= config_.thrust.lanyard_length_ft) flags->lanyard_pull_s = t;
   if (motion == MotionOption::kFree) return;
 
   // Latch the restraint the state is in (the MOTION table's release criteria,
@@ -571,7 +596,7 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
       if (flags.lanyard_pull_s) {
         onset = *flags.lanyard_pull_s + th.delay_s;
       } else {
-        g[4] = k.lanyard_ft - th.lanyard_length_ft;
+        g[4] = LanyardLength(k) - th.lanyard_length_ft;
       }
       break;
   }
@@ -585,14 +610,15 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
   // Restraint release (App. I): the criteria Commit applies.
   const StagingConfig& st = config_.staging;
   if (IsPivot(flags.motion)) {
+    const Mat3 bpylon = R_BP(k);
     if (st.pitch_release_deg) {
-      g[8] = std::abs(RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)))) -
+      g[8] = std::abs(RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0)))) -
              *st.pitch_release_deg;
     }
     Loads L = ComputeLoads(t, k, Cx, flags);
     Vec3 a, wdot, a_hook;
     Restrain(k, flags.motion, &L, &a, &wdot, &a_hook);
-    g[9] = (k.R_BP.transpose() * L.R_B).z();
+    g[9] = (bpylon.transpose() * L.R_B).z();
   } else if (IsRail(flags.motion)) {
     const double travel = std::abs(HookDisplacement_P(k).x());
     if (flags.motion == MotionOption::kRailTranslate && st.motion != MotionOption::kRailTranslate) {
@@ -605,6 +631,7 @@ void TrajectoryModel::Events(double t, const Kinematics& k, const Coefficients& 
 void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficients& Cx,
                                 const ModuleFlags& flags, TrajectoryPoint* point) const {
   const Kinematics k = Convert(t, P);
+  const Mat3 bpylon = R_BP(k);
   Loads L = ComputeLoads(t, k, Cx, flags);
   Vec3 a, wdot, a_hook;
   const MotionOption motion = MotionInForce(t, k, flags, &L, &a, &wdot, &a_hook);
@@ -639,8 +666,8 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kUR] = k.U_R;
   put3(C::kXI, k.p_cg_I);
   put3(C::kXNF, k.p_cg_NF);
-  put3(C::kXP, k.p_cg_P);
-  put_euler(C::kPsiP, k.R_BP);
+  put3(C::kXP, p_cg_P(k));
+  put_euler(C::kPsiP, bpylon);
   put3(C::kXA, R_AF_ * k.p_cg_F);
   put_euler(C::kPsiA, k.R_BF * R_AF_.transpose());
   // Earth axes: release point fixed to the earth; the inertial origin has moved
@@ -697,17 +724,17 @@ void TrajectoryModel::FillPoint(double t, const StateVector& P, const Coefficien
   pt[C::kStroke1] = L.stroke1;
   pt[C::kStroke2] = L.stroke2;
   pt[C::kFT] = L.F_TX_lb;
-  pt[C::kLanyard] = k.lanyard_ft;
+  pt[C::kLanyard] = LanyardLength(k);
 
   // Staged release: restraint state and reactions (App. I B7, C4-C5).
   pt[C::kMotion] = static_cast<double>(motion);
   put3(C::kRX, L.R_B);
   put3(C::kRl, L.R_M_B);
-  put3(C::kRPX, k.R_BP.transpose() * L.R_B);
-  put3(C::kRPl, k.R_BP.transpose() * L.R_M_B);
+  put3(C::kRPX, bpylon.transpose() * L.R_B);
+  put3(C::kRPl, bpylon.transpose() * L.R_M_B);
   put3(C::kHookXP, HookDisplacement_P(k));
   put3(C::kUHook, P.segment<3>(state::kUHook));
-  pt[C::kPitchTravel] = RadToDeg(std::asin(std::clamp(-k.R_BP(0, 2), -1.0, 1.0)));
+  pt[C::kPitchTravel] = RadToDeg(std::asin(std::clamp(-bpylon(0, 2), -1.0, 1.0)));
   pt[C::kThetaAircraft] = RadToDeg(k.theta_p);
 }
 
