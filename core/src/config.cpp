@@ -1,5 +1,7 @@
 #include "storesep/core/config.hpp"
 
+#include "storesep/core/step_choice.hpp"
+
 #include <fmt/core.h>
 
 #include <Eigen/Dense>
@@ -9,6 +11,7 @@
 #include <vector>
 
 #include "storesep/core/atmosphere.hpp"
+#include "storesep/core/step_choice.hpp"
 
 namespace storesep::core {
 namespace {
@@ -216,11 +219,38 @@ void CheckIntegration(const IntegrationConfig& i, Checker& c) {
   }
 }
 
+/// Bounded work (issue 18): a run's steps within termination.max_steps, known
+/// before it starts. With a tolerance the step is chosen by pilot runs down
+/// to the finest pilot step (core/step_choice.hpp), which bounds them.
+void CheckBoundedWork(const RunConfig& config, Checker& c) {
+  const TerminationConfig& term = config.termination;
+  const IntegrationConfig& i = config.integration;
+  if (term.max_steps < 1) {
+    c.Add("termination.max_steps", fmt::format("must be >= 1 (got {})", term.max_steps));
+    return;
+  }
+  const bool chosen = i.tolerance_ft || i.tolerance_deg;
+  const double dt = chosen ? kCoarsestPilotStep_s / (1 << (kPilotLevels - 1)) : i.dt_s;
+  const double span = term.t_final_s - config.initial.t_s;
+  if (!std::isfinite(span) || !(span > 0.0) || !(dt > 0.0)) return;  // reported by their own checks
+  const double steps = span / dt;
+  if (steps > term.max_steps) {
+    c.Add("termination.t_final_s",
+          fmt::format("{:.6g} s from initial.t_s = {:.6g} s at {} = {:.6g} s is {:.6g} steps, "
+                      "more than termination.max_steps = {} (raise it to run this)",
+                      term.t_final_s, config.initial.t_s,
+                      chosen ? "the finest pilot step" : "integration.dt_s", dt, steps,
+                      term.max_steps));
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   std::vector<std::string> problems;
   Checker c(&problems);
+  if (config.title.find('\0') != std::string::npos)
+    c.Add("title", "must not hold a NUL character (records store it as an HDF5 string)");
   CheckStore(config.store, c);
   CheckFlight(config.flight, c);
 
@@ -268,6 +298,7 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
     c.Add("termination.t_final_s",
           fmt::format("must be > initial.t_s = {} s (got {})", initial.t_s, term.t_final_s));
   }
+  CheckBoundedWork(config, c);
   if (term.max_miss_distance_ft) {
     c.Positive("termination.max_miss_distance_ft", *term.max_miss_distance_ft);
   }

@@ -16,11 +16,8 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 /// The predicted error at the chosen dt is the tolerance over this.
 constexpr double kSafety = 2.0;
-/// Pilot levels at most: the finest is the coarsest / 2^(kLevels - 1).
-constexpr int kLevels = 10;
-/// Coarsest pilot step of a model-driven run, s: fine enough that the
-/// sample decks' events (ejector strokes of about 50 ms) are resolved.
-constexpr double kCoarsest_s = 0.016;
+constexpr int kLevels = kPilotLevels;
+constexpr double kCoarsest_s = kCoarsestPilotStep_s;
 
 using Errors = series::PositionAttitude;
 

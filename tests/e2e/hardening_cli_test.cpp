@@ -106,4 +106,38 @@ TEST_F(HardeningCli, DISABLED_PlotNeverCrashesOnABitFlippedSweepResult) {
   std::printf("bit flips: %d refused, %d still read, %d crashed\n", refused, read, crashed);
 }
 
+// Were unbounded: runs until killed (t_final 1e308, 1e6; dt 1e-9), or
+// accepted and then failing (dt 5e-324: `run` exit 1, `crosscheck` never
+// ending). Now refused before anything runs, the limit named.
+TEST_F(HardeningCli, ARunBeyondItsStepLimitIsRefusedBeforeItStarts) {
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  for (const char* extra : {"[termination]\nt_final_s = 1e308\n", "[termination]\nt_final_s = 1e6\n",
+                            "[integration]\ndt_s = 1e-9\n", "[integration]\ndt_s = 5e-324\n"}) {
+    std::ofstream(Path("extra.toml")) << extra;
+    for (const char* command : {"run", "crosscheck"}) {
+      const std::string out = Path("out.h5");
+      const CliResult r = Storesep(std::string(command) + " " + deck + " " + Path("extra.toml") +
+                                   (std::string(command) == "run" ? " -o " + out : ""));
+      EXPECT_EQ(r.exit_code, 2) << command << " with " << extra << r.output;
+      EXPECT_THAT(r.output, HasSubstr("termination.max_steps = 2000000")) << extra;
+      EXPECT_FALSE(fs::exists(out));
+    }
+  }
+  // The limit is a key: raised, the same deck is valid.
+  std::ofstream(Path("extra.toml")) << "[termination]\nt_final_s = 3000\nmax_steps = 4000000\n";
+  const CliResult r = Storesep("deck " + deck + " " + Path("extra.toml"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+// Was exit 1 with a partial record: a title holding a NUL character.
+TEST_F(HardeningCli, ATitleWithANulCharacterIsRefusedWithNothingWritten) {
+  std::ofstream(Path("title.toml")) << "title = \"a\\u0000b\"\n";
+  const std::string out = Path("out.h5");
+  const CliResult r = Storesep("run " STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml " +
+                               Path("title.toml") + " -o " + out);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("title"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
 }  // namespace

@@ -236,6 +236,9 @@ struct IntegrationConfig {
 
 struct TerminationConfig {
   double t_final_s = 1.0;
+  /// Bounded work: the integration steps a run may take, (t_final - t_0) /
+  /// dt, checked before it starts (issue 18). Raise it for a longer run.
+  int max_steps = 2'000'000;
   /// Stop when the cg is this far from its carriage position, ft (none: no bound).
   std::optional<double> max_miss_distance_ft;
   /// Stop when |pitch| or |yaw| relative to the pylon axes exceeds this, deg.

@@ -13,6 +13,12 @@
 
 namespace storesep::core {
 
+/// Coarsest pilot step of a model-driven run, s: fine enough that the
+/// sample decks' events (ejector strokes of about 50 ms) are resolved.
+inline constexpr double kCoarsestPilotStep_s = 0.016;
+/// Pilot levels at most: the finest is the coarsest / 2^(kPilotLevels - 1).
+inline constexpr int kPilotLevels = 10;
+
 struct StepChoice {
   double dt_s = 0.0;
   int kint = 1;
