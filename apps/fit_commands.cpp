@@ -326,7 +326,8 @@ int FitCommand(const FitArgs& a) {
     return kExitAbnormal;
   }
   try {
-    fitting::WriteModelFile(a.output, result, options, free_air, table_options);
+    fitting::WriteModelFile(a.output, result, options, free_air, table_options,
+                            interference.metadata.aircraft_configuration);
   } catch (const std::runtime_error& e) {
     return FitBadInput(e.what());  // an output path that cannot be written
   }

@@ -86,8 +86,9 @@ int main(int argc, char** argv) {
   captive_cmd->add_option("-o,--output", captive.output_h5, "HDF5 trajectory record to write")->required();
   captive_cmd->add_option("--csv", captive.output_csv, "also write a CSV export");
   captive_cmd->add_option("--setup", captive.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
-  captive_cmd->add_option("--prediction", captive.prediction, "fixed (the deck's data cycle) or adaptive (1968)")
-      ->check(CLI::IsMember({"fixed", "adaptive"}));
+  captive_cmd->add_option("--model", captive.model, "fitted model file: prediction mode model (issue 17)");
+  captive_cmd->add_option("--prediction", captive.prediction, "fixed (the deck's data cycle), adaptive (1968) or model")
+      ->check(CLI::IsMember({"fixed", "adaptive", "model"}));
   captive_cmd->add_option("--kinematics", captive.kinematics, "exact or report (App. K as written)")
       ->check(CLI::IsMember({"exact", "report"}));
   captive_cmd->add_flag("--json", captive.json, "machine-readable summary on stdout");

@@ -19,6 +19,7 @@
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/core/step_choice.hpp"
+#include "storesep/fitting/model_file.hpp"
 #include "storesep/rig/captive.hpp"
 #include "storesep/rig/grid.hpp"
 #include "storesep/rig/setup.hpp"
@@ -84,6 +85,42 @@ Connection Connect(const std::string& url_text, const std::string& setup_path) {
   return c;
 }
 
+/// Misses over the trajectory's rig points (hits plus misses); 0 without any.
+double MissShare(const rig::CaptiveResult& r) {
+  const auto n = r.prediction_hits + r.prediction_misses;
+  return n > 0 ? static_cast<double>(r.prediction_misses) / static_cast<double>(n) : 0.0;
+}
+
+/// A model file as the captive loop's PredictionModel (rig does not depend
+/// on fitting: DESIGN.md section 1; rig/model_captive.hpp).
+class FittedPredictionModel final : public rig::PredictionModel {
+ public:
+  explicit FittedPredictionModel(const std::string& path)
+      : path_(path),
+        file_(fitting::ReadModelFile(path)),
+        aero_(fitting::MakeFittedAeroSource(file_, "model")) {}
+  const core::AeroSource& aero() const override { return *aero_; }
+  core::Coefficients ErrorChangeSigma(const core::AeroQuery& from,
+                                      const core::AeroQuery& to) const override {
+    return fitting::ModelErrorChangeSigma(
+        file_, flowfield::StorePose::FromMatrix(from.p_cg_P_ft, from.R_BP),
+        flowfield::StorePose::FromMatrix(to.p_cg_P_ft, to.R_BP));
+  }
+  core::Coefficients ReadingSigma() const override {
+    std::array<double, 6> s{};
+    for (std::size_t k = 0; k < 6; ++k) s[k] = file_.fit.stats[k].noise_sigma;
+    return core::Coefficients::FromArray(s);
+  }
+  double mach() const override { return file_.fit.model->mach(); }
+  std::string installation() const override { return file_.grid_configuration; }
+  std::string path() const override { return path_; }
+
+ private:
+  std::string path_;
+  fitting::ModelFile file_;
+  std::unique_ptr<flowfield::FlowFieldAeroSource> aero_;
+};
+
 }  // namespace
 
 int RigdCommand(const RigdArgs& args) {
@@ -127,6 +164,7 @@ int RigdCommand(const RigdArgs& args) {
 int CaptiveCommand(const CaptiveArgs& args) {
   core::Deck deck;
   Connection conn;
+  std::unique_ptr<FittedPredictionModel> prediction_model;
   try {
     deck = core::LoadDecks(args.decks);
     const rig::RigUrl url = rig::ParseRigUrl(args.rig);
@@ -147,9 +185,16 @@ int CaptiveCommand(const CaptiveArgs& args) {
     // setup's; RunCaptive applies config.rig.
     if (!args.prediction.empty()) {
       if (!rig::PredictionModeFromName(args.prediction)) {
-        throw std::invalid_argument("--prediction must be fixed or adaptive");
+        throw std::invalid_argument("--prediction must be fixed, adaptive or model");
       }
       deck.config.rig.prediction.mode = args.prediction;
+    }
+    if (!args.model.empty()) {
+      if (!args.prediction.empty() && args.prediction != "model")
+        throw std::invalid_argument("--model flies mode model; --prediction " + args.prediction +
+                                    " contradicts it");
+      deck.config.rig.prediction.mode = "model";
+      deck.config.rig.prediction.model_file = args.model;
     }
     if (!args.kinematics.empty()) {
       if (!rig::KinematicsModeFromName(args.kinematics)) {
@@ -159,6 +204,15 @@ int CaptiveCommand(const CaptiveArgs& args) {
     }
     conn.setup = rig::ApplyDeckRigChoices(conn.setup, deck.config.rig, args.decks.back());
     rig::CheckDeckAgainstSetup(deck.config, args.decks.back(), conn.setup);
+    if (conn.setup.loop.prediction.mode == rig::PredictionMode::kModel) {
+      const std::string& model_file = deck.config.rig.prediction.model_file;
+      if (model_file.empty())
+        throw std::invalid_argument(
+            "rig.prediction.mode = \"model\" needs a model file: --model MODEL.h5 or the deck's "
+            "rig.prediction.model_file");
+      prediction_model = std::make_unique<FittedPredictionModel>(model_file);
+      rig::CheckModelAgainstRun(*prediction_model, deck.config, conn.setup);
+    }
     // A tolerance chooses dt only, the rig's data cycle held; its pilots fly
     // the deck's own aero source as a stand-in for the rig (docs/integration.md).
     if (deck.config.integration.tolerance_ft || deck.config.integration.tolerance_deg) {
@@ -170,6 +224,8 @@ int CaptiveCommand(const CaptiveArgs& args) {
   } catch (const rig::SetupError& e) {
     return BadInput(e.what());
   } catch (const std::invalid_argument& e) {
+    return BadInput(e.what());
+  } catch (const std::runtime_error& e) {  // a model file that cannot be read
     return BadInput(e.what());
   }
 
@@ -236,6 +292,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
   options.url = args.rig;
   options.control = &g_operator;
   options.progress = [&](double t, double tf) { progress(t, tf); };
+  options.model = prediction_model.get();
   rig::CaptiveResult r;
   try {
     r = rig::RunCaptive(deck.config, deck.merged_toml, conn.setup, std::move(client), &sinks,
@@ -257,7 +314,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
         "{\"termination\":{\"kind\":%s,\"reason\":%s,\"t_s\":%.17g,\"normal\":%s},\"points\":%zu,"
         "\"passes\":%lld,\"rig\":%s,\"rig_points\":%lld,\"moves\":%lld,\"repositions\":%lld,"
         "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"prediction\":{\"mode\":%s,\"hits\":%lld,"
-        "\"misses\":%lld},"
+        "\"misses\":%lld,\"miss_share\":%.6g},"
         "\"record\":%s,\"last\":%s}\n",
         core::JsonQuoted(core::TerminationKindName(r.termination.kind)).c_str(),
         core::JsonQuoted(r.termination.reason).c_str(), r.termination.t_s, normal ? "true" : "false",
@@ -266,8 +323,14 @@ int CaptiveCommand(const CaptiveArgs& args) {
         static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
         core::JsonQuoted(rig::PredictionModeName(conn.setup.loop.prediction.mode)).c_str(),
         static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
-        core::JsonQuoted(args.output_h5).c_str(), last.c_str());
+        MissShare(r), core::JsonQuoted(args.output_h5).c_str(), last.c_str());
   } else {
+    if (conn.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
+      std::printf("  prediction %s: %lld hits, %lld misses (%.0f %% of the trajectory's rig points)\n",
+                  rig::PredictionModeName(conn.setup.loop.prediction.mode),
+                  static_cast<long long>(r.prediction_hits),
+                  static_cast<long long>(r.prediction_misses), 100.0 * MissShare(r));
+    }
     std::printf(
         "%s\n  %zu trajectory points, %lld rig points (%lld moves, %lld repositions), %.1f min of "
         "tunnel "

@@ -21,7 +21,8 @@ struct CaptiveArgs {
   std::string output_h5;
   std::string output_csv;  ///< empty: none
   std::string setup;       ///< rig setup file (required for tcp://; overrides a sim: file's)
-  std::string prediction;  ///< "", "fixed" or "adaptive"
+  std::string prediction;  ///< "", "fixed", "adaptive" or "model"
+  std::string model;       ///< --model MODEL.h5: mode "model" with this file
   std::string kinematics;  ///< "", "exact" or "report"
   bool json = false;
 };

@@ -359,8 +359,9 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
     c.Add("rig.ip_mode", fmt::format("must be 1, 2, 3 or 4 (got {})", *rig.ip_mode));
   }
   const RigRunConfig::Prediction& rp = rig.prediction;
-  if (!rp.mode.empty() && rp.mode != "fixed" && rp.mode != "adaptive") {
-    c.Add("rig.prediction.mode", fmt::format("must be 'fixed' or 'adaptive' (got '{}')", rp.mode));
+  if (!rp.mode.empty() && rp.mode != "fixed" && rp.mode != "adaptive" && rp.mode != "model") {
+    c.Add("rig.prediction.mode",
+          fmt::format("must be 'fixed', 'adaptive' or 'model' (got '{}')", rp.mode));
   }
   if (rp.band) {
     for (std::size_t i = 0; i < rp.band->size(); ++i) {

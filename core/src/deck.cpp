@@ -251,7 +251,8 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("rig.kinematics", rig.kinematics, kDefault, "CTS kinematics: exact or report (App. K)"),
       STORESEP_KEY("rig.noroll", rig.noroll, kOptional, "NOROLL, nonrolling-sting option 0-3 (App. L)"),
       STORESEP_KEY("rig.ip_mode", rig.ip_mode, kOptional, "Set CTS to IP mode 1-4 (Section 2.2.7)"),
-      STORESEP_KEY("rig.prediction.mode", rig.prediction.mode, kDefault, "data cycle: fixed or adaptive (1968 prediction)"),
+      STORESEP_KEY("rig.prediction.mode", rig.prediction.mode, kDefault, "data cycle: fixed, adaptive (1968 prediction) or model (fitted model plus bias)"),
+      STORESEP_KEY("rig.prediction.model_file", rig.prediction.model_file, kDefault, "model file of mode model (storesep fit)"),
       STORESEP_KEY("rig.prediction.band", rig.prediction.band, kOptional, "acceptance band per coefficient"),
       STORESEP_KEY("rig.prediction.initial_interval_s", rig.prediction.initial_interval_s, kOptional, "initial prediction interval, s"),
       STORESEP_KEY("rig.prediction.max_interval_s", rig.prediction.max_interval_s, kOptional, "largest prediction interval, s"),
@@ -825,6 +826,7 @@ class DeckBuilder {
     ResolvePath("aero.flowfield.free_stream", &config.aero.flowfield.free_stream);
     ResolvePath("aero.flowfield.interference_grid", &config.aero.flowfield.interference_grid);
     ResolvePath("rig.setup", &config.rig.setup);
+    ResolvePath("rig.prediction.model_file", &config.rig.prediction.model_file);
     ResolvePath("aero.flowfield.model_file", &config.aero.flowfield.model_file);
     ResolvePath("aero.load_history.file", &config.aero.load_history.file);
     const EjectMode mode = config.ejector.mode;

@@ -95,6 +95,12 @@ class File {
     if (!h5::HasAttribute(object.get(), name, check_)) Fail("finding attribute " + where);
     return h5::ReadStringAttribute(object.get(), name, check_);
   }
+  /// A root string attribute, empty if the file has none.
+  std::string OptionalAttribute(const char* name) const {
+    const h5::Handle object = Object("/");
+    if (!h5::HasAttribute(object.get(), name, check_)) return {};
+    return h5::ReadStringAttribute(object.get(), name, check_);
+  }
 
  private:
   h5::Handle Object(const char* on) const {
@@ -270,7 +276,8 @@ ModelFormError ReadModelForm(const File& f) {
 
 void WriteModelFile(const std::string& path, const FitResult& r, const FitOptions& o,
                     const flowfield::GridSet& free_air,
-                    const flowfield::FreeStreamTableOptions& free_stream_options) {
+                    const flowfield::FreeStreamTableOptions& free_stream_options,
+                    const std::string& grid_configuration) {
   if (!r.model) throw std::invalid_argument("WriteModelFile: the result holds no model");
   if (!free_air.metadata.free_air)
     throw flowfield::GridError(path, 0, 0, "free_air",
@@ -282,6 +289,7 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
   f.SetAttribute("format_version", kFormatVersion);
   f.SetAttribute("family", kFamily);
   f.SetAttribute("description", r.model->Describe());
+  if (!grid_configuration.empty()) f.SetAttribute("grid_configuration", grid_configuration);
   const ExpansionInterference& m = *r.model;
   const ExpansionBasis& b = m.basis();
   f.Scalar("mach", m.mach());
@@ -433,6 +441,7 @@ ModelFile ReadModelFile(const std::string& path) {
   }
   r.model_form = ReadModelForm(f);
   r.termination = "read from " + path;
+  file.grid_configuration = f.OptionalAttribute("grid_configuration");
   file.free_air = ReadFreeAir(f, path, &file.free_stream_options);
   try {
     file.free_stream = std::make_shared<flowfield::FreeStreamTable>(
@@ -442,6 +451,35 @@ ModelFile ReadModelFile(const std::string& path) {
     f.Fail(std::string("checking free_air/table_options (") + e.what() + ")");
   }
   return file;
+}
+
+core::Coefficients ModelErrorSigma(const ModelFile& file, const flowfield::StorePose& pose) {
+  std::array<double, 6> s = file.fit.model->Sigma(pose).ToArray();
+  if (!file.fit.model_form.empty()) {
+    const std::array<double, 6> mf = file.fit.model_form.Sigma(PoseVectorOf(pose)).ToArray();
+    for (std::size_t k = 0; k < 6; ++k) s[k] = std::max(s[k], mf[k]);
+  }
+  return core::Coefficients::FromArray(s);
+}
+
+core::Coefficients ModelErrorChangeSigma(const ModelFile& file, const flowfield::StorePose& from,
+                                         const flowfield::StorePose& to) {
+  const ModelFormError& mf = file.fit.model_form;
+  const PoseVector a = PoseVectorOf(from), b = PoseVectorOf(to);
+  double d2 = 0.0;
+  for (std::size_t d = 0; d < 6; ++d) {
+    const double length = mf.empty() ? (d < 3 ? 1.0 : 10.0) : mf.correlation_length[d];
+    const double u = (b[d] - a[d]) / length;
+    d2 += u * u;
+  }
+  const double rho = std::exp(-0.5 * d2);
+  const std::array<double, 6> sa = ModelErrorSigma(file, from).ToArray(),
+                              sb = ModelErrorSigma(file, to).ToArray();
+  std::array<double, 6> out{};
+  // Var(e_b - e_a) = s_a^2 + s_b^2 - 2 rho s_a s_b.
+  for (std::size_t k = 0; k < 6; ++k)
+    out[k] = std::sqrt(std::max(0.0, sa[k] * sa[k] + sb[k] * sb[k] - 2.0 * rho * sa[k] * sb[k]));
+  return core::Coefficients::FromArray(out);
 }
 
 std::unique_ptr<flowfield::FlowFieldAeroSource> MakeFittedAeroSource(const ModelFile& file,

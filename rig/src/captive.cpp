@@ -2,11 +2,14 @@
 // 1968 coefficient prediction with its own driver. docs/rig.md, "Captive runs".
 #include "storesep/rig/captive.hpp"
 
+#include "captive_internal.hpp"
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "storesep/core/model.hpp"
 #include "storesep/core/units.hpp"
@@ -15,35 +18,6 @@
 namespace storesep::rig {
 
 namespace {
-
-/// Lets the captive runner begin the record before the Simulation exists
-/// (the Reset CTS and Set CTS to IP rows go in first); the Simulation's own
-/// Begin is then ignored.
-class EarlySink final : public core::RecordSink {
- public:
-  explicit EarlySink(core::RecordSink* inner) : inner_(inner) {}
-  void Begin(const core::RecordHeader& header) override {
-    if (begun_) return;
-    begun_ = true;
-    if (inner_) inner_->Begin(header);
-  }
-  void Append(const core::TrajectoryPoint& point) override {
-    ++points_;
-    if (inner_) inner_->Append(point);
-  }
-  void Finish(const core::Termination& t, const core::StateSnapshot& s) override {
-    if (inner_) inner_->Finish(t, s);
-  }
-  void AppendAux(std::size_t table, const std::vector<double>& row) override {
-    if (inner_) inner_->AppendAux(table, row);
-  }
-  std::size_t points() const { return points_; }
-
- private:
-  core::RecordSink* inner_;
-  bool begun_ = false;
-  std::size_t points_ = 0;
-};
 
 /// The 1968 straight-line prediction, C(t) = C_j + K (t - t_j) (Eqs. 1-2),
 /// as an aero source for continuous sampling.
@@ -81,18 +55,23 @@ std::vector<std::pair<std::string, std::string>> RigSettings(const RigSetup& s,
       {"rig_noroll", std::to_string(s.loop.noroll)},
       {"rig_ip_mode", std::to_string(static_cast<int>(s.loop.ip_mode))},
   };
-  if (p.mode == PredictionMode::kAdaptive) {
+  if (p.mode != PredictionMode::kFixed) {
     v.emplace_back("prediction_band", fmt::format("{}", fmt::join(p.band, " ")));
     v.emplace_back("prediction_initial_interval_s", fmt::format("{:.17g}", p.initial_interval_s));
     v.emplace_back("prediction_max_interval_s", fmt::format("{:.17g}", p.max_interval_s));
     v.emplace_back("prediction_min_interval_s", fmt::format("{:.17g}", p.min_interval_s));
     v.emplace_back("prediction_hits_to_double", std::to_string(p.hits_to_double));
   }
+  if (p.mode == PredictionMode::kModel) {
+    v.emplace_back("prediction_model_max_interval_s", fmt::format("{:.17g}", p.model_max_interval_s));
+  }
   return v;
 }
 
-/// The core's end checks (Simulation::CheckTermination) for the adaptive
-/// driver, which steps the Simulation itself.
+}  // namespace
+
+namespace internal {
+
 bool EndReached(const core::Simulation& sim, const core::RunConfig& c, core::Termination* out) {
   const double t = sim.t();
   const core::TerminationConfig& tc = c.termination;
@@ -136,7 +115,53 @@ void Fill(CaptiveResult* r, const RigSession& s) {
   r->max_roll_error_deg = s.max_roll_error_deg();
 }
 
-}  // namespace
+core::Termination Aborted(const std::string& why, double t_s) {
+  return core::Termination{core::TerminationKind::kAborted, why, t_s};
+}
+
+core::Termination NonFinite(double t_j_s) {
+  return {core::TerminationKind::kNonFinite,
+          fmt::format("the state became non-finite after t = {:.4f} s; the last finite point is kept",
+                      t_j_s),
+          t_j_s};
+}
+
+core::AeroQuery QueryNow(const core::Simulation& sim) {
+  const double t = sim.t();
+  return sim.model().Query(t, sim.model().Convert(t, sim.P()));
+}
+
+void AcceptRow(CaptiveRun& run, core::Simulation* sim, Measurement& m) {
+  m.row.accepted = true;
+  run.session.WriteRow(m.row);
+  ++run.result.prediction_hits;
+  if (m.roll_override_rad) {
+    core::AeroSample reset;
+    reset.roll_override_rad = m.roll_override_rad;
+    sim->ApplyCorrection(reset);
+  }
+}
+
+void RejectRow(CaptiveRun& run, Measurement& m) {
+  m.row.accepted = false;
+  m.row.event = RigEvent::kPredictionMiss;
+  run.session.WriteRow(m.row);
+  ++run.result.prediction_misses;
+}
+
+void CaptiveRun::Finish(const core::Termination& t, const core::StateSnapshot& snapshot) {
+  result.termination = t;
+  result.points = early.points();
+  Fill(&result, session);
+  early.Finish(t, snapshot);
+}
+
+void CaptiveRun::FinishBeforeFirstPoint(const core::SourceFault& fault, double t0_s,
+                                        const char* where) {
+  Finish(Aborted(fmt::format("{} ({}; no trajectory point)", fault.what(), where), t0_s), {});
+}
+
+}  // namespace internal
 
 void CheckDeckAgainstSetup(const core::RunConfig& c, const std::string& deck_name,
                            const RigSetup& s) {
@@ -207,7 +232,7 @@ RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& de
     p.mode = *mode;
   } else if (!dp.mode.empty()) {
     problems.push_back(
-        fmt::format("rig.prediction.mode must be 'fixed' or 'adaptive' (got '{}')", dp.mode));
+        fmt::format("rig.prediction.mode must be 'fixed', 'adaptive' or 'model' (got '{}')", dp.mode));
   }
   if (dp.band) p.band = *dp.band;
   if (dp.initial_interval_s) p.initial_interval_s = *dp.initial_interval_s;
@@ -226,10 +251,14 @@ RigSetup ApplyDeckRigChoices(const RigSetup& setup, const core::RigRunConfig& de
   return s;
 }
 
-CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
-                         const RigSetup& installation, std::unique_ptr<RigClient> client,
-                         core::RecordSink* sink, const CaptiveOptions& options) {
-  const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
+namespace {
+
+using internal::CaptiveRun;
+
+/// The run configuration a driver needs: the 1968 and model predictions are
+/// evaluated at every evaluation of the equations (continuous sampling, one
+/// integration per pass, no STEP); the fixed cycle samples at data points.
+core::RunConfig DriverConfig(const core::RunConfig& config, const RigSetup& setup) {
   if (setup.loop.noroll >= 1 &&
       config.integration.method != core::IntegratorMethod::kAdamsMoulton) {
     throw std::invalid_argument(fmt::format(
@@ -237,10 +266,8 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
         "integrator does; integration.method = {} cannot",
         setup.loop.noroll, core::IntegratorMethodName(config.integration.method)));
   }
-  const bool adaptive = setup.loop.prediction.mode == PredictionMode::kAdaptive;
   core::RunConfig cfg = config;
-  if (adaptive) {
-    // The prediction line is evaluated at every evaluation of the equations.
+  if (setup.loop.prediction.mode != PredictionMode::kFixed) {
     cfg.integration.sampling = core::Sampling::kContinuous;
     cfg.integration.kint = 1;
     cfg.integration.step = core::StepOption::kNone;
@@ -250,196 +277,238 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
   const std::vector<std::string> problems = core::ValidateRunConfig(cfg);
   if (!problems.empty())
     throw std::invalid_argument("invalid run configuration: " + problems.front());
+  return cfg;
+}
 
-  EarlySink early(sink);
-  RigSession session(setup, std::move(client), &early, 0);
-  session.set_operator(options.control);
-  const core::TrajectoryModel model(cfg);
+const char* DataCycleName(PredictionMode m) {
+  switch (m) {
+    case PredictionMode::kFixed: return "fixed";
+    case PredictionMode::kAdaptive: return "adaptive (1968 prediction)";
+    case PredictionMode::kModel: return "model prediction (fitted model plus bias)";
+  }
+  return "fixed";
+}
 
+core::RecordHeader CaptiveHeader(const core::RunConfig& cfg, const std::string& deck_toml,
+                                 const RigSetup& setup, const CaptiveOptions& options) {
   core::RecordHeader header;
   header.title = cfg.title;
   header.deck_text = deck_toml;
   header.build_version = core::BuildVersion();
   header.integrator = core::IntegratorSettings(cfg);
   for (auto& kv : RigSettings(setup, options.url)) header.integrator.push_back(kv);
-  header.aero_source = fmt::format("CTS rig at {} ({} kinematics, {} data cycle, setup {})",
+  const PredictionMode mode = setup.loop.prediction.mode;
+  header.aero_source = fmt::format("CTS rig at {} ({} kinematics, {} data cycle, setup {}{})",
                                    options.url, KinematicsModeName(setup.loop.kinematics),
-                                   adaptive ? "adaptive (1968 prediction)" : "fixed", setup.path);
+                                   DataCycleName(mode), setup.path,
+                                   mode == PredictionMode::kModel && options.model
+                                       ? ", model " + options.model->path()
+                                       : std::string());
+  if (mode == PredictionMode::kModel && options.model)
+    header.integrator.emplace_back("prediction_model_file", options.model->path());
   header.aux_tables.push_back(RigTableSpec());
-  early.Begin(header);
+  if (mode == PredictionMode::kModel) header.aux_tables.push_back(internal::ModelBiasTableSpec());
+  return header;
+}
 
-  CaptiveResult result;
-  auto finish = [&](const core::Termination& t, const core::StateSnapshot& snap) {
-    result.termination = t;
-    result.points = early.points();
-    Fill(&result, session);
-    early.Finish(t, snap);
-  };
-  auto aborted = [](const std::string& why, double t) {
-    return core::Termination{core::TerminationKind::kAborted, why, t};
-  };
-
-  // Open loop: connect, Reset CTS, Set CTS to IP (Section 3.1).
-  const double t0 = model.t0();
-  const core::AeroQuery q0 = model.Query(t0, model.Convert(t0, model.InitialState()));
+/// Open loop: connect, Reset CTS, Set CTS to IP (Section 3.1). False (the
+/// run finished with the fault) if the rig failed.
+bool OpenLoop(CaptiveRun& run, const core::TrajectoryModel& model, const core::AeroQuery& q0) {
   try {
-    session.Connect();
-    session.CheckConditions(cfg.flight.mach, cfg.flight.aircraft_alpha_deg);
-    session.SetCarriageAttitude(model.R_BI0());
-    session.SetInitialPosition(session.TargetPose(q0));
-    session.ResetCts();
-    session.SetCtsToIp();
+    run.session.Connect();
+    run.session.CheckConditions(run.cfg.flight.mach, run.cfg.flight.aircraft_alpha_deg);
+    run.session.SetCarriageAttitude(model.R_BI0());
+    run.session.SetInitialPosition(run.session.TargetPose(q0));
+    run.session.ResetCts();
+    run.session.SetCtsToIp();
   } catch (const core::SourceFault& fault) {
-    finish(aborted(
-               fmt::format("{} (before the trajectory started; no trajectory point)", fault.what()),
-               t0),
-           {});
-    return result;
+    run.FinishBeforeFirstPoint(fault, model.t0(), "before the trajectory started");
+    return false;
   }
+  return true;
+}
 
-  if (!adaptive) {
-    // Fixed data cycle: the core samples the rig at every data point.
-    RigAeroSource source(&session, options.url);
-    std::unique_ptr<core::Simulation> sim;
-    try {
-      sim = std::make_unique<core::Simulation>(cfg, source);  // samples the rig at t0
-    } catch (const core::SourceFault& fault) {
-      finish(aborted(fmt::format("{} (at the first point; no trajectory point)", fault.what()), t0),
-             {});
-      return result;
-    }
-    if (options.progress) sim->SetProgress(options.progress);
-    const core::RunSummary run = sim->Run(&early, header);
-    result.passes = run.passes;
-    result.termination = run.termination;
-    result.points = early.points();
-    result.last = sim->CurrentPoint();
-    result.has_last = true;
-    Fill(&result, session);
-    return result;
+/// Fixed data cycle: the core samples the rig at every data point.
+void RunFixedCycle(CaptiveRun& run) {
+  RigAeroSource source(&run.session, run.options.url);
+  std::unique_ptr<core::Simulation> sim;
+  try {
+    sim = std::make_unique<core::Simulation>(run.cfg, source);  // samples the rig at t0
+  } catch (const core::SourceFault& fault) {
+    run.FinishBeforeFirstPoint(fault, core::TrajectoryModel(run.cfg).t0(), "at the first point");
+    return;
   }
+  if (run.options.progress) sim->SetProgress(run.options.progress);
+  const core::RunSummary summary = sim->Run(&run.early, run.header);
+  run.result.passes = summary.passes;
+  run.result.termination = summary.termination;
+  run.result.points = run.early.points();
+  run.result.last = sim->CurrentPoint();
+  run.result.has_last = true;
+  internal::Fill(&run.result, run.session);
+}
 
-  // 1968 coefficient prediction.
-  const PredictionConfig& pc = setup.loop.prediction;
+/// The 1968 prediction's state between rig points: the last two good points
+/// (Eqs. 1-3) and the interval in integration steps.
+struct LineState {
+  double t_j = 0.0, t_jm1 = std::numeric_limits<double>::quiet_NaN();
+  core::Coefficients c_j, c_jm1, slope;
+  std::int64_t steps = 1, min_steps = 1, max_steps = 1;
+  int hits_in_row = 0, misses_in_row = 0;
+  core::TrajectoryPoint last;  ///< the last recorded (good) point
+};
+
+/// Integrates from the last good point to t_j + n dt (cut at t_final); false
+/// if the state became non-finite. Time, not passes: the Runge-Kutta start
+/// takes half steps.
+bool FlyInterval(core::Simulation* sim, const core::RunConfig& cfg, double t_j,
+                 std::int64_t steps) {
+  const double dt = cfg.integration.dt_s;
+  const std::int64_t remaining = std::max<std::int64_t>(
+      1, static_cast<std::int64_t>(std::llround((cfg.termination.t_final_s - t_j) / dt)));
+  const double t_target = t_j + static_cast<double>(std::min(steps, remaining)) * dt;
+  const double quarter_tick = 0.25 * sim->integrator().tick_s();
+  bool finite = true;
+  while (finite && sim->t() < t_target - quarter_tick) finite = sim->Step();
+  return finite;
+}
+
+/// A hit (or a miss at the lower bound): the point is recorded, the next
+/// line starts there (Eq. 2) with the slope of this interval (Eq. 1).
+void AcceptLinePoint(CaptiveRun& run, core::Simulation* sim, Measurement& m, LineState* s,
+                     const PredictionConfig& pc) {
+  internal::AcceptRow(run, sim, m);
+  const double t = sim->t();
+  s->last = sim->CurrentPoint();
+  run.early.Append(s->last);
+  if (run.options.progress) run.options.progress(t, run.cfg.termination.t_final_s);
+  s->slope = (1.0 / (t - s->t_j)) * (m.coefficients - s->c_j);
+  s->t_jm1 = s->t_j;
+  s->c_jm1 = s->c_j;
+  s->t_j = t;
+  s->c_j = m.coefficients;
+  s->misses_in_row = 0;
+  if (++s->hits_in_row >= pc.hits_to_double) {
+    s->steps = std::min(2 * s->steps, s->max_steps);
+    s->hits_in_row = 0;
+  }
+}
+
+/// A miss: the interval is discarded and integrated again from the last good
+/// state with a new line (Eq. 3 after a first miss, Eq. 1 after more) and
+/// half the interval.
+void RejectLinePoint(CaptiveRun& run, double t, Measurement& m, LineState* s) {
+  internal::RejectRow(run, m);
+  if (s->misses_in_row == 0 && std::isfinite(s->t_jm1)) {
+    s->slope = (1.0 / (t - s->t_jm1)) * (m.coefficients - s->c_jm1);
+  } else {
+    s->slope = (1.0 / (t - s->t_j)) * (m.coefficients - s->c_j);
+  }
+  ++s->misses_in_row;
+  s->hits_in_row = 0;
+  s->steps = std::max(s->steps / 2, s->min_steps);
+}
+
+/// 1968 coefficient prediction (Section 3.3).
+void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
+  const core::RunConfig& cfg = run.cfg;
+  const PredictionConfig& pc = run.setup.loop.prediction;
   const double dt = cfg.integration.dt_s;
   auto steps_of = [&](double interval) {
     return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt)));
   };
-  const std::int64_t min_steps = steps_of(std::max(pc.min_interval_s, dt));
-  const std::int64_t max_steps = std::max(min_steps, steps_of(pc.max_interval_s));
-  std::int64_t steps = std::clamp(steps_of(pc.initial_interval_s), min_steps, max_steps);
-
-  PredictedAero predicted(header.aero_source);
+  LineState s;
+  s.min_steps = steps_of(std::max(pc.min_interval_s, dt));
+  s.max_steps = std::max(s.min_steps, steps_of(pc.max_interval_s));
+  s.steps = std::clamp(steps_of(pc.initial_interval_s), s.min_steps, s.max_steps);
+  PredictedAero predicted(run.header.aero_source);
+  const double t0 = q0.t_s;
   Measurement first;
   try {
-    first = session.MeasureAt(q0);
+    first = run.session.MeasureAt(q0);
   } catch (const core::SourceFault& fault) {
-    finish(aborted(fmt::format("{} (at the first point; no trajectory point)", fault.what()), t0),
-           {});
-    return result;
+    run.FinishBeforeFirstPoint(fault, t0, "at the first point");
+    return;
   }
-  // Good points: (t_j, C_j) and the one before, (t_j-1, C_j-1).
-  double t_j = t0, t_jm1 = std::numeric_limits<double>::quiet_NaN();
-  core::Coefficients c_j = first.coefficients, c_jm1;
-  core::Coefficients slope;  // zero: the first interval holds C_0
-  predicted.Set(t_j, c_j, slope);
+  s.t_j = t0;
+  s.c_j = first.coefficients;  // the slope is zero: the first interval holds C_0
+  predicted.Set(s.t_j, s.c_j, s.slope);
   auto sim = std::make_unique<core::Simulation>(cfg, predicted);
-  core::TrajectoryPoint last_point = sim->CurrentPoint();
-  early.Append(last_point);
-  if (options.progress) options.progress(sim->t(), cfg.termination.t_final_s);
+  s.last = sim->CurrentPoint();
+  run.early.Append(s.last);
+  if (run.options.progress) run.options.progress(sim->t(), cfg.termination.t_final_s);
   core::StateSnapshot last_good;
   sim->Save(&last_good);
-  int hits_in_row = 0, misses_in_row = 0;
   core::Termination end;
   for (;;) {
-    if (EndReached(*sim, cfg, &end)) break;
-    // Integrate the prediction interval, n integration steps of dt (cut at
-    // t_final). Time, not passes: the Runge-Kutta start takes half steps.
-    const std::int64_t remaining = std::max<std::int64_t>(
-        1, static_cast<std::int64_t>(std::llround((cfg.termination.t_final_s - t_j) / dt)));
-    const std::int64_t n = std::min(steps, remaining);
-    const double t_target = t_j + static_cast<double>(n) * dt;
-    const double quarter_tick = 0.25 * sim->integrator().tick_s();
-    bool finite = true;
-    while (finite && sim->t() < t_target - quarter_tick) finite = sim->Step();
-    if (!finite) {
-      end = {
-          core::TerminationKind::kNonFinite,
-          fmt::format(
-              "the state became non-finite after t = {:.4f} s; the last finite point is kept", t_j),
-          t_j};
+    if (internal::EndReached(*sim, cfg, &end)) break;
+    if (!FlyInterval(sim.get(), cfg, s.t_j, s.steps)) {
+      end = internal::NonFinite(s.t_j);
       break;
     }
     const double t = sim->t();
-    const double interval = t - t_j;
-    const core::AeroQuery q = sim->model().Query(t, sim->model().Convert(t, sim->P()));
+    const core::AeroQuery q = internal::QueryNow(*sim);
     Measurement m;
     try {
-      m = session.MeasureAt(q, /*defer_row=*/true);
+      m = run.session.MeasureAt(q, /*defer_row=*/true);
     } catch (const core::SourceFault& fault) {
-      end = aborted(
-          fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), t_j),
-          t_j);
+      end = internal::Aborted(
+          fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), s.t_j),
+          s.t_j);
       break;
     }
     const core::Coefficients c_pred = predicted.At(t);
     const auto cm = m.coefficients.ToArray(), cp = c_pred.ToArray();
     bool hit = true;
     for (std::size_t k = 0; k < 6; ++k) hit = hit && std::abs(cm[k] - cp[k]) <= pc.band[k];
-    const bool forced = !hit && n <= min_steps;  // at the lower bound the point is taken
     m.row.predicted = c_pred;
-    if (hit || forced) {
-      m.row.accepted = true;
-      session.WriteRow(m.row);
-      ++result.prediction_hits;
-      if (m.roll_override_rad) {
-        // NOROLL 1-3 (App. L): the simulated roll set to the model's at the
-        // measured point, as the fixed data cycle does inside the integrator.
-        core::AeroSample reset;
-        reset.roll_override_rad = m.roll_override_rad;
-        sim->ApplyCorrection(reset);
-      }
-      last_point = sim->CurrentPoint();
-      early.Append(last_point);
-      if (options.progress) options.progress(t, cfg.termination.t_final_s);
-      // Eq. 1: the slope of the last interval between measured values; Eq. 2:
-      // the line starts at the last measured value.
-      slope = (1.0 / interval) * (m.coefficients - c_j);
-      t_jm1 = t_j;
-      c_jm1 = c_j;
-      t_j = t;
-      c_j = m.coefficients;
-      predicted.Set(t_j, c_j, slope);
-      misses_in_row = 0;
-      if (++hits_in_row >= pc.hits_to_double) {
-        steps = std::min(2 * steps, max_steps);
-        hits_in_row = 0;
-      }
+    if (hit || s.steps <= s.min_steps) {  // at the lower bound the point is taken
+      AcceptLinePoint(run, sim.get(), m, &s, pc);
+      predicted.Set(s.t_j, s.c_j, s.slope);
       sim->Save(&last_good);
     } else {
-      m.row.accepted = false;
-      m.row.event = RigEvent::kPredictionMiss;
-      session.WriteRow(m.row);
-      ++result.prediction_misses;
-      // The interval is discarded: integrate it again from the last good state
-      // with a new line (Eq. 3 after a first miss, Eq. 1 after more) and half
-      // the interval.
-      if (misses_in_row == 0 && std::isfinite(t_jm1)) {
-        slope = (1.0 / (t - t_jm1)) * (m.coefficients - c_jm1);
-      } else {
-        slope = (1.0 / interval) * (m.coefficients - c_j);
-      }
-      predicted.Set(t_j, c_j, slope);
-      ++misses_in_row;
-      hits_in_row = 0;
-      steps = std::max(steps / 2, min_steps);
+      RejectLinePoint(run, t, m, &s);
+      predicted.Set(s.t_j, s.c_j, s.slope);
       sim = std::make_unique<core::Simulation>(cfg, predicted, last_good);
     }
   }
-  result.passes = static_cast<std::int64_t>(last_point[core::Column::kPass]);
-  result.last = last_point;
-  result.has_last = true;
-  finish(end, last_good);
+  run.result.last = s.last;
+  run.result.passes = static_cast<std::int64_t>(s.last[core::Column::kPass]);
+  run.result.has_last = true;
+  run.Finish(end, last_good);
+}
+
+}  // namespace
+
+CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
+                         const RigSetup& installation, std::unique_ptr<RigClient> client,
+                         core::RecordSink* sink, const CaptiveOptions& options) {
+  const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
+  const PredictionMode mode = setup.loop.prediction.mode;
+  if (mode == PredictionMode::kModel) {
+    if (!options.model)
+      throw std::invalid_argument(
+          "rig.prediction.mode = \"model\" needs a model file (--model MODEL.h5 or "
+          "rig.prediction.model_file)");
+    CheckModelAgainstRun(*options.model, config, setup);
+  }
+  const core::RunConfig cfg = DriverConfig(config, setup);
+  internal::EarlySink early(sink);
+  RigSession session(setup, std::move(client), &early, 0);
+  session.set_operator(options.control);
+  const core::TrajectoryModel model(cfg);
+  const core::RecordHeader header = CaptiveHeader(cfg, deck_toml, setup, options);
+  early.Begin(header);
+  CaptiveResult result;
+  CaptiveRun run{cfg, setup, options, header, early, session, result, config.integration.kint};
+  const double t0 = model.t0();
+  const core::AeroQuery q0 = model.Query(t0, model.Convert(t0, model.InitialState()));
+  if (!OpenLoop(run, model, q0)) return result;
+  switch (mode) {
+    case PredictionMode::kFixed: RunFixedCycle(run); break;
+    case PredictionMode::kAdaptive: RunLinePrediction(run, q0); break;
+    case PredictionMode::kModel: internal::RunModelPrediction(run, q0); break;
+  }
   return result;
 }
 

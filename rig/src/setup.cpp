@@ -22,7 +22,12 @@ const char* KinematicsModeName(KinematicsMode m) {
   return m == KinematicsMode::kExact ? "exact" : "report";
 }
 const char* PredictionModeName(PredictionMode m) {
-  return m == PredictionMode::kFixed ? "fixed" : "adaptive";
+  switch (m) {
+    case PredictionMode::kFixed: return "fixed";
+    case PredictionMode::kAdaptive: return "adaptive";
+    case PredictionMode::kModel: return "model";
+  }
+  return "fixed";
 }
 std::optional<KinematicsMode> KinematicsModeFromName(std::string_view name) {
   for (const KinematicsMode m : {KinematicsMode::kExact, KinematicsMode::kReport})
@@ -30,7 +35,8 @@ std::optional<KinematicsMode> KinematicsModeFromName(std::string_view name) {
   return std::nullopt;
 }
 std::optional<PredictionMode> PredictionModeFromName(std::string_view name) {
-  for (const PredictionMode m : {PredictionMode::kFixed, PredictionMode::kAdaptive})
+  for (const PredictionMode m :
+       {PredictionMode::kFixed, PredictionMode::kAdaptive, PredictionMode::kModel})
     if (name == PredictionModeName(m)) return m;
   return std::nullopt;
 }
@@ -399,13 +405,14 @@ void ReadSetup(const toml::table& root, const std::string& path, Problems* probl
         pc.mode = *m;
       } else {
         problems->Add(p.line(), p.Key("mode"),
-                      fmt::format("'{}' is not \"fixed\" or \"adaptive\"", mode));
+                      fmt::format("'{}' is not \"fixed\", \"adaptive\" or \"model\"", mode));
       }
       p.Numbers("band", &pc.band);
       p.Number("initial_interval_s", &pc.initial_interval_s);
       p.Number("max_interval_s", &pc.max_interval_s);
       p.Number("min_interval_s", &pc.min_interval_s);
       p.Integer("hits_to_double", &pc.hits_to_double);
+      p.Number("model_max_interval_s", &pc.model_max_interval_s);
       p.Finish();
     }
     t.Finish();
@@ -498,6 +505,9 @@ std::vector<std::string> ValidateRigSetup(const RigSetup& s) {
     Add(&out, "loop.prediction.max_interval_s must be >= initial_interval_s");
   }
   if (p.hits_to_double < 1) Add(&out, "loop.prediction.hits_to_double must be >= 1");
+  if (!(p.model_max_interval_s >= p.initial_interval_s)) {
+    Add(&out, "loop.prediction.model_max_interval_s must be >= initial_interval_s");
+  }
   positive(s.tunnel.wall_half_width_in, "tunnel.wall_half_width_in");
   positive(s.tunnel.wall_half_height_in, "tunnel.wall_half_height_in");
   (void)x_m;

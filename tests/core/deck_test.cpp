@@ -751,7 +751,7 @@ TEST(DeckRig, MistakesNameTheFileLineAndKey) {
                         "string"));
   const std::string pred = deck + "[rig.prediction]\n";  // line 15
   EXPECT_THAT(ErrorOf(pred + "mode = \"adaptve\"\n"),
-              HasSubstr("deck.toml:16: rig.prediction.mode: must be 'fixed' or 'adaptive'"));
+              HasSubstr("deck.toml:16: rig.prediction.mode: must be 'fixed', 'adaptive' or 'model'"));
   EXPECT_THAT(ErrorOf(pred + "band = [0.1, 0.2]\n"),
               HasSubstr("deck.toml:16: rig.prediction.band: expected an array of exactly 6 "
                         "numbers (C_N, C_Y, C_A, C_l, C_m, C_n), got 2 elements"));

@@ -312,7 +312,11 @@ struct RigRunConfig {
   std::optional<int> ip_mode;  ///< Set CTS to IP mode 1-4 (Section 2.2.7)
   /// The 1968 coefficient prediction (seeds/001 Section 3.3).
   struct Prediction {
-    std::string mode;  ///< "fixed" (the deck's data cycle) or "adaptive"
+    /// "fixed" (the deck's data cycle), "adaptive" (the 1968 line) or "model"
+    /// (a fitted model plus the readings' bias between rig points, issue 17).
+    std::string mode;
+    /// The model file of mode "model" (storesep fit); relative to the deck.
+    std::string model_file;
     /// Acceptance band per coefficient C_N, C_Y, C_A, C_l, C_m, C_n.
     std::optional<std::array<double, 6>> band;
     std::optional<double> initial_interval_s;  ///< Delta T_p at the start, s

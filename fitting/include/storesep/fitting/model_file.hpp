@@ -27,6 +27,10 @@ struct ModelFile {
   /// free_stream was built from; enough to write the file again).
   flowfield::GridSet free_air;
   flowfield::FreeStreamTableOptions free_stream_options;
+  /// The grid set's aircraft_configuration (root attribute
+  /// grid_configuration: for a storesep grid, the installation's setup
+  /// title); empty for a file written before issue 17.
+  std::string grid_configuration;
 };
 
 /// Writes `fit` (fitted with `options`) and the free-air set its grid was
@@ -36,13 +40,25 @@ struct ModelFile {
 /// std::runtime_error naming the file on any HDF5 failure.
 void WriteModelFile(const std::string& path, const FitResult& fit, const FitOptions& options,
                     const flowfield::GridSet& free_air,
-                    const flowfield::FreeStreamTableOptions& free_stream_options = {});
+                    const flowfield::FreeStreamTableOptions& free_stream_options = {},
+                    const std::string& grid_configuration = {});
 
 /// Reads a model file: the same model bit for bit, its statistics, options
 /// and free stream. Throws std::runtime_error naming the file and the
 /// dataset or attribute for a missing, malformed or foreign file (format not
 /// "storesep-model", an unknown family or format_version).
 ModelFile ReadModelFile(const std::string& path);
+
+/// Issue 17 (model-in-the-loop captive runs): the 1-sigma of the model's
+/// own error at a pose, per coefficient: the larger of the interference's
+/// Sigma (parameters plus cross-validated model error) and the model-form
+/// error (extrapolation beyond the grid) where the file has one.
+core::Coefficients ModelErrorSigma(const ModelFile& file, const flowfield::StorePose& pose);
+/// The 1-sigma of the change of that error from `from` to `to`: the two
+/// errors correlated by exp(-|d|^2 / 2), d the pose difference in the
+/// model-form error's correlation lengths (1 ft, 10 deg without one).
+core::Coefficients ModelErrorChangeSigma(const ModelFile& file, const flowfield::StorePose& from,
+                                         const flowfield::StorePose& to);
 
 /// The total-coefficient aero source of a model file: its free stream plus
 /// its fitted interference (flowfield::FlowFieldAeroSource).

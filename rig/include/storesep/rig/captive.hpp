@@ -18,6 +18,7 @@
 #include "storesep/core/config.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/simulation.hpp"
+#include "storesep/rig/model_captive.hpp"
 #include "storesep/rig/session.hpp"
 #include "storesep/rig/setup.hpp"
 
@@ -41,6 +42,9 @@ struct CaptiveOptions {
   std::string url;  ///< the rig URL, for the record
   OperatorControl* control = nullptr;
   std::function<void(double, double)> progress;  ///< (t, t_final) at recorded points
+  /// The fitted model of rig.prediction.mode = "model" (model_captive.hpp);
+  /// not owned. Required in that mode, unused in the others.
+  const PredictionModel* model = nullptr;
 };
 
 struct CaptiveResult {
@@ -51,7 +55,7 @@ struct CaptiveResult {
   std::int64_t moves = 0;       ///< moves sent
   std::int64_t repositions = 0;
   std::int64_t prediction_hits = 0;    ///< adaptive: accepted intervals
-  std::int64_t prediction_misses = 0;  ///< adaptive: discarded intervals
+  std::int64_t prediction_misses = 0;  ///< adaptive, model: discarded intervals
   double rig_time_s = 0.0;             ///< simulated (or real) tunnel time
   double max_roll_error_deg = 0.0;     ///< NOROLL
   std::string rig_name;

@@ -158,6 +158,9 @@ enum class IpMode {
 enum class PredictionMode {
   kFixed,     ///< the fixed data cycle of the deck (K_int integrations)
   kAdaptive,  ///< 1968 Section 3.3: linear prediction, acceptance band, adaptive interval
+  /// Issue 17: a fitted model plus the readings' bias between rig points, the
+  /// next point when the bias's uncertainty would leave the band (model_captive.hpp).
+  kModel,
 };
 
 struct PredictionConfig {
@@ -171,6 +174,11 @@ struct PredictionConfig {
   /// lower bound is accepted and flagged (the band is below the repeatability).
   double min_interval_s = 0.0;
   int hits_to_double = 6;  ///< consecutive hits before the interval doubles
+  /// Mode "model": the longest interval between rig points, s. The model
+  /// carries the trajectory between them, so it is longer than the 1968
+  /// line's max_interval_s; points come sooner when the bias's uncertainty
+  /// says so (model_captive.hpp).
+  double model_max_interval_s = 0.25;
 };
 
 struct LoopConfig {
@@ -294,7 +302,7 @@ VirtualTunnelConfig LoadVirtualTunnel(const std::string& path);
 std::vector<std::string> ValidateRigSetup(const RigSetup& setup);
 
 const char* KinematicsModeName(KinematicsMode m);  ///< "exact", "report"
-const char* PredictionModeName(PredictionMode m);  ///< "fixed", "adaptive"
+const char* PredictionModeName(PredictionMode m);  ///< "fixed", "adaptive", "model"
 /// The mode a name stands for (the names above); nullopt for another name.
 std::optional<KinematicsMode> KinematicsModeFromName(std::string_view name);
 std::optional<PredictionMode> PredictionModeFromName(std::string_view name);
