@@ -64,6 +64,7 @@ std::vector<std::pair<std::string, std::string>> RigSettings(const RigSetup& s,
   }
   if (p.mode == PredictionMode::kModel) {
     v.emplace_back("prediction_model_max_interval_s", fmt::format("{:.17g}", p.model_max_interval_s));
+    v.emplace_back("prediction_model_straight_moves", p.model_straight_moves ? "true" : "false");
   }
   return v;
 }

@@ -148,6 +148,12 @@ Request ParseRequest(std::string_view line) {
       std::array<double, 6> a{};
       for (std::size_t i = 0; i < a.size(); ++i) a[i] = RequireNumber(v, kAxisKeys[i], "move");
       r.target = RigCoordinates::FromArray(a);
+      if (const json::Value* path = v.Find("path")) {
+        if (!path->is_string() ||
+            (path->as_string() != "straight" && path->as_string() != "independent"))
+          Bad("\"move\": \"path\" must be \"straight\" or \"independent\"");
+        r.straight = path->as_string() == "straight";
+      }
       break;
     }
     case Command::kConditions:
@@ -169,11 +175,12 @@ std::string EncodeError(ErrorCode code, const std::string& message, std::optiona
 
 std::string EncodeOk() { return R"({"ok":true})"; }
 
-std::string EncodeHello(const std::string& rig_name) {
+std::string EncodeHello(const std::string& rig_name, bool straight_moves) {
   json::Value o = Object();
   o.Set("ok", true);
   o.Set("protocol", kVersion);
   o.Set("rig", rig_name);
+  if (straight_moves) o.Set("straight_moves", true);
   return json::Serialize(o);
 }
 
@@ -230,6 +237,7 @@ std::string EncodeRequest(const Request& r) {
     case Command::kMove: {
       const auto a = r.target.ToArray();
       for (std::size_t i = 0; i < a.size(); ++i) o.Set(std::string(kAxisKeys[i]), a[i]);
+      if (r.straight) o.Set("path", std::string("straight"));
       break;
     }
     default:
@@ -263,11 +271,15 @@ json::Value ParseReply(std::string_view line) {
   return v;
 }
 
-std::string DecodeHello(std::string_view line) {
+std::string DecodeHello(std::string_view line, bool* straight_moves) {
   const json::Value v = ParseReply(line);
   const double p = ReplyNumber(v, "protocol", "hello");
   if (p != kVersion) {
     throw ProtocolError(fmt::format("the rig speaks protocol {}, this client {}", p, kVersion));
+  }
+  if (straight_moves) {
+    const json::Value* s = v.Find("straight_moves");
+    *straight_moves = s && s->is_bool() && s->as_bool();
   }
   const json::Value* rig = v.Find("rig");
   return rig && rig->is_string() ? rig->as_string() : std::string("rig");

@@ -213,6 +213,14 @@ void RigSession::Connect() {
     row.measured = false;
     Fault(row, fmt::format("rig connection failed before the run: {}", e.what()));
   }
+  if (StraightMoves() && !client_->straight_moves()) {
+    row.measured = false;
+    Fault(row, fmt::format(
+                   "the rig '{}' does not offer straight-line moves (its hello has no "
+                   "\"straight_moves\": true), which loop.prediction.model_straight_moves in {} "
+                   "asks for; set it false to stage the moves",
+                   rig_name_, setup_.path));
+  }
 }
 
 void RigSession::CheckConditions(double mach, double aircraft_alpha_deg) {
@@ -403,18 +411,29 @@ double RigSession::StagedMove(const RigCoordinates& cmd, const ModelPose& target
   }
   double elapsed = 0.0;
   const auto a = last_cmd_ ? last_cmd_->ToArray() : cmd.ToArray(), b = cmd.ToArray();
+  const bool straight = StraightMoves();
   for (int i = 1; i <= steps; ++i) {
     std::array<double, 6> c{};
     for (std::size_t k = 0; k < 6; ++k) c[k] = i == steps ? b[k] : a[k] + (b[k] - a[k]) * i / steps;
     const RigCoordinates step = RigCoordinates::FromArray(c);
-    if (i < steps) CheckBeforeMove(step, target, t_s, "intermediate move");
+    // A straight move passes through the same intermediate poses, which are
+    // checked alike; only the last is sent (one move, one settle).
+    if (i < steps) {
+      CheckBeforeMove(step, target, t_s, straight ? "pose on the straight move" : "intermediate move");
+      if (straight) continue;
+    }
     // The rig is committed to the command once it is sent.
     last_cmd_ = step;
-    const double s = client_->Move(step);
+    const double s = client_->Move(step, straight);
     rig_time_s_ += s;
     elapsed += s;
   }
   return elapsed;
+}
+
+bool RigSession::StraightMoves() const {
+  const PredictionConfig& p = setup_.loop.prediction;
+  return p.mode == PredictionMode::kModel && p.model_straight_moves;
 }
 
 Measurement RigSession::Execute(const ModelPose& target,

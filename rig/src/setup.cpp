@@ -413,6 +413,7 @@ void ReadSetup(const toml::table& root, const std::string& path, Problems* probl
       p.Number("min_interval_s", &pc.min_interval_s);
       p.Integer("hits_to_double", &pc.hits_to_double);
       p.Number("model_max_interval_s", &pc.model_max_interval_s);
+      p.Bool("model_straight_moves", &pc.model_straight_moves);
       p.Finish();
     }
     t.Finish();

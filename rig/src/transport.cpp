@@ -295,7 +295,7 @@ std::string RigClient::Hello() {
   protocol::Request r;
   r.cmd = protocol::Command::kHello;
   const std::string line = Exchange(r);
-  return Decoding(&broken_, [&] { return protocol::DecodeHello(line); });
+  return Decoding(&broken_, [&] { return protocol::DecodeHello(line, &straight_moves_); });
 }
 
 protocol::Conditions RigClient::GetConditions() {
@@ -316,10 +316,11 @@ void RigClient::SetAlpha(double alpha_deg) {
   });
 }
 
-double RigClient::Move(const RigCoordinates& target) {
+double RigClient::Move(const RigCoordinates& target, bool straight) {
   protocol::Request r;
   r.cmd = protocol::Command::kMove;
   r.target = target;
+  r.straight = straight;
   const std::string line = Exchange(r);
   return Decoding(&broken_, [&] { return protocol::DecodeMoved(line); });
 }

@@ -210,7 +210,7 @@ void VirtualTunnel::Sleep(double rig_s) const {
   }
 }
 
-std::string VirtualTunnel::DoMove(const RigCoordinates& target) {
+std::string VirtualTunnel::DoMove(const RigCoordinates& target, bool straight) {
   if (estop_) {
     ++stats_.refused_moves;
     return protocol::EncodeError(protocol::ErrorCode::kEstop,
@@ -245,11 +245,23 @@ std::string VirtualTunnel::DoMove(const RigCoordinates& target) {
     times[k] = AxisTime(i, tgt[k] - from[k]);
     T = std::max(T, times[k]);
   }
+  // A straight move: every drive follows the slowest drive's profile scaled
+  // to its own distance, so all arrive together on the straight line in rig
+  // coordinates, in the slowest drive's time T (the time charged is the
+  // same as for independent drives).
+  int slowest = 0;
+  for (int i = 1; i < 6; ++i)
+    if (times[static_cast<std::size_t>(i)] > times[static_cast<std::size_t>(slowest)]) slowest = i;
+  const auto ks = static_cast<std::size_t>(slowest);
   auto at = [&](double t) {
     std::array<double, 6> p{};
+    const double span = tgt[ks] - from[ks];
+    const double progress =
+        span != 0.0 ? (AxisPosition(slowest, from[ks], tgt[ks], t) - from[ks]) / span : 1.0;
     for (int i = 0; i < 6; ++i) {
       const auto k = static_cast<std::size_t>(i);
-      p[k] = AxisPosition(i, from[k], tgt[k], t);
+      p[k] = straight ? from[k] + progress * (tgt[k] - from[k])
+                      : AxisPosition(i, from[k], tgt[k], t);
     }
     return RigCoordinates::FromArray(p);
   };
@@ -386,7 +398,7 @@ Reply VirtualTunnel::HandleLocked(std::string_view line) {
         }
         ground_ = estop_ = false;  // a new session clears the latched flags
         limit_.reset();
-        out = protocol::EncodeHello(config_.name);
+        out = protocol::EncodeHello(config_.name, /*straight_moves=*/true);
         break;
       case protocol::Command::kConditions: {
         protocol::Conditions c;
@@ -415,7 +427,7 @@ Reply VirtualTunnel::HandleLocked(std::string_view line) {
         out = protocol::EncodeOk();
         break;
       case protocol::Command::kMove:
-        out = DoMove(req.target);
+        out = DoMove(req.target, req.straight);
         break;
       case protocol::Command::kRead:
         out = DoRead();

@@ -38,6 +38,10 @@ struct Request {
   int protocol = kVersion;  ///< hello
   double alpha_deg = 0.0;   ///< set_alpha
   RigCoordinates target;    ///< move
+  /// move: all six drives together along the straight line in rig
+  /// coordinates (member "path": "straight"), for a rig whose hello offers
+  /// it; otherwise each drive independently at its own speed.
+  bool straight = false;
 };
 
 /// Tunnel free stream and the aircraft model's angle of attack.
@@ -105,7 +109,9 @@ Request ParseRequest(std::string_view line);
 std::string EncodeError(ErrorCode code, const std::string& message,
                         std::optional<Axis> axis = std::nullopt);
 std::string EncodeOk();
-std::string EncodeHello(const std::string& rig_name);
+/// `straight_moves`: the rig moves all drives together along the straight
+/// line when a move asks ("straight_moves": true in the reply).
+std::string EncodeHello(const std::string& rig_name, bool straight_moves = false);
 std::string EncodeConditions(const Conditions& c);
 std::string EncodeMoved(double elapsed_s);
 std::string EncodeReading(const Reading& r);
@@ -118,7 +124,9 @@ std::string EncodeRequest(const Request& r);
 /// boolean "ok", RigError if "ok" is false; returns the object otherwise.
 json::Value ParseReply(std::string_view line);
 /// The rig name of a hello reply; ProtocolError if the protocol is not 1.
-std::string DecodeHello(std::string_view line);
+/// `straight_moves` (may be null) gets whether the rig offers straight-line
+/// moves (an absent member: it does not).
+std::string DecodeHello(std::string_view line, bool* straight_moves = nullptr);
 Conditions DecodeConditions(std::string_view line);
 /// elapsed_s of a move reply.
 double DecodeMoved(std::string_view line);

@@ -179,7 +179,11 @@ class RigSession {
   /// Sends `cmd`, as a series of smaller moves if it is a large step from the
   /// last command (LoopConfig::max_step_deg, max_step_in), each checked before
   /// it is sent. Returns the rig time. Throws what RigClient::Move throws.
+  /// With StraightMoves() the rig moves all drives together along the
+  /// straight line: the same intermediate poses are checked, one move is sent.
   double StagedMove(const RigCoordinates& cmd, const ModelPose& target, double t_s);
+  /// Model prediction with loop.prediction.model_straight_moves.
+  bool StraightMoves() const;
   /// "at t = 0.3120 s", or "at grid point ..." while a grid label is set.
   std::string At(double t_s) const;
 

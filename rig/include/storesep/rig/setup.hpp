@@ -179,6 +179,15 @@ struct PredictionConfig {
   /// line's max_interval_s; points come sooner when the bias's uncertainty
   /// says so (model_captive.hpp).
   double model_max_interval_s = 0.25;
+  /// Mode "model": every move one straight-line move in rig coordinates, all
+  /// drives together (protocol move "path": "straight", for a rig whose
+  /// hello offers it), instead of the max_step_deg / max_step_in staging: the
+  /// staging exists because independent drives wander off the straight path
+  /// (Section 2.2.3); a coordinated path needs none. The intermediate poses
+  /// the staging would send are still checked before the move; the rig
+  /// charges one move (the slowest drive) and one settle. docs/rig.md,
+  /// "Model prediction".
+  bool model_straight_moves = false;
 };
 
 struct LoopConfig {

@@ -84,12 +84,15 @@ class RigClient {
   std::string Hello();
   protocol::Conditions GetConditions();
   void SetAlpha(double alpha_deg);
-  /// Returns the rig time the move took, s.
-  double Move(const RigCoordinates& target);
+  /// Returns the rig time the move took, s. `straight`: all drives together
+  /// along the straight line (only for a rig whose hello offered it).
+  double Move(const RigCoordinates& target, bool straight = false);
   protocol::Reading Read();
   void Stop();
 
   bool broken() const { return broken_; }
+  /// The rig's hello offered straight-line moves (false before Hello).
+  bool straight_moves() const { return straight_moves_; }
   std::int64_t requests_sent() const { return requests_; }
   std::int64_t moves_sent() const { return moves_; }
   std::string Describe() const { return transport_->Describe(); }
@@ -98,6 +101,7 @@ class RigClient {
   std::string Exchange(const protocol::Request& r);
   std::unique_ptr<RigTransport> transport_;
   bool broken_ = false;
+  bool straight_moves_ = false;
   std::int64_t requests_ = 0;
   std::int64_t moves_ = 0;
 };

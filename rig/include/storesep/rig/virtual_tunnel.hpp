@@ -68,7 +68,9 @@ class VirtualTunnel final : public LineHandler {
 
  private:
   Reply HandleLocked(std::string_view line);
-  std::string DoMove(const RigCoordinates& target);
+  /// `straight`: all drives together along the straight line (protocol
+  /// move member "path"); otherwise each drive independently.
+  std::string DoMove(const RigCoordinates& target, bool straight);
   std::string DoRead();
   /// Deflections in equilibrium with the loads at the drive positions `actual`.
   Deflections Equilibrium(const RigPose& actual, const Deflections& start) const;
