@@ -48,19 +48,38 @@ namespace {
 /// rig point is taken where the predicted sigma times this reaches the band.
 constexpr double kBandSigmas = 3.0;
 
-/// The model plus the bias b(t) = b_j + K (t - t_j): the 1968 line (Eqs. 1-2)
-/// applied to the bias of the readings instead of the coefficients.
+/// Readings the bias line is fitted to: the last good ones (1968 Section
+/// 3.3 fits its line through two; more average the scatter down).
+constexpr std::size_t kBiasWindow = 4;
+
+/// The bias line b(t) = a + c (t - t_j), per coefficient, with its
+/// covariance (coefficient units; c per s).
+struct BiasLine {
+  double t_j = 0.0;
+  std::array<double, 6> a{}, c{};
+  std::array<double, 6> var_a{}, cov_ac{}, var_c{};
+  core::Coefficients At(double t) const {
+    std::array<double, 6> out{};
+    for (std::size_t k = 0; k < 6; ++k) out[k] = a[k] + c[k] * (t - t_j);
+    return core::Coefficients::FromArray(out);
+  }
+  /// Variance of the line at t, coefficient k.
+  double Variance(std::size_t k, double t) const {
+    const double d = t - t_j;
+    return var_a[k] + 2.0 * d * cov_ac[k] + d * d * var_c[k];
+  }
+};
+
+/// The model plus the bias line in force between rig points.
 class BiasedModelAero final : public core::AeroSource {
  public:
   BiasedModelAero(const core::AeroSource& model, std::string describe)
       : model_(model), describe_(std::move(describe)) {}
-  void Set(double t_j, const core::Coefficients& b_j, const core::Coefficients& slope) {
-    t_j_ = t_j, b_j_ = b_j, slope_ = slope;
-  }
-  core::Coefficients Bias(double t) const { return b_j_ + (t - t_j_) * slope_; }
+  void Set(const BiasLine& line) { line_ = line; }
+  core::Coefficients Bias(double t) const { return line_.At(t); }
   core::AeroSample Evaluate(const core::AeroQuery& q) const override {
     core::AeroSample s = model_.Evaluate(q);
-    s.coefficients = s.coefficients + Bias(q.t_s);
+    s.coefficients = s.coefficients + line_.At(q.t_s);
     return s;
   }
   std::string Label() const override { return "model+bias"; }
@@ -69,33 +88,78 @@ class BiasedModelAero final : public core::AeroSource {
  private:
   const core::AeroSource& model_;
   std::string describe_;
-  double t_j_ = 0.0;
-  core::Coefficients b_j_, slope_;
+  BiasLine line_;
 };
 
-/// The bias estimate between rig points: the last good reading (t_j, q_j,
-/// b_j) and the one before, the slope and the interval it was measured over.
-struct BiasState {
-  double t_j = 0.0, t_jm1 = std::numeric_limits<double>::quiet_NaN();
-  core::AeroQuery q_j;
-  core::Coefficients b_j, b_jm1, slope;
-  double slope_interval_s = 0.0;  ///< 0: no slope yet (the first interval holds b_0)
-  std::int64_t cap_steps = 1;     ///< the longest interval now, steps (halved by a miss)
-  int misses_in_row = 0;
-  core::TrajectoryPoint last;  ///< the last recorded (good) point
+/// One bias reading: reading minus model at the store state q.
+struct BiasReading {
+  core::AeroQuery q;
+  core::Coefficients bias;
 };
+
+/// The bias estimate between rig points: a weighted least-squares line over
+/// the last kBiasWindow readings (1968 Section 3.3's Eqs. 1-2 use the last
+/// two; Eq. 3 after a miss puts the missed reading in), each weighted by
+/// 1 / (scatter^2 + the model's error change from its pose to the last
+/// one's), so a reading whose pose the model's error has moved away from
+/// counts less. Why not the two-point line: its slope extrapolates the
+/// readings' scatter (1-sigma sqrt(2) s at one interval's lever), which on
+/// the sample installation made the intervals grow by ~1.3x only and put a
+/// reading's C_l scatter into 0.43 deg of roll at 1 s; why not a constant
+/// (measured: 11 points, 1.4 deg of roll): near carriage the model's error
+/// changes faster than its fit's error estimate says, and only a line
+/// follows it (docs/rig.md, "Model prediction").
+struct BiasState {
+  double t_j = 0.0;
+  core::AeroQuery q_j;                ///< the store at the last good reading
+  std::vector<BiasReading> readings;  ///< the window, oldest first; the last good one last
+  BiasLine line;
+  std::int64_t cap_steps = 1;  ///< the longest interval now, steps (halved by a miss)
+  core::TrajectoryPoint last;  ///< the last recorded (good) point
+  core::Coefficients Sigma() const {
+    std::array<double, 6> out{};
+    for (std::size_t k = 0; k < 6; ++k) out[k] = std::sqrt(line.Variance(k, t_j));
+    return core::Coefficients::FromArray(out);
+  }
+};
+
+/// The weighted least-squares line through `readings` about t_j: the normal
+/// equations per coefficient, their inverse the covariance. One reading (or
+/// readings at one time) gives a constant.
+BiasLine FitBiasLine(const PredictionModel& model, const std::vector<BiasReading>& readings,
+                     double t_j, const core::AeroQuery& q_ref) {
+  BiasLine line;
+  line.t_j = t_j;
+  const auto r = model.ReadingSigma().ToArray();
+  for (std::size_t k = 0; k < 6; ++k) {
+    double sw = 0.0, swt = 0.0, swtt = 0.0, swy = 0.0, swty = 0.0;
+    for (const BiasReading& b : readings) {
+      const double ch = model.ErrorChangeSigma(b.q, q_ref).ToArray()[k];
+      const double w = 1.0 / (r[k] * r[k] + ch * ch);
+      const double d = b.q.t_s - t_j, y = b.bias.ToArray()[k];
+      sw += w, swt += w * d, swtt += w * d * d, swy += w * y, swty += w * d * y;
+    }
+    const double det = sw * swtt - swt * swt;
+    if (det > 1e-12 * sw * swtt && readings.size() > 1) {
+      line.a[k] = (swtt * swy - swt * swty) / det;
+      line.c[k] = (sw * swty - swt * swy) / det;
+      line.var_a[k] = swtt / det, line.cov_ac[k] = -swt / det, line.var_c[k] = sw / det;
+    } else {
+      line.a[k] = swy / sw, line.var_a[k] = 1.0 / sw;
+    }
+  }
+  return line;
+}
 
 /// 1-sigma of (reading - prediction) at `q`, per coefficient: the new
-/// reading's scatter and the bias's (one reading), the slope's (two readings,
-/// extrapolated over t - t_j), and the model's error change since q_j.
+/// reading's scatter, the line's at t, and the model's error change since q_j.
 core::Coefficients PredictionSigma(const PredictionModel& model, const BiasState& s,
                                    const core::AeroQuery& q) {
   const auto r = model.ReadingSigma().ToArray();
   const auto ch = model.ErrorChangeSigma(s.q_j, q).ToArray();
-  const double lever = s.slope_interval_s > 0.0 ? (q.t_s - s.t_j) / s.slope_interval_s : 0.0;
   std::array<double, 6> out{};
   for (std::size_t k = 0; k < 6; ++k)
-    out[k] = std::sqrt(2.0 * r[k] * r[k] * (1.0 + lever * lever) + ch[k] * ch[k]);
+    out[k] = std::sqrt(r[k] * r[k] + s.line.Variance(k, q.t_s) + ch[k] * ch[k]);
   return core::Coefficients::FromArray(out);
 }
 
@@ -150,8 +214,8 @@ bool FlyUntilUncertain(CaptiveRun& run, core::Simulation* sim, const BiasedModel
 }
 
 /// A reading within the band (or at the shortest interval): the held model
-/// points and the rig point are recorded, the bias restarts from the reading
-/// (Eq. 2) with the slope of this interval (Eq. 1).
+/// points and the rig point are recorded, the bias estimate takes the
+/// reading.
 void AcceptReading(CaptiveRun& run, core::Simulation* sim, Measurement& m, BiasState* s,
                    const core::Coefficients& bias_read, const core::AeroQuery& q,
                    std::vector<Pending>* pending, std::int64_t max_steps) {
@@ -162,33 +226,30 @@ void AcceptReading(CaptiveRun& run, core::Simulation* sim, Measurement& m, BiasS
   }
   pending->clear();
   const double t = sim->t();
+  s->readings.push_back({q, bias_read});
+  if (s->readings.size() > kBiasWindow) s->readings.erase(s->readings.begin());
+  s->line = FitBiasLine(*run.options.model, s->readings, t, q);
+  s->t_j = t, s->q_j = q;
   s->last = sim->CurrentPoint();
   s->last.source = "rig";
   run.early.Append(s->last);
-  run.early.AppendAux(1, BiasRow(t, kSourceRig, bias_read, run.options.model->ReadingSigma()));
+  run.early.AppendAux(1, BiasRow(t, kSourceRig, s->line.At(t), s->Sigma()));
   if (run.options.progress) run.options.progress(t, run.cfg.termination.t_final_s);
-  s->slope = (1.0 / (t - s->t_j)) * (bias_read - s->b_j);
-  s->slope_interval_s = t - s->t_j;
-  s->t_jm1 = s->t_j, s->b_jm1 = s->b_j;
-  s->t_j = t, s->q_j = q, s->b_j = bias_read;
-  s->misses_in_row = 0;
   s->cap_steps = max_steps;
 }
 
 /// A miss (1968 Section 3.3): the interval is discarded and flown again
-/// from the last good point with the bias line through the missed reading
-/// (Eq. 3 after a first miss, Eq. 1 after more) and at most half the interval.
+/// from the last good point with the line fitted through the missed reading
+/// too (Eq. 3's line through it) and at most half the interval. The missed
+/// reading stays out of the window: the good point flown next replaces it.
 void RejectReading(CaptiveRun& run, Measurement& m, BiasState* s,
-                   const core::Coefficients& bias_read, double t, std::int64_t flown_steps) {
+                   const core::Coefficients& bias_read, const core::AeroQuery& q,
+                   std::int64_t flown_steps) {
   RejectRow(run, m);
-  if (s->misses_in_row == 0 && std::isfinite(s->t_jm1)) {
-    s->slope = (1.0 / (t - s->t_jm1)) * (bias_read - s->b_jm1);
-    s->slope_interval_s = t - s->t_jm1;
-  } else {
-    s->slope = (1.0 / (t - s->t_j)) * (bias_read - s->b_j);
-    s->slope_interval_s = t - s->t_j;
-  }
-  ++s->misses_in_row;
+  std::vector<BiasReading> with_miss = s->readings;
+  with_miss.push_back({q, bias_read});
+  if (with_miss.size() > kBiasWindow) with_miss.erase(with_miss.begin());
+  s->line = FitBiasLine(*run.options.model, with_miss, s->t_j, s->q_j);
   s->cap_steps = std::max<std::int64_t>(flown_steps / 2, 1);
 }
 
@@ -229,15 +290,16 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
   }
   BiasState s;
   s.t_j = q0.t_s, s.q_j = q0;
-  s.b_j = first.coefficients - model.aero().Evaluate(q0).coefficients;
-  s.cap_steps = std::min(max_steps, steps_of(pc.initial_interval_s));  // no slope yet
+  s.readings.push_back({q0, first.coefficients - model.aero().Evaluate(q0).coefficients});
+  s.line = FitBiasLine(model, s.readings, s.t_j, q0);
+  s.cap_steps = std::min(max_steps, steps_of(pc.initial_interval_s));
   BiasedModelAero aero(model.aero(), run.header.aero_source);
-  aero.Set(s.t_j, s.b_j, s.slope);
+  aero.Set(s.line);
   auto sim = std::make_unique<core::Simulation>(cfg, aero);
   s.last = sim->CurrentPoint();
   s.last.source = "rig";
   run.early.Append(s.last);
-  run.early.AppendAux(1, BiasRow(s.t_j, kSourceRig, s.b_j, model.ReadingSigma()));
+  run.early.AppendAux(1, BiasRow(s.t_j, kSourceRig, s.line.At(s.t_j), s.Sigma()));
   core::StateSnapshot last_good;
   sim->Save(&last_good);
   std::vector<Pending> pending;
@@ -269,12 +331,12 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
     m.row.predicted = c_pred;
     if (hit || flown <= 1) {  // at the integration step the point is taken (1968)
       AcceptReading(run, sim.get(), m, &s, bias_read, q, &pending, max_steps);
-      aero.Set(s.t_j, s.b_j, s.slope);
+      aero.Set(s.line);
       sim->Save(&last_good);
     } else {
-      RejectReading(run, m, &s, bias_read, t, flown);
+      RejectReading(run, m, &s, bias_read, q, flown);
       pending.clear();
-      aero.Set(s.t_j, s.b_j, s.slope);
+      aero.Set(s.line);
       sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
     }
   }
