@@ -14,7 +14,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -503,6 +505,206 @@ TEST_F(RigCli, CaptiveTakesItsRigChoicesFromTheDeckAndFlagsOverrideThem) {
                " -o " + Path("bad.h5"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr(bad + ":2: rig.noroll: must be 0, 1, 2 or 3"));
+}
+
+
+// ---------------------------------------------------------------------------
+// Model prediction (issue 17): grid -> fit -> captive --model on the virtual
+// tunnel, against the fixed 10-ms captive run of the same store on the same
+// installation (an independent expectation: no model in it).
+
+/// The largest deviation of `b` from `a` at every point of `a` (b linearly
+/// interpolated in t): position (ft, the cg distance in the flight frame)
+/// and attitude (deg, the largest of psi, theta, phi).
+struct Deviation {
+  double position_ft = 0.0, attitude_deg = 0.0;
+};
+Deviation LargestDeviation(const storesep::core::TrajectoryRecord& a,
+                           const storesep::core::TrajectoryRecord& b) {
+  const auto& ta = a.column("t_s");
+  const auto& tb = b.column("t_s");
+  auto at = [&](const std::string& name, double t) {
+    const auto& y = b.column(name);
+    const auto hi = std::lower_bound(tb.begin(), tb.end(), t);
+    if (hi == tb.begin()) return y.front();
+    if (hi == tb.end()) return y.back();
+    const auto i = static_cast<std::size_t>(hi - tb.begin());
+    const double w = (t - tb[i - 1]) / (tb[i] - tb[i - 1]);
+    return (1.0 - w) * y[i - 1] + w * y[i];
+  };
+  Deviation d;
+  for (std::size_t k = 0; k < ta.size() && ta[k] <= tb.back() + 1e-9; ++k) {
+    double r2 = 0.0;
+    for (const char* c : {"x_ft", "y_ft", "z_ft"}) {
+      const double e = a.column(c)[k] - at(c, ta[k]);
+      r2 += e * e;
+    }
+    d.position_ft = std::max(d.position_ft, std::sqrt(r2));
+    for (const char* c : {"psi_deg", "theta_deg", "phi_deg"})
+      d.attitude_deg = std::max(d.attitude_deg, std::abs(a.column(c)[k] - at(c, ta[k])));
+  }
+  return d;
+}
+
+/// A number after `"key":` in a --json summary; NaN if absent.
+double JsonNumber(const std::string& out, const std::string& key) {
+  const auto at = out.find("\"" + key + "\":");
+  return at == std::string::npos ? std::nan("") : std::atof(out.c_str() + at + key.size() + 3);
+}
+
+class ModelCaptiveCli : public RigCli {
+ protected:
+  /// Free-air set, grid on the sample installation from `schedule`, model.
+  std::string FitModel(const std::string& schedule, const std::string& name) {
+    const std::string fs = Path("fs.h5");
+    if (!fs::exists(fs)) {
+      const Result r = Storesep("grid " + Data("rig/free_air_finned_store.toml") + " --rig sim:" +
+                                Data("rig/vt_demo_free_air.toml") + " -o " + fs);
+      EXPECT_EQ(r.exit_code, 0) << r.output;
+    }
+    const Result g = Storesep("grid " + schedule + " --rig sim:" + Data("rig/vt_finned_store.toml") +
+                              " -o " + Path(name + "_grid.h5"));
+    EXPECT_EQ(g.exit_code, 0) << g.output;
+    const Result f = Storesep("fit " + Path(name + "_grid.h5") + " --freestream " + fs + " -o " +
+                              Path(name + ".h5"));
+    EXPECT_EQ(f.exit_code, 0) << f.output;
+    return Path(name + ".h5");
+  }
+  /// The near-carriage sweep of grid_finned_store.toml alone (162 points):
+  /// a model that is quick to fit, for the refusals and the faults.
+  std::string CarriageModel() {
+    return FitModel(Write("carriage.toml",
+                          "title = \"carriage sweep\"\naxes = \"pylon\"\n[[sweep]]\nrun = 4\n"
+                          "z_ft = [1.25, 0.75]\nx_ft = [-1.0, -0.25, 0.5]\n"
+                          "dtheta_deg = [-4.0, 2.0, 8.0]\ndpsi_deg = [-3.0, 0.0, 3.0]\n"
+                          "dphi_deg = [-4.0, 2.0, 8.0]\n"),
+                    "carriage");
+  }
+  Result Captive(const std::string& rig, const std::string& model, const std::string& out,
+                 const std::string& extra = "") {
+    return Storesep("captive " + Deck() + " " + extra + " --rig " + rig +
+                    (model.empty() ? "" : " --model " + model) + " -o " + Path(out) + " --json");
+  }
+};
+
+/// Issue 17's acceptance, measured (about 2 minutes: two grids of 1242 and
+/// 594 points, their fits, four captive runs); docs/rig.md, "Model
+/// prediction, measured", cites its RecordProperty values. Disabled as the
+/// repository's long acceptance tests are: run with
+/// --gtest_also_run_disabled_tests --gtest_filter='*ModelInTheLoop*'.
+TEST_F(ModelCaptiveCli, DISABLED_ModelInTheLoopMeetsIssue17OnTheSampleInstallation) {
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  const Result fixed = Captive("sim:" + vt, "", "fixed.h5");
+  ASSERT_EQ(fixed.exit_code, 0) << fixed.output;
+  const auto reference = storesep::core::ReadTrajectoryRecord(Path("fixed.h5"));
+  RecordProperty("fixed_rig_points", std::to_string(JsonNumber(fixed.output, "rig_points")));
+  RecordProperty("fixed_tunnel_minutes", std::to_string(JsonNumber(fixed.output, "tunnel_minutes")));
+  struct Case {
+    const char* name;
+    std::string schedule;
+  };
+  for (const Case& c : {Case{"full", Data("rig/grid_finned_store.toml")},
+                        Case{"half", Data("rig/grid_finned_store_half.toml")}}) {
+    SCOPED_TRACE(c.name);
+    const std::string model = FitModel(c.schedule, c.name);
+    const Result r = Captive("sim:" + vt, model, std::string(c.name) + ".h5");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const auto rec = storesep::core::ReadTrajectoryRecord(Path(std::string(c.name) + ".h5"));
+    const Deviation d = LargestDeviation(reference, rec);
+    const double points = JsonNumber(r.output, "rig_points");
+    const double minutes = JsonNumber(r.output, "tunnel_minutes");
+    const std::string p = c.name;
+    RecordProperty(p + "_rig_points", std::to_string(points));
+    RecordProperty(p + "_moves", std::to_string(JsonNumber(r.output, "moves")));
+    RecordProperty(p + "_tunnel_minutes", std::to_string(minutes));
+    RecordProperty(p + "_miss_share", std::to_string(JsonNumber(r.output, "miss_share")));
+    RecordProperty(p + "_max_position_ft", std::to_string(d.position_ft));
+    RecordProperty(p + "_max_attitude_deg", std::to_string(d.attitude_deg));
+    // Issue 17's bounds.
+    EXPECT_LE(points, 20.0);
+    EXPECT_LE(minutes, 2.0);
+    EXPECT_LE(d.position_ft, 0.05);
+    EXPECT_LE(d.attitude_deg, 0.25);
+    if (p == "full") {
+      Rigd rigd(vt);
+      const Result tcp = Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " + vt +
+                                  " --model " + model + " -o " + Path("tcp.h5"));
+      ASSERT_EQ(tcp.exit_code, 0) << tcp.output;
+      const auto t = storesep::core::ReadTrajectoryRecord(Path("tcp.h5"));
+      ASSERT_EQ(t.size(), rec.size());
+      for (const std::string& name : rec.column_names)
+        ASSERT_EQ(std::memcmp(rec.column(name).data(), t.column(name).data(),
+                              sizeof(double) * rec.size()),
+                  0)
+            << name;
+      EXPECT_EQ(t.termination.reason, rec.termination.reason);
+    }
+  }
+}
+
+TEST_F(ModelCaptiveCli, AModelForAnotherMachOrInstallationIsRefusedBeforeAnythingIsWritten) {
+  const std::string model = CarriageModel();
+  const std::string mach = Write("mach.toml", "[flight]\nmach = 0.80\n");
+  const Result m = Captive("sim:" + Data("rig/vt_finned_store.toml"), model, "m.h5", mach);
+  EXPECT_EQ(m.exit_code, 2) << m.output;
+  EXPECT_THAT(m.output, HasSubstr("fitted to a grid at Mach 0.950, but the deck flies Mach 0.800"));
+  EXPECT_FALSE(fs::exists(Path("m.h5")));
+  // The same tunnel under another title: another installation.
+  std::ifstream in(Data("rig/vt_finned_store.toml"));
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  const auto title = text.find("title = \"");
+  ASSERT_NE(title, std::string::npos);
+  text.insert(title + 9, "another ");
+  const std::string rel = "config = \"../flowfield/virtual_tunnel.toml\"";
+  text.replace(text.find(rel), rel.size(),
+               "config = \"" + Data("flowfield/virtual_tunnel.toml") + "\"");
+  const std::string other = Write("other.toml", text);
+  const Result i = Captive("sim:" + other, model, "i.h5");
+  EXPECT_EQ(i.exit_code, 2) << i.output;
+  EXPECT_THAT(i.output, HasSubstr("(another store or installation)"));
+  EXPECT_THAT(i.output, HasSubstr(model));
+  EXPECT_FALSE(fs::exists(Path("i.h5")));
+}
+
+TEST_F(ModelCaptiveCli, AFaultStopsTheRunWithEveryRigPointRecordedAndTcpIsIdentical) {
+  const std::string model = CarriageModel();
+  const std::string vt = TunnelWith("estop.toml", "vt_finned_store.toml",
+                                    "[virtual_tunnel.faults]\nestop_at_move = 9\n");
+  const Result r = Captive("sim:" + vt, model, "estop.h5");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const auto rec = storesep::core::ReadTrajectoryRecord(Path("estop.h5"));
+  EXPECT_TRUE(rec.finished);
+  EXPECT_EQ(rec.termination.kind, storesep::core::TerminationKind::kAborted);
+  EXPECT_THAT(rec.termination.reason, HasSubstr("emergency stop"));
+  EXPECT_THAT(rec.termination.reason, HasSubstr("the last good point is kept"));
+  const auto& rig = rec.aux.at("rig");
+  EXPECT_EQ(rig.column("event").back(), 7.0);  // the fault
+  // Every move is a row (straight moves: one move per rig point), the
+  // faulted one included; every reading is a measured row.
+  EXPECT_EQ(static_cast<double>(rig.rows), JsonNumber(r.output, "moves"));
+  double measured = 0.0;
+  for (double v : rig.column("measured")) measured += v;
+  EXPECT_EQ(measured, JsonNumber(r.output, "rig_points"));
+  // The trajectory ends at the last good rig point; /model_bias has a row per point.
+  EXPECT_EQ(rec.sources.back(), "rig");
+  EXPECT_EQ(rec.aux.at("model_bias").rows, rec.size());
+  EXPECT_NEAR(rec.column("t_s").back(), rec.termination.t_s, 1e-12);
+
+  // The same run (no fault) in process and over TCP: identical records.
+  const std::string plain = Data("rig/vt_finned_store.toml");
+  ASSERT_EQ(Captive("sim:" + plain, model, "sim.h5").exit_code, 0);
+  Rigd rigd(plain);
+  const Result tcp = Storesep("captive " + Deck() + " --rig " + rigd.url() + " --setup " + plain +
+                              " --model " + model + " -o " + Path("tcp.h5"));
+  ASSERT_EQ(tcp.exit_code, 0) << tcp.output;
+  const auto a = storesep::core::ReadTrajectoryRecord(Path("sim.h5"));
+  const auto b = storesep::core::ReadTrajectoryRecord(Path("tcp.h5"));
+  ASSERT_EQ(a.size(), b.size());
+  for (const std::string& name : a.column_names)
+    ASSERT_EQ(std::memcmp(a.column(name).data(), b.column(name).data(), sizeof(double) * a.size()),
+              0)
+        << name;
+  EXPECT_EQ(a.termination.reason, b.termination.reason);
 }
 
 }  // namespace
