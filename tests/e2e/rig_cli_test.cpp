@@ -566,9 +566,9 @@ class ModelCaptiveCli : public RigCli {
                               " -o " + Path(name + "_grid.h5"));
     EXPECT_EQ(g.exit_code, 0) << g.output;
     const Result f = Storesep("fit " + Path(name + "_grid.h5") + " --freestream " + fs + " -o " +
-                              Path(name + ".h5"));
+                              Path(name + "_model.h5"));
     EXPECT_EQ(f.exit_code, 0) << f.output;
-    return Path(name + ".h5");
+    return Path(name + "_model.h5");
   }
   /// The near-carriage sweep of grid_finned_store.toml alone (162 points):
   /// a model that is quick to fit, for the refusals and the faults.

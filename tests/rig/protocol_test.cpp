@@ -63,6 +63,20 @@ TEST(Protocol, RepliesDecodeAndErrorsBecomeRigErrors) {
   EXPECT_FALSE(back.flags.balance_dynamic);
   EXPECT_EQ(back.elapsed_s, 1.5);
   EXPECT_EQ(DecodeHello(EncodeHello("4T")), "4T");
+  bool straight = true;
+  DecodeHello(EncodeHello("4T"), &straight);
+  EXPECT_FALSE(straight);  // not offered unless said
+  DecodeHello(EncodeHello("4T", true), &straight);
+  EXPECT_TRUE(straight);
+  Request move;
+  move.cmd = Command::kMove;
+  move.straight = true;
+  EXPECT_TRUE(ParseRequest(EncodeRequest(move)).straight);
+  move.straight = false;
+  EXPECT_EQ(EncodeRequest(move).find("path"), std::string::npos);  // v1 lines as before
+  EXPECT_THROW(ParseRequest(R"({"cmd":"move","x_in":0,"y_in":0,"z_in":0,"pitch_deg":0,)"
+                            R"("yaw_deg":0,"roll_deg":0,"path":"curved"})"),
+               RequestError);
   EXPECT_EQ(DecodeMoved(EncodeMoved(2.25)), 2.25);
   try {
     DecodeMoved(EncodeError(ErrorCode::kLimit, "pitch beyond", Axis::kPitch));

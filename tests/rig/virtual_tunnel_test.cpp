@@ -178,6 +178,54 @@ TEST(VirtualTunnel, EstopDuringAMove) {
   EXPECT_LT(r.position.z_in, c.z_in);
 }
 
+/// Where a move from 3 in. below the touch point, 8 in. aft and 3 deg of
+/// pitch, stopped by an e-stop half way through, leaves the rig: the
+/// fraction of each drive's way done (axial, pitch), and the move's time
+/// without the stop.
+struct HalfWay {
+  double axial = 0.0, pitch = 0.0, move_s = 0.0;
+};
+HalfWay MoveStoppedHalfWay(bool straight) {
+  VirtualTunnelConfig vt = testing::LoadTunnel("vt_ideal.toml");
+  auto timed = testing::MakeSimRig(vt);
+  vt.faults.estop_at_move = 2;
+  auto stopped = testing::MakeSimRig(vt);
+  RigCoordinates from = Touch(vt), to = Touch(vt);
+  from.z_in += 3.0;
+  to = from;
+  to.x_in -= 8.0;
+  to.pitch_deg += 3.0;
+  HalfWay h;
+  auto a = timed.Client();
+  a->Hello();
+  a->Move(from);
+  h.move_s = a->Move(to, straight);
+  auto b = stopped.Client();
+  EXPECT_TRUE(b->Hello().size() > 0 && b->straight_moves());
+  b->Move(from);
+  EXPECT_THROW(b->Move(to, straight), RigError);
+  const protocol::Reading r = b->Read();
+  h.axial = (r.position.x_in - from.x_in) / (to.x_in - from.x_in);
+  h.pitch = (r.position.pitch_deg - from.pitch_deg) / (to.pitch_deg - from.pitch_deg);
+  return h;
+}
+
+TEST(VirtualTunnel, StraightMovesKeepAllDrivesOnTheLineInTheSlowestDrivesTime) {
+  const HalfWay straight = MoveStoppedHalfWay(true), independent = MoveStoppedHalfWay(false);
+  // Independent drives leave the line: axial (8 in., past its 1.44-in.
+  // proportional band, at 1.7 in./s) and pitch (3 deg, inside its 3.6-deg
+  // band: an exponential approach, time constant 1.8 s) are at different
+  // fractions of their way (0.08 apart measured; any clear gap shows it);
+  // straight: both at one fraction.
+  EXPECT_GT(std::abs(independent.pitch - independent.axial), 0.05);
+  constexpr double kRoundoff = 1e-12;
+  EXPECT_NEAR(straight.axial, straight.pitch, kRoundoff);
+  EXPECT_GT(straight.axial, 0.0);
+  EXPECT_LT(straight.axial, 1.0);
+  // The time charged is the slowest drive's plus one settle either way.
+  EXPECT_NEAR(straight.move_s, independent.move_s, kRoundoff);
+}
+
 TEST(VirtualTunnel, ConditionsHelloAndAlpha) {
   const VirtualTunnelConfig vt = testing::LoadTunnel("vt_ideal.toml");
   auto rig = testing::MakeSimRig(vt);
