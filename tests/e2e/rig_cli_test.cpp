@@ -587,10 +587,11 @@ class ModelCaptiveCli : public RigCli {
   }
 };
 
-/// Issue 17's acceptance, measured (about 2 minutes: two grids of 1242 and
-/// 594 points, their fits, four captive runs); docs/rig.md, "Model
-/// prediction, measured", cites its RecordProperty values. Disabled as the
-/// repository's long acceptance tests are: run with
+/// Issue 17's acceptance, measured (about 30 s: two grids of 1242 and 594
+/// points, their fits, four captive runs); docs/rig.md, "Model prediction,
+/// measured", cites its RecordProperty values. Disabled because it fails
+/// the issue's bounds as measured there (tunnel time and attitude; the
+/// half-depth grid's point count); run with
 /// --gtest_also_run_disabled_tests --gtest_filter='*ModelInTheLoop*'.
 TEST_F(ModelCaptiveCli, DISABLED_ModelInTheLoopMeetsIssue17OnTheSampleInstallation) {
   const std::string vt = Data("rig/vt_finned_store.toml");
