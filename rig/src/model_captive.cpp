@@ -1,0 +1,361 @@
+// Mode "model" of the captive loop (issue 17): the fitted model plus the
+// readings' bias between rig points. docs/rig.md, "Model prediction".
+#include "storesep/rig/model_captive.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "captive_internal.hpp"
+
+namespace storesep::rig {
+
+void CheckModelAgainstRun(const PredictionModel& model, const core::RunConfig& config,
+                          const RigSetup& setup) {
+  std::vector<std::string> problems;
+  if (std::abs(model.mach() - config.flight.mach) > setup.loop.mach_tolerance) {
+    problems.push_back(fmt::format(
+        "model file {}: fitted to a grid at Mach {:.3f}, but the deck flies Mach {:.3f} "
+        "(flight.mach; tolerance {:.3f})",
+        model.path(), model.mach(), config.flight.mach, setup.loop.mach_tolerance));
+  }
+  if (model.installation().empty()) {
+    problems.push_back(fmt::format(
+        "model file {}: does not say which installation its grid was measured on "
+        "(grid/configuration); fit it again from a storesep grid set",
+        model.path()));
+  } else if (model.installation() != setup.title) {
+    problems.push_back(fmt::format(
+        "model file {}: its grid was measured on the installation '{}', but the setup {} is '{}' "
+        "(another store or installation)",
+        model.path(), model.installation(), setup.path, setup.title));
+  }
+  if (!problems.empty()) {
+    std::string all;
+    for (const std::string& p : problems) all += (all.empty() ? "" : "\n") + p;
+    throw SetupError(all);
+  }
+}
+
+namespace internal {
+
+namespace {
+
+/// Decision P1's band is about three standard deviations of the prediction
+/// error (1968 Section 3.3: "miss about ten percent of the points"); the next
+/// rig point is taken where the predicted sigma times this reaches the band.
+constexpr double kBandSigmas = 3.0;
+
+/// Readings the bias line is fitted to: the last good ones (1968 Section
+/// 3.3 fits its line through two; more average the scatter down).
+constexpr std::size_t kBiasWindow = 4;
+
+/// The bias line b(t) = a + c (t - t_j), per coefficient, with its
+/// covariance (coefficient units; c per s).
+struct BiasLine {
+  double t_j = 0.0;
+  std::array<double, 6> a{}, c{};
+  std::array<double, 6> var_a{}, cov_ac{}, var_c{};
+  core::Coefficients At(double t) const {
+    std::array<double, 6> out{};
+    for (std::size_t k = 0; k < 6; ++k) out[k] = a[k] + c[k] * (t - t_j);
+    return core::Coefficients::FromArray(out);
+  }
+  /// Variance of the line at t, coefficient k.
+  double Variance(std::size_t k, double t) const {
+    const double d = t - t_j;
+    return var_a[k] + 2.0 * d * cov_ac[k] + d * d * var_c[k];
+  }
+};
+
+/// The model plus the bias line in force between rig points.
+class BiasedModelAero final : public core::AeroSource {
+ public:
+  BiasedModelAero(const core::AeroSource& model, std::string describe)
+      : model_(model), describe_(std::move(describe)) {}
+  void Set(const BiasLine& line) { line_ = line; }
+  core::Coefficients Bias(double t) const { return line_.At(t); }
+  core::AeroSample Evaluate(const core::AeroQuery& q) const override {
+    core::AeroSample s = model_.Evaluate(q);
+    s.coefficients = s.coefficients + line_.At(q.t_s);
+    return s;
+  }
+  std::string Label() const override { return "model+bias"; }
+  std::string Describe() const override { return describe_; }
+
+ private:
+  const core::AeroSource& model_;
+  std::string describe_;
+  BiasLine line_;
+};
+
+/// One bias reading: reading minus model at the store state q.
+struct BiasReading {
+  core::AeroQuery q;
+  core::Coefficients bias;
+};
+
+/// The bias estimate between rig points: a weighted least-squares line over
+/// the last kBiasWindow readings (1968 Section 3.3's Eqs. 1-2 use the last
+/// two; Eq. 3 after a miss puts the missed reading in), each weighted by
+/// 1 / (scatter^2 + the model's error change from its pose to the last
+/// one's), so a reading whose pose the model's error has moved away from
+/// counts less. Why not the two-point line: its slope extrapolates the
+/// readings' scatter (1-sigma sqrt(2) s at one interval's lever), which on
+/// the sample installation made the intervals grow by ~1.3x only and put a
+/// reading's C_l scatter into 0.43 deg of roll at 1 s; why not a constant
+/// (measured: 11 points, 1.4 deg of roll): near carriage the model's error
+/// changes faster than its fit's error estimate says, and only a line
+/// follows it (docs/rig.md, "Model prediction").
+struct BiasState {
+  double t_j = 0.0;
+  core::AeroQuery q_j;                ///< the store at the last good reading
+  std::vector<BiasReading> readings;  ///< the window, oldest first; the last good one last
+  BiasLine line;
+  std::int64_t cap_steps = 1;  ///< the longest interval now, steps (halved by a miss)
+  core::TrajectoryPoint last;  ///< the last recorded (good) point
+  core::Coefficients Sigma() const {
+    std::array<double, 6> out{};
+    for (std::size_t k = 0; k < 6; ++k) out[k] = std::sqrt(line.Variance(k, t_j));
+    return core::Coefficients::FromArray(out);
+  }
+};
+
+/// The weighted least-squares line through `readings` about t_j: the normal
+/// equations per coefficient, their inverse the covariance. One reading (or
+/// readings at one time) gives a constant.
+BiasLine FitBiasLine(const PredictionModel& model, const std::vector<BiasReading>& readings,
+                     double t_j, const core::AeroQuery& q_ref) {
+  BiasLine line;
+  line.t_j = t_j;
+  const auto r = model.ReadingSigma().ToArray();
+  for (std::size_t k = 0; k < 6; ++k) {
+    double sw = 0.0, swt = 0.0, swtt = 0.0, swy = 0.0, swty = 0.0;
+    for (const BiasReading& b : readings) {
+      const double ch = model.ErrorChangeSigma(b.q, q_ref).ToArray()[k];
+      const double w = 1.0 / (r[k] * r[k] + ch * ch);
+      const double d = b.q.t_s - t_j, y = b.bias.ToArray()[k];
+      sw += w, swt += w * d, swtt += w * d * d, swy += w * y, swty += w * d * y;
+    }
+    const double det = sw * swtt - swt * swt;
+    if (det > 1e-12 * sw * swtt && readings.size() > 1) {
+      line.a[k] = (swtt * swy - swt * swty) / det;
+      line.c[k] = (sw * swty - swt * swy) / det;
+      line.var_a[k] = swtt / det, line.cov_ac[k] = -swt / det, line.var_c[k] = sw / det;
+    } else {
+      line.a[k] = swy / sw, line.var_a[k] = 1.0 / sw;
+    }
+  }
+  return line;
+}
+
+/// 1-sigma of (reading - prediction) at `q`, per coefficient: the new
+/// reading's scatter, the line's at t, and the model's error change since q_j.
+core::Coefficients PredictionSigma(const PredictionModel& model, const BiasState& s,
+                                   const core::AeroQuery& q) {
+  const auto r = model.ReadingSigma().ToArray();
+  const auto ch = model.ErrorChangeSigma(s.q_j, q).ToArray();
+  std::array<double, 6> out{};
+  for (std::size_t k = 0; k < 6; ++k)
+    out[k] = std::sqrt(r[k] * r[k] + s.line.Variance(k, q.t_s) + ch[k] * ch[k]);
+  return core::Coefficients::FromArray(out);
+}
+
+bool LeavesBand(const core::Coefficients& sigma, const PredictionConfig& pc) {
+  const auto a = sigma.ToArray();
+  for (std::size_t k = 0; k < 6; ++k)
+    if (kBandSigmas * a[k] > pc.band[k]) return true;
+  return false;
+}
+
+/// A trajectory point and its /model_bias row, held until the interval is accepted.
+struct Pending {
+  core::TrajectoryPoint point;
+  std::vector<double> bias_row;
+};
+
+std::vector<double> BiasRow(double t_s, int source, const core::Coefficients& bias,
+                            const core::Coefficients& sigma) {
+  std::vector<double> row = {t_s, static_cast<double>(source)};
+  for (double v : bias.ToArray()) row.push_back(v);
+  for (double v : sigma.ToArray()) row.push_back(v);
+  return row;
+}
+
+/// /model_bias's `source` column.
+constexpr int kSourceRig = 1;    ///< a rig reading
+constexpr int kSourceModel = 2;  ///< the model plus the bias in force
+
+/// Flies from the last good point until the bias's uncertainty would leave
+/// the band, the interval cap or t_final; every `record_every` steps a
+/// model point is held in `pending`. False if the state became non-finite.
+bool FlyUntilUncertain(CaptiveRun& run, core::Simulation* sim, const BiasedModelAero& aero,
+                       const BiasState& s, int record_every, std::vector<Pending>* pending) {
+  const core::RunConfig& cfg = run.cfg;
+  const PredictionConfig& pc = run.setup.loop.prediction;
+  const double dt = cfg.integration.dt_s;
+  const double quarter_tick = 0.25 * sim->integrator().tick_s();
+  for (std::int64_t n = 1;; ++n) {
+    const double t_target = s.t_j + static_cast<double>(n) * dt;
+    while (sim->t() < t_target - quarter_tick)
+      if (!sim->Step()) return false;
+    const double t = sim->t();
+    if (n >= s.cap_steps || t >= cfg.termination.t_final_s - quarter_tick) return true;
+    const core::AeroQuery q = QueryNow(*sim);
+    const core::Coefficients sigma = PredictionSigma(*run.options.model, s, q);
+    if (LeavesBand(sigma, pc)) return true;
+    if (n % record_every == 0) {
+      Pending p{sim->CurrentPoint(), BiasRow(t, kSourceModel, aero.Bias(t), sigma)};
+      pending->push_back(std::move(p));
+    }
+  }
+}
+
+/// A reading within the band (or at the shortest interval): the held model
+/// points and the rig point are recorded, the bias estimate takes the
+/// reading.
+void AcceptReading(CaptiveRun& run, core::Simulation* sim, Measurement& m, BiasState* s,
+                   const core::Coefficients& bias_read, const core::AeroQuery& q,
+                   std::vector<Pending>* pending, std::int64_t max_steps) {
+  AcceptRow(run, sim, m);
+  for (const Pending& p : *pending) {
+    run.early.Append(p.point);
+    run.early.AppendAux(1, p.bias_row);
+  }
+  pending->clear();
+  const double t = sim->t();
+  s->readings.push_back({q, bias_read});
+  if (s->readings.size() > kBiasWindow) s->readings.erase(s->readings.begin());
+  s->line = FitBiasLine(*run.options.model, s->readings, t, q);
+  s->t_j = t, s->q_j = q;
+  s->last = sim->CurrentPoint();
+  s->last.source = "rig";
+  run.early.Append(s->last);
+  run.early.AppendAux(1, BiasRow(t, kSourceRig, s->line.At(t), s->Sigma()));
+  if (run.options.progress) run.options.progress(t, run.cfg.termination.t_final_s);
+  s->cap_steps = max_steps;
+}
+
+/// A miss (1968 Section 3.3): the interval is discarded and flown again
+/// from the last good point with the line fitted through the missed reading
+/// too (Eq. 3's line through it) and at most half the interval. The missed
+/// reading stays out of the window: the good point flown next replaces it.
+void RejectReading(CaptiveRun& run, Measurement& m, BiasState* s,
+                   const core::Coefficients& bias_read, const core::AeroQuery& q,
+                   std::int64_t flown_steps) {
+  RejectRow(run, m);
+  std::vector<BiasReading> with_miss = s->readings;
+  with_miss.push_back({q, bias_read});
+  if (with_miss.size() > kBiasWindow) with_miss.erase(with_miss.begin());
+  s->line = FitBiasLine(*run.options.model, with_miss, s->t_j, s->q_j);
+  s->cap_steps = std::max<std::int64_t>(flown_steps / 2, 1);
+}
+
+}  // namespace
+
+core::AuxTableSpec ModelBiasTableSpec() {
+  core::AuxTableSpec spec;
+  spec.name = "model_bias";
+  spec.description =
+      "model prediction (issue 17): per trajectory point its source (1 rig reading, 2 fitted model "
+      "plus bias) and the bias in force (reading minus model) with its 1-sigma";
+  spec.columns.push_back({"t_s", "s", "trajectory time"});
+  spec.columns.push_back({"source", "1", "1 rig reading, 2 model plus bias"});
+  for (const char* c : core::kCoefficientNames)
+    spec.columns.push_back({fmt::format("bias_{}", c), "1", "bias in force, reading minus model"});
+  for (const char* c : core::kCoefficientNames)
+    spec.columns.push_back({fmt::format("bias_sigma_{}", c), "1", "1-sigma of the bias"});
+  return spec;
+}
+
+void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
+  const core::RunConfig& cfg = run.cfg;
+  const PredictionModel& model = *run.options.model;
+  const PredictionConfig& pc = run.setup.loop.prediction;
+  const double dt = cfg.integration.dt_s;
+  auto steps_of = [&](double interval) {
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt)));
+  };
+  const std::int64_t max_steps = steps_of(pc.model_max_interval_s);
+  // Model points are recorded at the deck's data cycle (K_int steps).
+  const int record_every = std::max(1, run.data_cycle_steps);
+  Measurement first;
+  try {
+    first = run.session.MeasureAt(q0);
+  } catch (const core::SourceFault& fault) {
+    run.FinishBeforeFirstPoint(fault, q0.t_s, "at the first point");
+    return;
+  }
+  BiasState s;
+  s.t_j = q0.t_s, s.q_j = q0;
+  s.readings.push_back({q0, first.coefficients - model.aero().Evaluate(q0).coefficients});
+  s.line = FitBiasLine(model, s.readings, s.t_j, q0);
+  s.cap_steps = std::min(max_steps, steps_of(pc.initial_interval_s));
+  BiasedModelAero aero(model.aero(), run.header.aero_source);
+  aero.Set(s.line);
+  auto sim = std::make_unique<core::Simulation>(cfg, aero);
+  s.last = sim->CurrentPoint();
+  s.last.source = "rig";
+  run.early.Append(s.last);
+  run.early.AppendAux(1, BiasRow(s.t_j, kSourceRig, s.line.At(s.t_j), s.Sigma()));
+  core::StateSnapshot last_good;
+  sim->Save(&last_good);
+  std::vector<Pending> pending;
+  core::Termination end;
+  for (;;) {
+    if (EndReached(*sim, cfg, &end)) break;
+    if (!FlyUntilUncertain(run, sim.get(), aero, s, record_every, &pending)) {
+      end = NonFinite(s.t_j);
+      break;
+    }
+    const double t = sim->t();
+    const std::int64_t flown = std::llround((t - s.t_j) / dt);
+    const core::AeroQuery q = QueryNow(*sim);
+    Measurement m;
+    try {
+      m = run.session.MeasureAt(q, /*defer_row=*/true);
+    } catch (const core::SourceFault& fault) {
+      end = Aborted(
+          fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), s.t_j),
+          s.t_j);
+      break;
+    }
+    const core::Coefficients c_model = model.aero().Evaluate(q).coefficients;
+    const core::Coefficients c_pred = c_model + aero.Bias(t);
+    const core::Coefficients bias_read = m.coefficients - c_model;
+    const auto cm = m.coefficients.ToArray(), cp = c_pred.ToArray();
+    bool hit = true;
+    for (std::size_t k = 0; k < 6; ++k) hit = hit && std::abs(cm[k] - cp[k]) <= pc.band[k];
+    m.row.predicted = c_pred;
+    if (hit || flown <= 1) {  // at the integration step the point is taken (1968)
+      AcceptReading(run, sim.get(), m, &s, bias_read, q, &pending, max_steps);
+      aero.Set(s.line);
+      sim->Save(&last_good);
+    } else {
+      RejectReading(run, m, &s, bias_read, q, flown);
+      pending.clear();
+      aero.Set(s.line);
+      sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
+    }
+  }
+  run.result.last = s.last;
+  run.result.passes = static_cast<std::int64_t>(s.last[core::Column::kPass]);
+  run.result.has_last = true;
+  // The record's termination says what the run cost (issue 17).
+  const RigSession& session = run.session;
+  const std::int64_t trajectory_points = run.result.prediction_hits + run.result.prediction_misses;
+  end.reason += fmt::format(
+      "; {} rig points ({} on the trajectory, {} misses: {:.0f} %), {} moves, {:.2f} tunnel "
+      "minutes",
+      session.points(), trajectory_points + 1, run.result.prediction_misses,
+      trajectory_points > 0 ? 100.0 * static_cast<double>(run.result.prediction_misses) /
+                                  static_cast<double>(trajectory_points)
+                            : 0.0,
+      session.moves(), session.rig_time_s() / 60.0);
+  run.Finish(end, last_good);
+}
+
+}  // namespace internal
+}  // namespace storesep::rig
