@@ -225,7 +225,15 @@ class StudyReader {
   void ReadStudyTable(const toml::table& root) {
     const toml::table* t = Table(root, "study", "study", true);
     if (t == nullptr) return;
-    CheckKeys(*t, "study", {"name", "decks", "seed", "samples"});
+    CheckKeys(*t, "study", {"name", "decks", "seed", "samples", "max_cases"});
+    if (auto max_cases = Integer(*t, "max_cases", "study.max_cases")) {
+      if (*max_cases < 1) {
+        Problem(LineOf(*t->get("max_cases")), "study.max_cases",
+                fmt::format("must be at least 1, got {}", *max_cases));
+      } else {
+        study_.max_cases = *max_cases;
+      }
+    }
     study_.name = String(*t, "name", "study.name").value_or(
         std::filesystem::path(study_.file).stem().string());
     if (auto seed = Integer(*t, "seed", "study.seed")) {
@@ -237,7 +245,13 @@ class StudyReader {
         Problem(LineOf(*t->get("samples")), "study.samples",
                 fmt::format("must be at least 1 (draws per grid point), got {}", *samples));
       }
-      study_.samples = *samples;
+      if (*samples > study_.max_cases) {
+        Problem(LineOf(*t->get("samples")), "study.samples",
+                fmt::format("{} draws exceed study.max_cases = {} (raise it to run this)", *samples,
+                            study_.max_cases));
+      } else {
+        study_.samples = *samples;
+      }
     }
     const toml::node* decks = t->get("decks");
     const toml::array* list = decks ? decks->as_array() : nullptr;
@@ -412,6 +426,17 @@ class StudyReader {
                               *count));
           return;
         }
+        if (*to < *from) {
+          Problem(LineOf(node), rk,
+                  fmt::format("reversed range: needs to >= from (from {:.6g}, to {:.6g})", *from, *to));
+          return;
+        }
+        if (*count > study_.max_cases) {
+          Problem(LineOf(node), rk,
+                  fmt::format("count {} exceeds study.max_cases = {} (raise it to run this)", *count,
+                              study_.max_cases));
+          return;
+        }
         for (std::int64_t i = 0; i < *count; ++i) {
           p->values.push_back(*count == 1 ? *from
                                           : *from + (*to - *from) * static_cast<double>(i) /
@@ -428,6 +453,13 @@ class StudyReader {
       // Values from, from + step, ... up to `to` with a relative slack of
       // 1e-9 steps, so that (0, 1, 0.1) ends at 1 despite rounding.
       const double n = std::floor((*to - *from) / *step + 1e-9);
+      if (!(n + 1.0 <= static_cast<double>(study_.max_cases))) {
+        Problem(LineOf(node), rk,
+                fmt::format("{:.6g} values (from {:.6g} to {:.6g} by {:.6g}) exceed study.max_cases = "
+                            "{} (raise it to run this)",
+                            n + 1.0, *from, *to, *step, study_.max_cases));
+        return;
+      }
       for (double i = 0; i <= n; ++i) p->values.push_back(*from + i * *step);
       return;
     }
@@ -618,6 +650,12 @@ class StudyReader {
         }
         study_.grid_points *= static_cast<std::int64_t>(p.values.size());
       }
+    }
+    if (study_.grid_points > study_.max_cases / study_.samples) {
+      Problem(0, "study.max_cases",
+              fmt::format("{} grid points x {} draws exceed study.max_cases = {} (raise it to run this)",
+                          study_.grid_points, study_.samples, study_.max_cases));
+      return;
     }
     study_.case_count = study_.grid_points * study_.samples;
     for (std::int64_t i : study_.output.selected) {

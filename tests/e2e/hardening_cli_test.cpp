@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "support/cli.hpp"
 #include "support/scratch_dir.hpp"
@@ -138,6 +140,38 @@ TEST_F(HardeningCli, ATitleWithANulCharacterIsRefusedWithNothingWritten) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_THAT(r.output, HasSubstr("title"));
   EXPECT_FALSE(fs::exists(out));
+}
+
+// Were unbounded or silently wrong: range.count = 1e12 grew by 300 MB/s,
+// step = 1e-300 ran past 60 s, samples = 1e12 ended in a bare bad_alloc and
+// a left .journal/ folder, a reversed range with count was accepted.
+TEST_F(HardeningCli, AStudyBeyondItsCaseLimitOrWithAReversedRangeIsRefused) {
+  const std::string head = "[study]\ndecks = [\"" STORESEP_DATA_DIR
+                           "/decks/finned_store_2000lb.toml\"]\n";
+  const std::string mach = "[[parameter]]\nkey = \"flight.mach\"\n";
+  const std::string safety = "[safety]\nclearance_ft = 2.5\nclearance_time_s = 0.3\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {head + mach + "range = { from = 0.6, to = 0.9, count = 1000000000000 }\n" + safety,
+       "study.max_cases = 1000000"},
+      {head + mach + "range = { from = 0.6, to = 0.9, step = 1e-300 }\n" + safety,
+       "study.max_cases = 1000000"},
+      {"[study]\nsamples = 1000000000000\n" + head.substr(8) + mach +
+           "distribution = \"uniform\"\nlow = 0.6\nhigh = 0.9\n" + safety,
+       "study.max_cases = 1000000"},
+      {head + mach + "range = { from = 0.6, to = 0.9, count = 1001 }\n" + "[[parameter]]\n"
+           "key = \"store.cmq_per_rad\"\nrange = { from = 1, to = 2, count = 1001 }\n" + safety,
+       "1002001"},
+      {head + mach + "range = { from = 0.9, to = 0.6, count = 4 }\n" + safety, "reversed range"}};
+  for (const auto& [text, expected] : cases) {
+    std::ofstream(Path("study.toml")) << text;
+    const std::string out = Path("result.h5");
+    const CliResult r = Storesep("sweep " + Path("study.toml") + " -o " + out);
+    EXPECT_EQ(r.exit_code, 2) << text << r.output;
+    EXPECT_THAT(r.output, HasSubstr(expected)) << text;
+    EXPECT_FALSE(fs::exists(out));
+    for (const auto& entry : fs::directory_iterator(dir_))
+      EXPECT_EQ(entry.path().filename().string().find("journal"), std::string::npos) << entry.path();
+  }
 }
 
 }  // namespace

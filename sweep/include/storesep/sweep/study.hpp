@@ -109,6 +109,9 @@ struct Study {
   std::vector<SweepParameter> parameters;
   std::uint64_t seed = 0;
   std::int64_t samples = 1;      ///< draws per grid point
+  /// Bounded work (issue 18): the cases a study may have, study.max_cases;
+  /// the study file raises it.
+  std::int64_t max_cases = 1'000'000;
   std::int64_t grid_points = 1;  ///< product of the grid sizes
   std::int64_t case_count = 1;   ///< grid_points * samples
   SafetyCriteria safety;
