@@ -10,6 +10,8 @@
 
 #include <fmt/format.h>
 
+#include "storesep/core/input_file.hpp"
+
 namespace storesep::core {
 
 namespace {
@@ -58,20 +60,8 @@ bool ParseCsvNumber(std::string_view text, double* out) {
 namespace {
 
 std::string ReadWholeFile(const std::string& path, const std::string& kind) {
-  std::error_code ec;
-  const auto status = std::filesystem::status(path, ec);
-  if (ec || !std::filesystem::exists(status)) {
-    throw TableError(kind, path, 0, 0, "", "no such file");
-  }
-  if (!std::filesystem::is_regular_file(status)) {
-    throw TableError(kind, path, 0, 0, "", "not a regular file (a FIFO, device or folder)");
-  }
-  const auto size = std::filesystem::file_size(path, ec);
-  if (!ec && size > kMaxCsvTableBytes) {
-    throw TableError(kind, path, 0, 0, "",
-                     fmt::format("{} bytes: larger than the {} bytes a table may have", size,
-                                 kMaxCsvTableBytes));
-  }
+  if (const auto problem = InputFileProblem(path, kMaxCsvTableBytes))
+    throw TableError(kind, path, 0, 0, "", *problem);
   std::ifstream in(path, std::ios::in | std::ios::binary);
   if (!in) throw TableError(kind, path, 0, 0, "", fmt::format("cannot open: {}", std::strerror(errno)));
   std::ostringstream ss;

@@ -22,6 +22,7 @@
 
 #include "storesep/core/atmosphere.hpp"
 #include "storesep/core/frames.hpp"
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/json.hpp"
 #include "storesep/core/units.hpp"
 
@@ -984,15 +985,13 @@ Deck LoadDecks(const std::vector<std::string>& paths) {
   std::vector<DeckSource> sources;
   std::vector<DeckProblem> unreadable;
   for (const std::string& path : paths) {
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) {
-      unreadable.push_back({path, 0, "", "is a directory, not a deck file"});
+    if (const auto problem = InputFileProblem(path, kMaxTextInputBytes)) {
+      unreadable.push_back({path, 0, "", "deck file: " + *problem});
       continue;
     }
     std::ifstream in(path, std::ios::binary);
     if (!in) {
-      const bool exists = std::filesystem::exists(path, ec);
-      unreadable.push_back({path, 0, "", exists ? "cannot read deck file" : "no such deck file"});
+      unreadable.push_back({path, 0, "", "cannot read deck file"});
       continue;
     }
     std::ostringstream text;

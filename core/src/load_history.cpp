@@ -14,6 +14,7 @@
 #include "storesep/core/csv_table.hpp"
 #include "storesep/core/frames.hpp"
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/units.hpp"
 
 namespace storesep::core {
@@ -151,9 +152,7 @@ std::vector<double> ReadColumn(hid_t group, const std::string& name, const std::
 
 LoadHistoryTable ReadHdf5(const std::string& path) {
   const hdf5::QuietHdf5Errors quiet;
-  if (!std::filesystem::is_regular_file(path)) {
-    throw TableError(kKind, path, 0, 0, "", "not a regular file");
-  }
+  if (const auto problem = InputFileProblem(path)) throw TableError(kKind, path, 0, 0, "", *problem);
   if (H5Fis_hdf5(path.c_str()) <= 0) {
     H5Eclear2(H5E_DEFAULT);
     throw TableError(kKind, path, 0, 0, "", "not an HDF5 file");

@@ -4,6 +4,7 @@
 #include "storesep/core/record.hpp"
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/input_file.hpp"
 
 #include <fmt/format.h>
 #include <hdf5.h>
@@ -922,6 +923,8 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
   if (fs::is_directory(status)) {
     throw std::runtime_error(fmt::format("trajectory record '{}': is a directory", path));
   }
+  if (const auto problem = InputFileProblem(path))
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, *problem));
   QuietHdf5Errors quiet;
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
   if (is_hdf5 <= 0) {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/input_file.hpp"
 
 namespace storesep::fitting {
 namespace {
@@ -335,6 +336,8 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
 }
 
 ModelFile ReadModelFile(const std::string& path) {
+  if (const auto problem = core::InputFileProblem(path))
+    throw std::runtime_error(fmt::format("model file '{}': {}", path, *problem));
   const File f(path, [&] { return H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT); });
   if (f.Attribute("format") != kFormat) f.Fail("checking format (not \"storesep-model\")");
   const std::string version = f.Attribute("format_version");

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "analytic_internal.hpp"
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/units.hpp"
 
 namespace storesep::flowfield {
@@ -424,6 +425,8 @@ FieldParams ReadField(const toml::table& table, const std::string& prefix,
 }  // namespace
 
 AnalyticFieldConfig LoadAnalyticFieldConfig(const std::string& path) {
+  if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
+    throw FieldConfigError(path, "", 0, *problem);
   toml::table root;
   try {
     root = toml::parse_file(path);

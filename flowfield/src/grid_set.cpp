@@ -17,6 +17,7 @@
 
 #include "storesep/core/csv_table.hpp"
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/json.hpp"
 
 namespace storesep::flowfield {
@@ -587,6 +588,7 @@ GridSet ReadGridHdf5(const std::string& path) {
   if (!fs::exists(status)) throw GridError(path, 0, 0, "", "no such file");
   if (fs::is_directory(status)) throw GridError(path, 0, 0, "", "is a directory");
   if (fs::file_size(path, ec) == 0) throw GridError(path, 0, 0, "", "the file is empty (0 bytes)");
+  if (const auto problem = core::InputFileProblem(path)) throw GridError(path, 0, 0, "", *problem);
   internal::QuietHdf5Errors quiet;
   if (H5Fis_hdf5(path.c_str()) <= 0) {
     H5Eclear2(H5E_DEFAULT);
@@ -796,6 +798,8 @@ void WriteGridCsv(const GridSet& set, const std::string& path) {
 }
 
 GridSet ReadGridCsv(const std::string& path) {
+  if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
+    throw GridError(path, 0, 0, "", *problem);
   std::ifstream in(path, std::ios::in | std::ios::binary);
   if (!in) throw GridError(path, 0, 0, "", fmt::format("cannot open: {}", std::strerror(errno)));
   std::ostringstream ss;

@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/units.hpp"
 #include "storesep/core/version.hpp"
 
@@ -49,8 +50,8 @@ std::vector<double> Values(const toml::table& t, const char* key, const std::str
 }  // namespace
 
 GridSchedule LoadGridSchedule(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path))
-    throw SetupError(fmt::format("{}: no such file", path));
+  if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
+    throw SetupError(fmt::format("{}: {}", path, *problem));
   toml::table root;
   try {
     root = toml::parse_file(path);

@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <set>
 
+#include "storesep/core/input_file.hpp"
+
 namespace storesep::rig {
 
 bool DeflectionConstants::AllZero() const {
@@ -202,6 +204,8 @@ class TableReader {
 };
 
 toml::table ParseFile(const std::string& path) {
+  if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
+    throw SetupError(fmt::format("{}: {}", path, *problem));
   try {
     return toml::parse_file(path);
   } catch (const toml::parse_error& e) {

@@ -11,6 +11,7 @@
 #include <map>
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/input_file.hpp"
 #include "storesep/core/trajectory_point.hpp"
 #include "storesep/core/version.hpp"
 #include "storesep/sweep/journal.hpp"
@@ -306,8 +307,8 @@ class FileReader {
       : check_(path, "sweep file", [path](const std::string& m) {
           throw std::runtime_error(fmt::format("sweep file '{}': {}", path, m));
         }) {
-    if (!std::filesystem::is_regular_file(path))
-      throw std::runtime_error(fmt::format("sweep file '{}': not a regular file", path));
+    if (const auto problem = core::InputFileProblem(path))
+      throw std::runtime_error(fmt::format("sweep file '{}': {}", path, *problem));
     file_ = hdf5::File(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), check_,
                        "opening as HDF5");
   }

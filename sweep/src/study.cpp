@@ -14,6 +14,8 @@
 #include <sstream>
 #include <toml++/toml.h>
 
+#include "storesep/core/input_file.hpp"
+
 namespace storesep::sweep {
 
 using core::Deck;
@@ -271,9 +273,11 @@ class StudyReader {
       }
       const std::filesystem::path p(s->get());
       const std::string path = (p.is_absolute() ? p : dir / p).lexically_normal().string();
+      const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes);
       std::ifstream in(path, std::ios::binary);
-      if (!in || std::filesystem::is_directory(path)) {
-        Problem(LineOf(n), "study.decks", fmt::format("cannot read deck file '{}'", path));
+      if (problem || !in) {
+        Problem(LineOf(n), "study.decks",
+                fmt::format("cannot read deck file '{}'{}", path, problem ? ": " + *problem : ""));
         continue;
       }
       std::ostringstream text;
@@ -714,10 +718,10 @@ class StudyReader {
 }  // namespace
 
 Study LoadStudy(const std::string& path) {
+  if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
+    throw StudyError({{path, 0, "", "study file: " + *problem}});
   std::ifstream in(path, std::ios::binary);
-  if (!in || std::filesystem::is_directory(path)) {
-    throw StudyError({{path, 0, "", "cannot read study file"}});
-  }
+  if (!in) throw StudyError({{path, 0, "", "cannot read study file"}});
   std::ostringstream text;
   text << in.rdbuf();
   return ParseStudyString(text.str(), path);

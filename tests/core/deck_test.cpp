@@ -166,13 +166,13 @@ TEST_F(DeckMergeTest, UnreadableFileIsADeckError) {
     LoadDecks({missing});
     FAIL() << "expected a DeckError";
   } catch (const DeckError& e) {
-    EXPECT_THAT(e.what(), HasSubstr(missing + ":0: no such deck file"));
+    EXPECT_THAT(e.what(), HasSubstr(missing + ":0: deck file: no such file"));
   }
   try {
     LoadDecks({dir_.string()});
     FAIL() << "expected a DeckError";
   } catch (const DeckError& e) {
-    EXPECT_THAT(e.what(), HasSubstr(dir_.string() + ":0: is a directory, not a deck file"));
+    EXPECT_THAT(e.what(), HasSubstr(dir_.string() + ":0: deck file: not a regular file (a FIFO, device or folder)"));
   }
   EXPECT_THROW(LoadDecks({}), DeckError);
 }

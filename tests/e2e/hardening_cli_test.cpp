@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
@@ -172,6 +173,26 @@ TEST_F(HardeningCli, AStudyBeyondItsCaseLimitOrWithAReversedRangeIsRefused) {
     for (const auto& entry : fs::directory_iterator(dir_))
       EXPECT_EQ(entry.path().filename().string().find("journal"), std::string::npos) << entry.path();
   }
+}
+
+// Blocked for ever: a FIFO given as any input. Every reader now checks for
+// a regular file first (core/input_file.hpp). (A hang is this test's
+// timeout, a failure.)
+TEST_F(HardeningCli, AFifoAsAnyInputIsRefusedAtOnce) {
+  const std::string fifo = Path("input");
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  for (const std::string& args :
+       {"run " + fifo + " -o " + Path("o.h5"), "run " + deck + " " + fifo + " -o " + Path("o.h5"),
+        "deck " + fifo, "show " + fifo, "compare " + fifo + " " + fifo, "plot " + fifo + " -o " + Path("o.svg"),
+        "sweep " + fifo + " -o " + Path("o.h5"), "grid " + fifo + " --rig sim:" + fifo + " -o " + Path("o.h5"),
+        "extend " + fifo + " --model " + fifo + " -o " + Path("o.h5")}) {
+    const CliResult r = Storesep(args);
+    EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
+    EXPECT_THAT(r.output, HasSubstr("not a regular file")) << args;
+  }
+  EXPECT_FALSE(fs::exists(Path("o.h5")));
+  EXPECT_FALSE(fs::exists(Path("o.svg")));
 }
 
 }  // namespace
