@@ -335,6 +335,10 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
   WriteFreeAir(f, free_air, free_stream_options);
 }
 
+/// The largest magnitude a model file's basis, coverage, parameters and
+/// covariance may hold.
+constexpr double kMaxModelMagnitude = 1e100;
+
 ModelFile ReadModelFile(const std::string& path) {
   if (const auto problem = core::InputFileProblem(path))
     throw std::runtime_error(fmt::format("model file '{}': {}", path, *problem));
@@ -347,22 +351,38 @@ ModelFile ReadModelFile(const std::string& path) {
                        version == "1" ? ": version 1 holds no free-stream data, fit again" : ""));
   if (f.Attribute("family") != kFamily) f.Fail("checking family (not \"direct-expansion\")");
   ModelFile file;
+  // What the model is made of must be numbers of a model's scale: a NaN or
+  // 1e300 loaded before (issue 18), and a NaN basis size cast to int is
+  // undefined behaviour.
+  const auto sane = [&](const std::string& name, const std::vector<double>& v) {
+    for (double x : v)
+      if (!(std::abs(x) <= kMaxModelMagnitude))
+        f.Fail(fmt::format("checking {} (value {:.6g}: finite and within +/-{:.0e} expected)", name,
+                           x, kMaxModelMagnitude));
+    return v;
+  };
   ExpansionBasis b;
-  auto lat = f.Read("basis/lateral");
-  auto z = f.Read("basis/z");
-  auto att = f.Read("basis/attitude");
+  auto lat = sane("basis/lateral", f.Read("basis/lateral"));
+  auto z = sane("basis/z", f.Read("basis/z"));
+  auto att = sane("basis/attitude", f.Read("basis/attitude"));
   if (lat.size() != 6 || z.size() != 4 || att.size() != 7) f.Fail("reading basis (wrong sizes)");
-  b.x_centre_ft = lat[0], b.x_scale_ft = lat[1], b.x_terms = int(lat[2]);
-  b.y_centre_ft = lat[3], b.y_scale_ft = lat[4], b.y_terms = int(lat[5]);
-  b.z_origin_ft = z[0], b.decay_length_ft = z[1], b.decay_ratio = z[2], b.z_terms = int(z[3]);
+  const auto terms = [&](const char* name, double v) {
+    if (!(v >= 0.0 && v <= 64.0 && v == std::floor(v)))
+      f.Fail(fmt::format("checking basis {} ({:.6g}: a count of terms expected)", name, v));
+    return static_cast<int>(v);
+  };
+  b.x_centre_ft = lat[0], b.x_scale_ft = lat[1], b.x_terms = terms("x_terms", lat[2]);
+  b.y_centre_ft = lat[3], b.y_scale_ft = lat[4], b.y_terms = terms("y_terms", lat[5]);
+  b.z_origin_ft = z[0], b.decay_length_ft = z[1], b.decay_ratio = z[2];
+  b.z_terms = terms("z_terms", z[3]);
   for (int d = 0; d < 3; ++d) {
     b.attitude_swept[d] = att[d] != 0.0;
     b.attitude_scale_rad[d] = att[3 + d];
   }
   b.quadratic_attitude = att[6] != 0.0;
-  b.bump_centres_ft = f.Read("basis/bump_centres_ft");
-  b.bump_widths_ft = f.Read("basis/bump_widths_ft");
-  const auto wave = f.Read("basis/wave");
+  b.bump_centres_ft = sane("basis/bump_centres_ft", f.Read("basis/bump_centres_ft"));
+  b.bump_widths_ft = sane("basis/bump_widths_ft", f.Read("basis/bump_widths_ft"));
+  const auto wave = sane("basis/wave", f.Read("basis/wave"));
   if (wave.size() != 4) f.Fail("reading basis/wave (wrong size)");
   b.wave = wave[0] != 0.0, b.wave_x_ft = wave[1], b.wave_slope = wave[2];
   b.wave_width_ft = wave[3];
@@ -390,7 +410,8 @@ ModelFile ReadModelFile(const std::string& path) {
     o.select_basis = false;
   }
   PoseBox box;
-  const auto mn = f.Read("coverage/min"), mx = f.Read("coverage/max");
+  const auto mn = sane("coverage/min", f.Read("coverage/min"));
+  const auto mx = sane("coverage/max", f.Read("coverage/max"));
   if (mn.size() != 6 || mx.size() != 6) f.Fail("reading coverage (wrong sizes)");
   for (int d = 0; d < 6; ++d) box.min[d] = mn[d], box.max[d] = mx[d];
   FitResult& r = file.fit;
@@ -401,13 +422,13 @@ ModelFile ReadModelFile(const std::string& path) {
   const Eigen::Index p = b.NumFeatures();
   for (int c = 0; c < 6; ++c) {
     const std::string name = core::kCoefficientNames[c];
-    const auto a = f.Read("parameters/" + name);
+    const auto a = sane("parameters/" + name, f.Read("parameters/" + name));
     if (static_cast<Eigen::Index>(a.size()) != p)
       f.Fail(fmt::format("reading parameters/{} ({} values for {} basis functions)", name,
                          a.size(), p));
     params[c] = Eigen::Map<const Eigen::VectorXd>(a.data(), p);
     hsize_t rows = 0, cols = 0;
-    const auto C = f.Read("covariance/" + name, &rows, &cols);
+    const auto C = sane("covariance/" + name, f.Read("covariance/" + name, &rows, &cols));
     if (!C.empty() && (static_cast<Eigen::Index>(rows) != p || static_cast<Eigen::Index>(cols) != p))
       f.Fail(fmt::format("reading covariance/{} (not {} x {})", name, p, p));
     covs[c] = Eigen::Map<const Eigen::MatrixXd>(C.data(), C.empty() ? 0 : p, C.empty() ? 0 : p);
@@ -418,8 +439,11 @@ ModelFile ReadModelFile(const std::string& path) {
     st.rms_residual = s[0], st.cv_rms = s[1], st.noise_sigma = s[2];
     st.outliers = static_cast<std::size_t>(s[3]), st.model_error = s[4];
     if (s.size() == 7) st.misfit_kept = static_cast<std::size_t>(s[5]), st.misfit_max = s[6];
-    model_error[c] = s[4];
+    model_error[c] = sane("statistics/" + name + " (model error)", {s[4]}).front();
   }
+  const double mach = f.Scalar("mach");
+  if (!(mach > 0.0 && mach <= 5.0))
+    f.Fail(fmt::format("checking mach ({:.6g}: a Mach number in (0, 5] expected)", mach));
   hsize_t rows = 0, cols = 0;
   const auto out = f.Read("outliers", &rows, &cols);
   for (hsize_t i = 0; i < rows && cols == 4; ++i)
@@ -427,7 +451,7 @@ ModelFile ReadModelFile(const std::string& path) {
                           out[4 * i + 2], out[4 * i + 3]});
   try {
     r.model = std::make_shared<ExpansionInterference>(b, std::move(params), std::move(covs), box,
-                                                      f.Scalar("mach"), model_error);
+                                                      mach, model_error);
   } catch (const std::invalid_argument& e) {
     f.Fail(std::string("checking statistics (") + e.what() + ")");
   }

@@ -316,6 +316,20 @@ void ValidateGridSet(GridSet* set, const std::string& path, std::span<const std:
   if (set->points.empty()) {
     throw GridError(path, 0, line_of(0), "", "the set is empty: no points");
   }
+  // The metadata a model carries on (its Mach, the aircraft's incidence): a
+  // NaN here fitted to a model with Mach NaN (issue 18). 0: not stated (a
+  // CSV set may leave it out).
+  const GridMetadata& m = set->metadata;
+  if (!(m.mach >= 0.0 && m.mach <= 5.0)) {
+    throw GridError(path, 0, 0, "mach",
+                    fmt::format("must be a free-stream Mach number in [0, 5], 0 if not stated "
+                                "(got {:.6g})",
+                                m.mach));
+  }
+  if (!std::isfinite(m.aircraft_alpha_deg)) {
+    throw GridError(path, 0, 0, "aircraft_alpha_deg",
+                    fmt::format("must be finite (got {:.6g})", m.aircraft_alpha_deg));
+  }
   for (std::size_t i = 0; i < set->points.size(); ++i) {
     for (std::size_t c = 0; c < kNumGridColumns; ++c) {
       const GridColumn col = ColumnAt(c);
@@ -324,6 +338,10 @@ void ValidateGridSet(GridSet* set, const std::string& path, std::span<const std:
       if (!std::isfinite(v)) {
         throw GridError(path, i + 1, line_of(i), std::string(kGridColumns[c].name),
                         std::isnan(v) ? "value is NaN" : "value is infinite");
+      }
+      if (col == GridColumn::kMach && !(v > 0.0 && v <= 5.0)) {
+        throw GridError(path, i + 1, line_of(i), "mach",
+                        fmt::format("must be a Mach number in (0, 5] (got {:.6g})", v));
       }
     }
   }

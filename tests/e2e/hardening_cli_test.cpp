@@ -5,6 +5,8 @@
 #include <hdf5.h>
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -193,6 +195,71 @@ TEST_F(HardeningCli, AFifoAsAnyInputIsRefusedAtOnce) {
   }
   EXPECT_FALSE(fs::exists(Path("o.h5")));
   EXPECT_FALSE(fs::exists(Path("o.svg")));
+}
+
+/// Overwrites `count` doubles of dataset or attribute `name` (under `group`)
+/// in the HDF5 file `path`, from element 0.
+void Overwrite(const std::string& path, const std::string& group, const std::string& name,
+               bool attribute, std::vector<double> values) {
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  const hid_t g = H5Gopen2(file, group.c_str(), H5P_DEFAULT);
+  if (attribute) {
+    const hid_t a = H5Aopen(g, name.c_str(), H5P_DEFAULT);
+    H5Awrite(a, H5T_NATIVE_DOUBLE, values.data());
+    H5Aclose(a);
+  } else {
+    const hid_t d = H5Dopen2(g, name.c_str(), H5P_DEFAULT);
+    const hid_t space = H5Dget_space(d);
+    std::vector<double> all(static_cast<std::size_t>(H5Sget_simple_extent_npoints(space)));
+    H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, all.data());
+    std::copy(values.begin(), values.end(), all.begin());
+    H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, all.data());
+    H5Sclose(space);
+    H5Dclose(d);
+  }
+  H5Gclose(g);
+  H5Fclose(file);
+}
+
+// Were accepted: a grid whose mach attribute is NaN or -1 fitted to a model
+// with Mach NaN; model files with NaN or 1e300 in their Mach, parameters,
+// covariance or basis loaded.
+TEST_F(HardeningCli, GridAndModelFilesWithNonsenseNumbersAreRefused) {
+  const std::string free_air = STORESEP_DATA_DIR "/grids/finned_store_free_air.h5";
+  for (double mach : {std::nan(""), -1.0}) {
+    fs::copy_file(STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5", Path("grid.h5"),
+                  fs::copy_options::overwrite_existing);
+    Overwrite(Path("grid.h5"), "/", "mach", true, {mach});
+    const CliResult r = Storesep("fit " + Path("grid.h5") + " --freestream " + free_air +
+                                 " --folds 0 -o " + Path("bad.h5"));
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("mach"));
+    EXPECT_FALSE(fs::exists(Path("bad.h5")));
+  }
+  const CliResult fit = Storesep("fit " STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5 --freestream " +
+                                 free_air + " --folds 0 -o " + Path("model.h5"));
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  std::ofstream(Path("fitted.toml")) << "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\n"
+                                        "model = \"fitted\"\nmodel_file = \"" << Path("damaged.h5")
+                                     << "\"\n";
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  struct Damage {
+    std::string group, name;
+    bool attribute;
+    double value;
+    std::string named;
+  };
+  for (const Damage& d : std::vector<Damage>{{"/", "mach", false, std::nan(""), "mach"},
+                                             {"/parameters", "CN", false, std::nan(""), "parameters/CN"},
+                                             {"/covariance", "CY", false, 1e300, "covariance/CY"},
+                                             {"/basis", "lateral", false, 1e300, "basis/lateral"}}) {
+    fs::copy_file(Path("model.h5"), Path("damaged.h5"), fs::copy_options::overwrite_existing);
+    Overwrite(Path("damaged.h5"), d.group, d.name, d.attribute, {d.value});
+    const CliResult r = Storesep("run " + deck + " " + Path("fitted.toml") + " -o " + Path("run.h5"));
+    EXPECT_EQ(r.exit_code, 2) << d.named << "\n" << r.output;
+    EXPECT_THAT(r.output, HasSubstr(d.named));
+    EXPECT_FALSE(fs::exists(Path("run.h5"))) << d.named;
+  }
 }
 
 }  // namespace
