@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "number_format.hpp"
+
 namespace storesep::rig {
 
 BalanceReduction::BalanceReduction(const RigSetup& s)
@@ -90,8 +92,9 @@ std::optional<std::string> BalanceReduction::StaticLimitExceeded(const Loads6& g
   const auto lim = static_limit_.ToArray();
   for (std::size_t i = 0; i < 6; ++i) {
     if (!(std::abs(g[i]) <= lim[i])) {
-      return fmt::format("balance static limit: {} {:+.3f} {} beyond the limit {:.3f} {}",
-                         kNames[i], g[i], kUnits[i], lim[i], kUnits[i]);
+      return fmt::format("balance static limit: {} {} {} beyond the limit {} {}", kNames[i],
+                         internal::Signed(g[i], 3), kUnits[i], internal::Unsigned(lim[i], 3),
+                         kUnits[i]);
     }
   }
   return std::nullopt;

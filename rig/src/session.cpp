@@ -11,6 +11,8 @@
 
 #include "storesep/core/units.hpp"
 
+#include "number_format.hpp"
+
 namespace storesep::rig {
 
 using core::DegToRad;
@@ -373,10 +375,9 @@ void RigSession::CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& tar
       const double bound = high ? lim.positive[k] : lim.negative[k];
       const bool angle = i >= 3;
       stop(
-          fmt::format("{} travel limit ({:+.{}f} {}) {}: the {} would need {} {:+.3f} {}; no "
-                      "move sent",
-                      kAxisNames[k], bound, angle ? 1 : 1, angle ? "deg" : "in.", At(t_s), what,
-                      kAxisNames[k], c[k], angle ? "deg" : "in."));
+          fmt::format("{} travel limit ({} {}) {}: the {} would need {} {} {}; no move sent",
+                      kAxisNames[k], internal::Signed(bound, 1), angle ? "deg" : "in.", At(t_s),
+                      what, kAxisNames[k], internal::Signed(c[k], 3), angle ? "deg" : "in."));
     }
   }
   const InstallationPoints pts = kin_.Points(ToPose(cmd), defl_);

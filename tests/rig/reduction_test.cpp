@@ -110,6 +110,10 @@ TEST(Reduction, StaticLimitNamesTheComponent) {
   ASSERT_TRUE(over.has_value());
   EXPECT_EQ(*over, "balance static limit: M_m -15.500 in.-lb beyond the limit 15.000 in.-lb");
   EXPECT_TRUE(red.StaticLimitExceeded(Loads6{std::nan(""), 0, 0, 0, 0, 0}).has_value());
+  // Issue 18: a reading no balance gives printed short, not in 300 digits.
+  const auto huge = red.StaticLimitExceeded(Loads6{1e300, 0, 0, 0, 0, 0});
+  ASSERT_TRUE(huge.has_value());
+  EXPECT_EQ(*huge, "balance static limit: F_N +1e+300 lb beyond the limit 10.000 lb");
 }
 
 }  // namespace
