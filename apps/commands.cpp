@@ -201,8 +201,15 @@ int RunCommand(const RunArgs& args) {
 int DeckCommand(const std::vector<std::string>& decks) {
   try {
     const core::Deck deck = core::LoadDecks(decks);
+    // The aero source built as `run` builds it, so that a deck `deck` accepts
+    // is one `run` accepts (its files found and read; issue 18).
+    (void)MakeAeroSource(deck.config);
     std::fputs(core::FormatDeckReport(deck).c_str(), stdout);
   } catch (const core::DeckError& e) {
+    return BadInput(e);
+  } catch (const std::runtime_error& e) {  // GridError, FieldConfigError, model files
+    return BadInput(e);
+  } catch (const std::invalid_argument& e) {
     return BadInput(e);
   }
   return kExitOk;

@@ -262,4 +262,24 @@ TEST_F(HardeningCli, GridAndModelFilesWithNonsenseNumbersAreRefused) {
   }
 }
 
+// Were accepted by `deck` and refused by `run`: a deck naming files that are
+// not there. `deck` builds the aero source as `run` does.
+TEST_F(HardeningCli, DeckRefusesWhatRunWouldRefuse) {
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  const std::string missing = Path("nowhere.toml");
+  for (const std::string& text :
+       {std::string("[aero]\nsource = \"bogus\"\n"),
+        "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"analytic\"\nfield_config = \"" +
+            missing + "\"\n",
+        "[aero]\nsource = \"flowfield\"\n[aero.flowfield]\nmodel = \"fitted\"\nmodel_file = \"" +
+            missing + "\"\n"}) {
+    std::ofstream(Path("aero.toml")) << text;
+    const CliResult d = Storesep("deck " + deck + " " + Path("aero.toml"));
+    const CliResult r = Storesep("run " + deck + " " + Path("aero.toml") + " -o " + Path("o.h5"));
+    EXPECT_EQ(d.exit_code, 2) << text << d.output;
+    EXPECT_EQ(r.exit_code, 2) << text << r.output;
+    EXPECT_FALSE(fs::exists(Path("o.h5")));
+  }
+}
+
 }  // namespace
