@@ -357,8 +357,11 @@ Figure TrajectoryFigure(const std::vector<LabelledRecord>& records, std::string 
 }
 
 Figure EnvelopeFigure(const sweep::SweepTable& table, std::string title) {
+  // A study of one parameter has no second envelope key: its cases are drawn
+  // against their miss distance instead (issue 18: "envelope key ''").
+  const bool one_parameter = table.envelope[1].empty();
   std::array<std::size_t, 2> axis{};
-  for (std::size_t k = 0; k < 2; ++k) {
+  for (std::size_t k = 0; k < (one_parameter ? 1 : 2); ++k) {
     const auto it = std::find(table.parameter_keys.begin(), table.parameter_keys.end(),
                               table.envelope[k]);
     if (it == table.parameter_keys.end()) {
@@ -371,7 +374,7 @@ Figure EnvelopeFigure(const sweep::SweepTable& table, std::string title) {
   for (const sweep::CaseResult& c : table.cases) {
     Markers& m = c.safe() ? safe : unsafe;
     m.x.push_back(c.inputs.at(axis[0]));
-    m.y.push_back(c.inputs.at(axis[1]));
+    m.y.push_back(one_parameter ? c.miss_distance_ft : c.inputs.at(axis[1]));
   }
   Figure fig;
   fig.title = title.empty() ? "release envelope" : std::move(title);
@@ -382,7 +385,7 @@ Figure EnvelopeFigure(const sweep::SweepTable& table, std::string title) {
   panel.title = fmt::format("{} safe, {} unsafe of {} cases", safe.x.size(), unsafe.x.size(),
                             table.cases.size());
   panel.x_label = table.envelope[0];
-  panel.y_label = table.envelope[1];
+  panel.y_label = one_parameter ? "miss distance, ft" : table.envelope[1];
   panel.markers = {safe, unsafe};
   fig.panels.push_back(std::move(panel));
   fig.legend = {{"safe", safe.colour, false, false, 'o'}, {"unsafe", unsafe.colour, false, false, 'x'}};

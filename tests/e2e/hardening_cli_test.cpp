@@ -282,4 +282,27 @@ TEST_F(HardeningCli, DeckRefusesWhatRunWouldRefuse) {
   }
 }
 
+// Was exit 2, "envelope key ''": the result of a one-parameter study could
+// not be plotted. Its cases are drawn against their miss distance.
+TEST_F(HardeningCli, AOneParameterSweepIsPlottedAgainstMissDistance) {
+  std::ofstream(Path("one.toml")) << "[study]\nname = \"one\"\ndecks = [\"" STORESEP_DATA_DIR
+                                     "/decks/finned_store_2000lb.toml\"]\nsamples = 5\n"
+                                     "[[parameter]]\nkey = \"flight.mach\"\n"
+                                     "distribution = \"uniform\"\nlow = 0.6\nhigh = 0.95\n"
+                                     "[safety]\nclearance_ft = 2.5\nclearance_time_s = 0.3\n";
+  const CliResult sweep = Storesep("sweep " + Path("one.toml") + " -o " + Path("one.h5"));
+  ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+  const CliResult plot = Storesep("plot " + Path("one.h5") + " -o " + Path("one.svg"));
+  ASSERT_EQ(plot.exit_code, 0) << plot.output;
+  std::ostringstream svg;
+  svg << std::ifstream(Path("one.svg")).rdbuf();
+  std::size_t markers = 0;
+  for (const char* mark : {"<circle", "l6,6 m0,-6"})
+    for (std::size_t at = svg.str().find(mark); at != std::string::npos; at = svg.str().find(mark, at + 1))
+      ++markers;
+  EXPECT_EQ(markers, 5u + 2u);  // the cases and the legend's two swatches
+  EXPECT_THAT(svg.str(), HasSubstr("miss distance, ft"));
+  EXPECT_THAT(svg.str(), HasSubstr(">flight.mach<"));
+}
+
 }  // namespace
