@@ -1021,6 +1021,15 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
       throw std::runtime_error(
           fmt::format("trajectory record '{}': /points/source is missing", path));
     }
+    // Every column the format has (docs/file-formats.md): show, compare,
+    // plot and extend read them by name, and took a missing one as NaN.
+    for (const ColumnInfo& column : kColumns) {
+      if (!record.columns.contains(std::string(column.name))) {
+        throw std::runtime_error(fmt::format(
+            "trajectory record '{}': /points/{} is missing (a record holds every column)", path,
+            column.name));
+      }
+    }
     std::size_t n = record.sources.size();
     for (const auto& [name, values] : record.columns) n = std::min(n, values.size());
     while (n > 0 && record.sources[n - 1].empty()) --n;

@@ -305,4 +305,31 @@ TEST_F(HardeningCli, AOneParameterSweepIsPlottedAgainstMissDistance) {
   EXPECT_THAT(svg.str(), HasSubstr(">flight.mach<"));
 }
 
+// Were accepted (show, compare, plot) or exit 1 / exit 0 with NaN columns
+// written (extend): records with a column taken out.
+TEST_F(HardeningCli, ARecordMissingAColumnIsRefusedByEveryReader) {
+  const CliResult run = Storesep("run " STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml -o " +
+                                 Path("whole.h5"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const CliResult fit = Storesep("fit " STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5 --freestream " STORESEP_DATA_DIR
+                                 "/grids/finned_store_free_air.h5 --folds 0 -o " + Path("model.h5"));
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  for (const char* column : {"x_e_ft", "theta_deg", "CN"}) {
+    fs::copy_file(Path("whole.h5"), Path("cut.h5"), fs::copy_options::overwrite_existing);
+    const hid_t file = H5Fopen(Path("cut.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(H5Ldelete(file, (std::string("/points/") + column).c_str(), H5P_DEFAULT), 0) << column;
+    H5Fclose(file);
+    for (const std::string& args :
+         {"show " + Path("cut.h5"), "compare " + Path("whole.h5") + " " + Path("cut.h5"),
+          "plot " + Path("cut.h5") + " -o " + Path("o.svg"),
+          "extend " + Path("cut.h5") + " --model " + Path("model.h5") + " -o " + Path("o.h5")}) {
+      const CliResult r = Storesep(args);
+      EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
+      EXPECT_THAT(r.output, HasSubstr(std::string("/points/") + column + " is missing")) << args;
+    }
+    EXPECT_FALSE(fs::exists(Path("o.svg")));
+    EXPECT_FALSE(fs::exists(Path("o.h5")));
+  }
+}
+
 }  // namespace
