@@ -4,7 +4,7 @@ PRESET ?= release
 BUILD := build/$(PRESET)
 JOBS ?= $(shell nproc)
 
-.PHONY: deps configure build demo test bench asan clean
+.PHONY: deps configure build demo test bench asan fuzz clean
 
 deps:
 	bash scripts/install-deps.sh
@@ -26,6 +26,22 @@ bench: build
 
 asan:
 	$(MAKE) test PRESET=debug-asan
+
+# Each libFuzzer harness for FUZZ_SECONDS (default 600), growing its corpus
+# under tests/fuzz/corpus; a crash is written to tests/fuzz/crashes/NAME/
+# (docs/hardening.md).
+FUZZ_SECONDS ?= 600
+FUZZ_TARGETS := deck study protocol grid_csv
+fuzz:
+	bash scripts/install-deps.sh --fuzz
+	cmake --preset fuzz
+	cmake --build build/fuzz -j $(JOBS) $(addprefix --target storesep_fuzz_,$(FUZZ_TARGETS))
+	for t in $(FUZZ_TARGETS); do \
+	  mkdir -p tests/fuzz/crashes/$$t && \
+	  (cd data/studies && ../../build/fuzz/tests/storesep_fuzz_$$t \
+	    -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+	    -artifact_prefix=../../tests/fuzz/crashes/$$t/ ../../tests/fuzz/corpus/$$t) || exit 1; \
+	done
 
 clean:
 	rm -rf build

@@ -10,6 +10,8 @@ packages=(
   libfmt-dev libbenchmark-dev hdf5-tools
   libopenmpi-dev openmpi-bin
 )
+# `make fuzz` only (scripts/install-deps.sh --fuzz): clang's libFuzzer.
+if [ "${1:-}" = "--fuzz" ]; then packages+=(clang-14 libfuzzer-14-dev); fi
 
 missing=()
 for p in "${packages[@]}"; do

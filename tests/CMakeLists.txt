@@ -95,3 +95,25 @@ target_link_libraries(storesep_extension_tests PRIVATE storesep::fitting storese
 target_include_directories(storesep_extension_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(storesep_extension_tests PRIVATE STORESEP_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
+
+# Fuzz harnesses (issue 18; docs/hardening.md): `make test` replays each
+# corpus with the harness built as a plain program; `make fuzz` builds them
+# with clang's libFuzzer, ASan and UBSan (STORESEP_FUZZ) and runs each.
+set(STORESEP_FUZZ_TARGETS deck study protocol grid_csv)
+set(STORESEP_FUZZ_LIBS_deck storesep::core)
+set(STORESEP_FUZZ_LIBS_study storesep::sweep storesep::core)
+set(STORESEP_FUZZ_LIBS_protocol storesep::rig storesep::core)
+set(STORESEP_FUZZ_LIBS_grid_csv storesep::flowfield storesep::core)
+foreach(name IN LISTS STORESEP_FUZZ_TARGETS)
+  if(STORESEP_FUZZ)
+    add_executable(storesep_fuzz_${name} fuzz/fuzz_${name}.cpp)
+    target_link_options(storesep_fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(storesep_fuzz_${name} fuzz/fuzz_${name}.cpp fuzz/replay_main.cpp)
+    add_test(NAME FuzzCorpus.${name}
+             COMMAND storesep_fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}
+             WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/data/studies)
+    set_tests_properties(FuzzCorpus.${name} PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
+  endif()
+  target_link_libraries(storesep_fuzz_${name} PRIVATE ${STORESEP_FUZZ_LIBS_${name}})
+endforeach()

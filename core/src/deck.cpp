@@ -718,7 +718,8 @@ class DeckBuilder {
                         existing->is_table() ? "a table" : "a value", before.file, before.line));
         continue;
       }
-      v.visit([&](const auto& value) { dst.insert_or_assign(k, value); });
+      const auto& key = k;  // clang 14 captures no structured binding
+      v.visit([&](const auto& value) { dst.insert_or_assign(key, value); });
       RecordOrigins(v, path, file);
     }
   }

@@ -822,8 +822,10 @@ GridSet ReadGridCsv(const std::string& path) {
   if (!in) throw GridError(path, 0, 0, "", fmt::format("cannot open: {}", std::strerror(errno)));
   std::ostringstream ss;
   ss << in.rdbuf();
-  const std::string text = ss.str();
+  return ParseGridCsv(ss.str(), path);
+}
 
+GridSet ParseGridCsv(const std::string& text, const std::string& path) {
   GridSet set;
   GridMetadata& m = set.metadata;
   // Metadata keys seen, for the notes on defaults.

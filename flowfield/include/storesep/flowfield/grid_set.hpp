@@ -149,6 +149,8 @@ void WriteGridCsv(const GridSet& set, const std::string& path);
 /// Reads and validates a CSV grid set. Columns may come in any order; unknown
 /// columns and metadata keys are ignored with a note. Throws GridError.
 GridSet ReadGridCsv(const std::string& path);
+/// The same for CSV text held in memory, `path` naming it in errors.
+GridSet ParseGridCsv(const std::string& text, const std::string& path);
 
 /// By extension: ".h5"/".hdf5" HDF5, ".csv" CSV; anything else is a GridError.
 GridSet ReadGridSet(const std::string& path);
