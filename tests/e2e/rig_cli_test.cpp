@@ -31,6 +31,7 @@
 #include "storesep/flowfield/grid_set.hpp"
 
 #include "support/cli.hpp"
+#include "support/line_socket.hpp"
 #include "support/scratch_dir.hpp"
 
 extern char** environ;
@@ -39,21 +40,24 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 using Result = storesep::testing::CliResult;
+using storesep::testing::LineSocket;
 using storesep::testing::Storesep;
 
 std::string Data(const std::string& rel) { return std::string(STORESEP_DATA_DIR) + "/" + rel; }
 
-/// A child process with its stdout on a pipe.
+/// A child process with its stdout (and, if asked, its stderr) on a pipe.
 class Child {
  public:
-  explicit Child(const std::vector<std::string>& argv) {
+  explicit Child(const std::vector<std::string>& argv, bool with_stderr = false) {
     int out[2];
     if (pipe(out) != 0) return;
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
+    if (with_stderr) posix_spawn_file_actions_adddup2(&fa, out[1], STDERR_FILENO);
     posix_spawn_file_actions_addclose(&fa, out[0]);
     std::vector<char*> args;
     for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
@@ -117,10 +121,24 @@ class Rigd {
     return "tcp://127.0.0.1:" + std::to_string(port_) + query;
   }
   int Stop() { return child_->Stop(SIGTERM); }
+  /// Its stdout so far (after Stop: all of it).
+  std::string Output() { return child_->ReadUntil("rig time\n", 2.0); }
 
  private:
   std::unique_ptr<Child> child_;
   int port_ = 0;
+};
+
+/// Sets an environment variable for the scope (children inherit it).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() { unsetenv(name_); }
+
+ private:
+  const char* name_;
 };
 
 class RigCli : public storesep::testing::ScratchDirTest {
@@ -706,6 +724,104 @@ TEST_F(ModelCaptiveCli, AFaultStopsTheRunWithEveryRigPointRecordedAndTcpIsIdenti
               0)
         << name;
   EXPECT_EQ(a.termination.reason, b.termination.reason);
+}
+
+// Issue 18 point 6: the rig session rules (docs/rig-protocol.md section 5).
+
+constexpr const char* kHello = R"({"cmd":"hello","protocol":1})";
+constexpr const char* kMove =
+    R"({"cmd":"move","x_in":0,"y_in":0,"z_in":0,"pitch_deg":0,"yaw_deg":0,"roll_deg":0})";
+
+TEST_F(RigCli, RigdRefusesAMoveBeforeHelloAndNothingMoves) {
+  Rigd rigd(Data("rig/vt_ideal.toml"));
+  ASSERT_GT(rigd.port(), 0);
+  {
+    LineSocket raw(rigd.port());
+    ASSERT_TRUE(raw.connected());
+    const std::string reply = raw.Ask(kMove);
+    EXPECT_THAT(reply, HasSubstr("\"error\":\"bad_request\""));
+    EXPECT_THAT(reply, HasSubstr("hello"));
+    EXPECT_THAT(raw.Ask(R"({"cmd":"read"})"), HasSubstr("bad_request"));
+    // The session then opens as usual.
+    EXPECT_THAT(raw.Ask(kHello), HasSubstr("\"ok\":true"));
+  }
+  EXPECT_EQ(rigd.Stop(), 0);
+  EXPECT_THAT(rigd.Output(), HasSubstr(" 0 moves, 0 readings"));
+}
+
+TEST_F(RigCli, RigdFreesTheRigFromASilentClientAfterItsIdleTimeout) {
+  Rigd rigd(Data("rig/vt_ideal.toml"), {"--idle-timeout", "0.2"});
+  ASSERT_GT(rigd.port(), 0);
+  LineSocket silent(rigd.port());
+  ASSERT_THAT(silent.Ask(kHello), HasSubstr("\"ok\":true"));
+  // The silent client holds the rig until its timeout; the next client is
+  // then served. No timing is asserted: the second client retries for 20 s,
+  // a hundred times the timeout.
+  bool served = false;
+  std::string last;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (!served && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    LineSocket next(rigd.port());
+    last = next.Ask(kHello);
+    served = last.find("\"ok\":true") != std::string::npos;
+  }
+  EXPECT_TRUE(served) << last;
+  EXPECT_TRUE(silent.ClosedByServer());
+  EXPECT_EQ(rigd.Stop(), 0);
+}
+
+TEST_F(RigCli, RigdWithATokenRefusesAMissingOrWrongOneAndServesTheRightOne) {
+  const std::string vt = Data("rig/vt_ideal.toml");
+  std::unique_ptr<Rigd> rigd;
+  {
+    const ScopedEnv env("STORESEP_RIG_TOKEN", "lab-secret-4T");
+    rigd = std::make_unique<Rigd>(vt);
+  }
+  ASSERT_GT(rigd->port(), 0);
+  for (const std::string& hello :
+       {std::string(kHello), std::string(R"({"cmd":"hello","protocol":1,"token":"lab-secret-4"})"),
+        std::string(R"({"cmd":"hello","protocol":1,"token":"lab-secret-4T!"})")}) {
+    LineSocket raw(rigd->port());
+    EXPECT_THAT(raw.Ask(hello), HasSubstr("\"error\":\"unauthorized\"")) << hello;
+    EXPECT_TRUE(raw.ClosedByServer()) << hello;
+  }
+  // The client sends the token from a file (or the same variable).
+  Result r = Storesep("captive " + Deck() + " --rig " + rigd->url() + " --setup " + vt + " -o " +
+                      Path("none.h5"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("unauthorized"));
+  const std::string token = Write("token", "lab-secret-4T\n");
+  r = Storesep("captive " + Deck() + " --rig " + rigd->url() + " --setup " + vt +
+               " --token-file " + token + " -o " + Path("ok.h5"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(rigd->Stop(), 0);
+  EXPECT_THAT(rigd->Output(), Not(HasSubstr(" 0 moves")));
+}
+
+TEST_F(RigCli, RigdRefusesANonLoopbackAddressWithoutAToken) {
+  const std::string vt = Data("rig/vt_ideal.toml");
+  {
+    Child rigd({STORESEP_EXE, "rigd", vt, "--port", "0", "--host", "0.0.0.0"}, true);
+    const std::string out = rigd.ReadUntil("\n", 10.0);
+    EXPECT_EQ(rigd.Stop(SIGTERM), 2) << out;
+    EXPECT_THAT(out, HasSubstr("--host 0.0.0.0"));
+    EXPECT_THAT(out, HasSubstr("--insecure"));
+  }
+  {
+    Child rigd({STORESEP_EXE, "rigd", vt, "--port", "0", "--host", "0.0.0.0", "--insecure"}, true);
+    const std::string out = rigd.ReadUntil("listening on 0.0.0.0:", 10.0);
+    EXPECT_THAT(out, HasSubstr("listening on 0.0.0.0:"));
+    EXPECT_EQ(rigd.Stop(SIGTERM), 0) << out;
+  }
+  {
+    const std::string token = Write("token", "lab-secret-4T\n");
+    Child rigd({STORESEP_EXE, "rigd", vt, "--port", "0", "--host", "0.0.0.0", "--token-file", token},
+               true);
+    const std::string out = rigd.ReadUntil("listening on 0.0.0.0:", 10.0);
+    EXPECT_THAT(out, HasSubstr("listening on 0.0.0.0:"));
+    EXPECT_EQ(rigd.Stop(SIGTERM), 0) << out;
+  }
 }
 
 }  // namespace
