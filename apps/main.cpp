@@ -78,6 +78,11 @@ int main(int argc, char** argv) {
   rigd_cmd->add_option("--host", rigd.host, "IPv4 address to listen on")->capture_default_str();
   rigd_cmd->add_option("--time-scale", rigd.time_scale, "real seconds per rig second (default: the file's)")
       ->check(CLI::NonNegativeNumber);
+  rigd_cmd->add_option("--idle-timeout", rigd.idle_timeout_s,
+                       "seconds without a request before the rig is stopped and freed")->capture_default_str();
+  rigd_cmd->add_option("--token-file", rigd.token_file,
+                       "file holding the shared token every hello must carry (default: $STORESEP_RIG_TOKEN)");
+  rigd_cmd->add_flag("--insecure", rigd.insecure, "allow a --host other than loopback without a token");
 
   CaptiveArgs captive;
   auto* captive_cmd = app.add_subcommand("captive", "closed-loop captive trajectory on a rig");
@@ -91,6 +96,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"fixed", "adaptive", "model"}));
   captive_cmd->add_option("--kinematics", captive.kinematics, "exact or report (App. K as written)")
       ->check(CLI::IsMember({"exact", "report"}));
+  captive_cmd->add_option("--token-file", captive.token_file,
+                          "file holding a tcp:// rig's shared token (default: $STORESEP_RIG_TOKEN)");
   captive_cmd->add_flag("--json", captive.json, "machine-readable summary on stdout");
 
   GridArgs grid;
@@ -100,6 +107,8 @@ int main(int argc, char** argv) {
   grid_cmd->add_option("-o,--output", grid.output, "grid set to write (.h5 or .csv)")->required();
   grid_cmd->add_option("--setup", grid.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
   grid_cmd->add_option("--record", grid.record, "HDF5 record of every rig point (default: OUTPUT with .rig.h5)");
+  grid_cmd->add_option("--token-file", grid.token_file,
+                       "file holding a tcp:// rig's shared token (default: $STORESEP_RIG_TOKEN)");
   grid_cmd->add_flag("--json", grid.json, "machine-readable summary on stdout");
 
   FitArgs fit;

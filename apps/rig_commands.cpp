@@ -63,7 +63,8 @@ struct Connection {
 /// Resolves URL and setup. Bad input (URL, files) throws std::invalid_argument
 /// or rig::SetupError; a TCP connection that fails is reported as a rig fault
 /// by the caller (TransportError).
-Connection Connect(const std::string& url_text, const std::string& setup_path) {
+Connection Connect(const std::string& url_text, const std::string& setup_path,
+                   const std::string& token_file) {
   const rig::RigUrl url = rig::ParseRigUrl(url_text);
   Connection c;
   if (url.kind == rig::RigUrl::Kind::kSim) {
@@ -81,7 +82,9 @@ Connection Connect(const std::string& url_text, const std::string& setup_path) {
                     url_text));
   }
   c.setup = rig::LoadRigSetup(setup_path);
-  c.client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s));
+  const std::string token = rig::ResolveToken(token_file);
+  c.client =
+      std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s), token);
   return c;
 }
 
@@ -137,9 +140,24 @@ int RigdCommand(const RigdArgs& args) {
   } catch (const rig::SetupError& e) {
     return BadInput(e.what());
   }
+  rig::SessionOptions session;
+  try {
+    session.idle_timeout_s = args.idle_timeout_s;
+    session.Validate();
+    session.token = rig::ResolveToken(args.token_file);
+  } catch (const std::invalid_argument& e) {
+    return BadInput(e.what());
+  }
+  // Anyone who can reach a non-loopback address could move the rig.
+  if (session.token.empty() && !args.insecure && !rig::IsLoopbackHost(args.host)) {
+    return BadInput(fmt::format(
+        "--host {} is not a loopback address and rigd has no token: give one (--token-file PATH "
+        "or {}) or --insecure to serve the rig to anyone who can reach it",
+        args.host, rig::kTokenEnvironmentVariable));
+  }
   std::unique_ptr<rig::RigServer> server;
   try {
-    server = std::make_unique<rig::RigServer>(tunnel.get(), args.host, args.port);
+    server = std::make_unique<rig::RigServer>(tunnel.get(), args.host, args.port, session);
   } catch (const std::runtime_error& e) {
     return BadInput(e.what());
   }
@@ -147,8 +165,9 @@ int RigdCommand(const RigdArgs& args) {
   std::signal(SIGINT, OnStopSignal);
   std::signal(SIGTERM, OnStopSignal);
   std::signal(SIGPIPE, SIG_IGN);
-  std::printf("rigd: %s listening on %s:%d (protocol 1; field %s)\n", vt.name.c_str(),
-              args.host.c_str(), server->port(), tunnel->DescribeField().c_str());
+  std::printf("rigd: %s listening on %s:%d (protocol 1; field %s; idle timeout %.6g s; %s)\n",
+              vt.name.c_str(), args.host.c_str(), server->port(), tunnel->DescribeField().c_str(),
+              session.idle_timeout_s, session.token.empty() ? "no token" : "token required");
   std::fflush(stdout);
   server->Serve();
   g_server.store(nullptr);
@@ -165,9 +184,11 @@ int CaptiveCommand(const CaptiveArgs& args) {
   core::Deck deck;
   Connection conn;
   std::unique_ptr<FittedPredictionModel> prediction_model;
+  std::string token;
   try {
     deck = core::LoadDecks(args.decks);
     const rig::RigUrl url = rig::ParseRigUrl(args.rig);
+    if (url.kind == rig::RigUrl::Kind::kTcp) token = rig::ResolveToken(args.token_file);
     // Setup first (bad input before anything connects or is written): --setup,
     // else the deck's rig.setup, else the sim: file's own.
     const std::string setup_path = !args.setup.empty() ? args.setup : deck.config.rig.setup;
@@ -256,7 +277,8 @@ int CaptiveCommand(const CaptiveArgs& args) {
       client = std::make_unique<rig::RigClient>(
           rig::ConnectInProcess(tunnel.get(), url.timeout_s, args.rig));
     } else {
-      client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s));
+      client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s),
+                                                token);
     }
   } catch (const rig::SetupError& e) {
     return BadInput(e.what());
@@ -347,7 +369,7 @@ int GridCommand(const GridArgs& args) {
   Connection conn;
   try {
     for (const std::string& s : args.schedules) schedules.push_back(rig::LoadGridSchedule(s));
-    conn = Connect(args.rig, args.setup);
+    conn = Connect(args.rig, args.setup, args.token_file);
   } catch (const rig::SetupError& e) {
     return BadInput(e.what());
   } catch (const std::invalid_argument& e) {

@@ -13,6 +13,10 @@ struct RigdArgs {
   int port = 0;        ///< 0: an ephemeral port (printed)
   std::string host = "127.0.0.1";
   double time_scale = -1.0;  ///< < 0: the file's
+  /// Seconds without a request before the rig is stopped and freed.
+  double idle_timeout_s = 60.0;
+  std::string token_file;  ///< the shared token's file; empty: STORESEP_RIG_TOKEN, if set
+  bool insecure = false;   ///< allow a non-loopback --host without a token
 };
 
 struct CaptiveArgs {
@@ -24,6 +28,7 @@ struct CaptiveArgs {
   std::string prediction;  ///< "", "fixed", "adaptive" or "model"
   std::string model;       ///< --model MODEL.h5: mode "model" with this file
   std::string kinematics;  ///< "", "exact" or "report"
+  std::string token_file;  ///< a tcp:// rig's shared token; empty: STORESEP_RIG_TOKEN, if set
   bool json = false;
 };
 
@@ -35,6 +40,7 @@ struct GridArgs {
   /// empty: the output's path with its extension replaced by ".rig.h5".
   std::string record;
   std::string setup;
+  std::string token_file;  ///< a tcp:// rig's shared token; empty: STORESEP_RIG_TOKEN, if set
   bool json = false;
 };
 

@@ -9,13 +9,14 @@
 namespace storesep::rig::protocol {
 
 namespace {
-constexpr std::array<std::pair<ErrorCode, const char*>, 6> kErrorNames = {{
+constexpr std::array<std::pair<ErrorCode, const char*>, 7> kErrorNames = {{
     {ErrorCode::kLimit, "limit"},
     {ErrorCode::kGround, "ground"},
     {ErrorCode::kEstop, "estop"},
     {ErrorCode::kBadRequest, "bad_request"},
     {ErrorCode::kBusy, "busy"},
     {ErrorCode::kInternal, "internal"},
+    {ErrorCode::kUnauthorized, "unauthorized"},
 }};
 constexpr std::array<std::pair<Command, const char*>, 6> kCommandNames = {{
     {Command::kHello, "hello"},
@@ -139,6 +140,10 @@ Request ParseRequest(std::string_view line) {
       const double p = RequireNumber(v, "protocol", "hello");
       if (p != std::floor(p)) Bad("\"hello\": \"protocol\" must be an integer");
       r.protocol = static_cast<int>(std::clamp(p, -1e9, 1e9));
+      if (const json::Value* token = v.Find("token")) {
+        if (!token->is_string()) Bad("\"hello\": \"token\" must be a string");
+        r.token = token->as_string();
+      }
       break;
     }
     case Command::kSetAlpha:
@@ -230,6 +235,7 @@ std::string EncodeRequest(const Request& r) {
   switch (r.cmd) {
     case Command::kHello:
       o.Set("protocol", r.protocol);
+      if (r.token) o.Set("token", *r.token);
       break;
     case Command::kSetAlpha:
       o.Set("alpha_deg", r.alpha_deg);

@@ -261,7 +261,8 @@ std::unique_ptr<RigTransport> ConnectInProcess(LineHandler* handler, double time
 
 // ---------------------------------------------------------------------------
 
-RigClient::RigClient(std::unique_ptr<RigTransport> transport) : transport_(std::move(transport)) {}
+RigClient::RigClient(std::unique_ptr<RigTransport> transport, std::string token)
+    : transport_(std::move(transport)), token_(std::move(token)) {}
 
 std::string RigClient::Exchange(const protocol::Request& r) {
   if (broken_) {
@@ -294,6 +295,7 @@ auto Decoding(bool* broken, Fn&& fn) {
 std::string RigClient::Hello() {
   protocol::Request r;
   r.cmd = protocol::Command::kHello;
+  if (!token_.empty()) r.token = token_;
   const std::string line = Exchange(r);
   return Decoding(&broken_, [&] { return protocol::DecodeHello(line, &straight_moves_); });
 }
@@ -345,7 +347,11 @@ void RigClient::Stop() {
 // ---------------------------------------------------------------------------
 // Server.
 
-RigServer::RigServer(LineHandler* handler, const std::string& host, int port) : handler_(handler) {
+RigServer::RigServer(LineHandler* handler, const std::string& host, int port,
+                     SessionOptions options)
+    : handler_(handler), options_(std::move(options)) {
+  options_.Validate();
+  const std::string address = host == "localhost" ? "127.0.0.1" : host;
   listen_fd_ = socket(AF_INET, SOCK_STREAM, 0);
   if (listen_fd_ < 0)
     throw std::runtime_error(fmt::format("rigd: socket: {}", std::strerror(errno)));
@@ -354,7 +360,7 @@ RigServer::RigServer(LineHandler* handler, const std::string& host, int port) : 
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
   addr.sin_port = htons(static_cast<std::uint16_t>(port));
-  if (inet_pton(AF_INET, host.c_str(), &addr.sin_addr) != 1) {
+  if (inet_pton(AF_INET, address.c_str(), &addr.sin_addr) != 1) {
     close(listen_fd_);
     throw std::runtime_error(fmt::format("rigd: '{}' is not an IPv4 address", host));
   }
@@ -406,117 +412,143 @@ bool SendAll(int fd, const std::string& data) {
 
 }  // namespace
 
-void RigServer::Serve() {
-  int client = -1;
+struct RigServer::Client {
+  int fd = -1;
   std::string buffer;
   bool discarding = false;  // inside an oversized line, up to its newline
-  auto close_client = [&] {
-    if (client >= 0) close(client);
-    client = -1;
+  std::optional<SessionGate> gate;
+  Clock::time_point idle_deadline;
+
+  bool connected() const { return fd >= 0; }
+  void Close() {
+    if (fd >= 0) close(fd);
+    fd = -1;
     buffer.clear();
     discarding = false;
-  };
+    gate.reset();
+  }
+  void RestartIdle(double idle_timeout_s) {
+    idle_deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(idle_timeout_s));
+  }
+};
+
+void RigServer::Accept(Client& c) {
+  // A client that has hung up does not make the next one busy.
+  if (c.connected()) {
+    char peek;
+    const ssize_t p = recv(c.fd, &peek, 1, MSG_PEEK | MSG_DONTWAIT);
+    if (p == 0 || (p < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) c.Close();
+  }
+  const int fd = accept(listen_fd_, nullptr, nullptr);
+  if (fd < 0) return;
+  timeval tv{5, 0};
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+  if (c.connected()) {
+    SendAll(fd, protocol::EncodeError(protocol::ErrorCode::kBusy,
+                                      "another client holds the rig; try again when it is done") +
+                    "\n");
+    close(fd);
+    return;
+  }
+  c.fd = fd;
+  c.gate.emplace(handler_, options_);
+  c.RestartIdle(options_.idle_timeout_s);
+  ++connections_;
+}
+
+void RigServer::DropIdle(Client& c) {
+  try {
+    c.gate->MakeSafe();
+  } catch (const std::exception&) {
+    // The connection goes either way; nobody is left to tell of the failure.
+  }
+  ++idle_closes_;
+  c.Close();
+}
+
+bool RigServer::AnswerLines(Client& c) {
+  while (c.connected()) {
+    const auto nl = c.buffer.find('\n');
+    if (nl == std::string::npos) {
+      if (!c.discarding && c.buffer.size() > kMaxLineBytes) {
+        ++oversized_;
+        ++lines_;
+        c.discarding = true;
+        if (!SendAll(c.fd, protocol::EncodeError(
+                               protocol::ErrorCode::kBadRequest,
+                               fmt::format("line longer than {} bytes; discarded up to its newline",
+                                           kMaxLineBytes)) +
+                               "\n")) {
+          c.Close();
+        }
+      }
+      if (c.discarding) c.buffer.clear();
+      return true;
+    }
+    std::string line = c.buffer.substr(0, nl);
+    c.buffer.erase(0, nl + 1);
+    if (c.discarding) {  // the tail of an oversized line: already answered
+      c.discarding = false;
+      continue;
+    }
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    ++lines_;
+    Reply reply;
+    if (line.size() > kMaxLineBytes) {
+      ++oversized_;
+      reply.line = protocol::EncodeError(protocol::ErrorCode::kBadRequest,
+                                         fmt::format("line longer than {} bytes", kMaxLineBytes));
+    } else {
+      try {
+        reply = c.gate->Handle(line);
+      } catch (const std::exception& e) {
+        reply = Reply{protocol::EncodeError(protocol::ErrorCode::kInternal, e.what()), false, 0.0};
+      }
+    }
+    if (reply.delay_s > 0.0) {
+      pollfd p{stop_pipe_[0], POLLIN, 0};
+      if (poll(&p, 1, static_cast<int>(reply.delay_s * 1000.0)) > 0) return false;
+    }
+    if ((reply.line && !SendAll(c.fd, *reply.line + "\n")) || reply.close) {
+      c.Close();
+      return true;
+    }
+    c.RestartIdle(options_.idle_timeout_s);
+  }
+  return true;
+}
+
+void RigServer::Serve() {
+  Client c;
   for (;;) {
-    pollfd fds[3] = {{stop_pipe_[0], POLLIN, 0}, {listen_fd_, POLLIN, 0}, {client, POLLIN, 0}};
-    const nfds_t n = client >= 0 ? 3 : 2;
-    if (poll(fds, n, -1) < 0) {
+    pollfd fds[3] = {{stop_pipe_[0], POLLIN, 0}, {listen_fd_, POLLIN, 0}, {c.fd, POLLIN, 0}};
+    const nfds_t n = c.connected() ? 3 : 2;
+    if (poll(fds, n, c.connected() ? RemainingMs(c.idle_deadline) : -1) < 0) {
       if (errno == EINTR) continue;
       break;
     }
     if (fds[0].revents & POLLIN) break;
-    if (fds[1].revents & POLLIN) {
-      // A client that has hung up does not make the next one busy.
-      if (client >= 0) {
-        char peek;
-        const ssize_t p = recv(client, &peek, 1, MSG_PEEK | MSG_DONTWAIT);
-        if (p == 0 || (p < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR))
-          close_client();
-      }
-      const int fd = accept(listen_fd_, nullptr, nullptr);
-      if (fd >= 0) {
-        timeval tv{5, 0};
-        setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
-        if (client >= 0) {
-          SendAll(fd,
-                  protocol::EncodeError(protocol::ErrorCode::kBusy,
-                                        "another client holds the rig; try again when it is done") +
-                      "\n");
-          close(fd);
-        } else {
-          client = fd;
-          ++connections_;
-        }
-      }
-    }
-    if (client < 0 || !(fds[2].revents & (POLLIN | POLLHUP | POLLERR))) continue;
-    char chunk[8192];
-    const ssize_t got = recv(client, chunk, sizeof chunk, 0);
-    if (got <= 0) {
-      if (got < 0 && errno == EINTR) continue;
-      close_client();
+    if (c.connected() && Clock::now() >= c.idle_deadline) {
+      DropIdle(c);
       continue;
     }
-    buffer.append(chunk, static_cast<std::size_t>(got));
-    bool stop = false;
-    while (client >= 0) {
-      const auto nl = buffer.find('\n');
-      if (nl == std::string::npos) {
-        if (!discarding && buffer.size() > kMaxLineBytes) {
-          ++oversized_;
-          ++lines_;
-          discarding = true;
-          if (!SendAll(client, protocol::EncodeError(
-                                   protocol::ErrorCode::kBadRequest,
-                                   fmt::format("line longer than {} bytes; discarded up to "
-                                               "its newline",
-                                               kMaxLineBytes)) +
-                                   "\n")) {
-            close_client();
-          }
-        }
-        if (discarding) buffer.clear();
-        break;
-      }
-      std::string line = buffer.substr(0, nl);
-      buffer.erase(0, nl + 1);
-      if (discarding) {  // the tail of an oversized line: already answered
-        discarding = false;
-        continue;
-      }
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      ++lines_;
-      Reply reply;
-      if (line.size() > kMaxLineBytes) {
-        ++oversized_;
-        reply.line = protocol::EncodeError(protocol::ErrorCode::kBadRequest,
-                                           fmt::format("line longer than {} bytes", kMaxLineBytes));
-      } else {
-        try {
-          reply = handler_->Handle(line);
-        } catch (const std::exception& e) {
-          reply =
-              Reply{protocol::EncodeError(protocol::ErrorCode::kInternal, e.what()), false, 0.0};
-        }
-      }
-      if (reply.delay_s > 0.0) {
-        pollfd p{stop_pipe_[0], POLLIN, 0};
-        if (poll(&p, 1, static_cast<int>(reply.delay_s * 1000.0)) > 0) {
-          stop = true;
-          break;
-        }
-      }
-      if (reply.line && !SendAll(client, *reply.line + "\n")) {
-        close_client();
-        break;
-      }
-      if (reply.close) {
-        close_client();
-        break;
-      }
+    const std::int64_t served = connections_.load();
+    if (fds[1].revents & POLLIN) Accept(c);
+    // fds[2] was polled for the previous client if one was just accepted.
+    if (connections_.load() != served) continue;
+    if (!c.connected() || !(fds[2].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+    char chunk[8192];
+    const ssize_t got = recv(c.fd, chunk, sizeof chunk, 0);
+    if (got <= 0) {
+      if (got < 0 && errno == EINTR) continue;
+      c.Close();
+      continue;
     }
-    if (stop) break;
+    c.buffer.append(chunk, static_cast<std::size_t>(got));
+    if (!AnswerLines(c)) break;
   }
-  close_client();
+  c.Close();
 }
 
 }  // namespace storesep::rig

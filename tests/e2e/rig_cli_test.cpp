@@ -803,7 +803,7 @@ TEST_F(RigCli, RigdRefusesANonLoopbackAddressWithoutAToken) {
   const std::string vt = Data("rig/vt_ideal.toml");
   {
     Child rigd({STORESEP_EXE, "rigd", vt, "--port", "0", "--host", "0.0.0.0"}, true);
-    const std::string out = rigd.ReadUntil("\n", 10.0);
+    const std::string out = rigd.ReadUntil("(to the end of its output)", 10.0);
     EXPECT_EQ(rigd.Stop(SIGTERM), 2) << out;
     EXPECT_THAT(out, HasSubstr("--host 0.0.0.0"));
     EXPECT_THAT(out, HasSubstr("--insecure"));

@@ -27,7 +27,7 @@ TEST(Protocol, RequestsRoundTrip) {
   const Request back = ParseRequest(EncodeRequest(m));
   EXPECT_EQ(back.cmd, Command::kMove);
   EXPECT_EQ(back.target.ToArray(), m.target.ToArray());
-  EXPECT_EQ(EncodeRequest(Request{Command::kHello, 1, 0.0, {}}), R"({"cmd":"hello","protocol":1})");
+  EXPECT_EQ(EncodeRequest(Request{.cmd = Command::kHello, .protocol = 1}), R"({"cmd":"hello","protocol":1})");
   EXPECT_EQ(ParseRequest(R"({"cmd":"set_alpha","alpha_deg":4.5})").alpha_deg, 4.5);
   // Unknown members are ignored (forward compatibility), member order is free.
   EXPECT_EQ(ParseRequest(R"({"x":[1],"cmd":"read","comment":"hi"})").cmd, Command::kRead);

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "rig/rig_support.hpp"
+#include "support/line_socket.hpp"
 #include "storesep/rig/transport.hpp"
 
 namespace storesep::rig {
@@ -21,9 +22,9 @@ using ::testing::HasSubstr;
 /// A virtual tunnel served on 127.0.0.1 with an ephemeral port, on a thread.
 class Served {
  public:
-  explicit Served(const VirtualTunnelConfig& vt)
+  explicit Served(const VirtualTunnelConfig& vt, SessionOptions options = {})
       : tunnel_(std::make_unique<VirtualTunnel>(vt)),
-        server_(tunnel_.get(), "127.0.0.1", 0),
+        server_(tunnel_.get(), "127.0.0.1", 0, std::move(options)),
         thread_([this] { server_.Serve(); }) {}
   ~Served() {
     server_.Stop();
@@ -39,47 +40,7 @@ class Served {
   std::thread thread_;
 };
 
-/// A raw line-oriented socket for sending what no RigClient would.
-class RawSocket {
- public:
-  explicit RawSocket(int port) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<std::uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    if (connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) ADD_FAILURE() << "connect";
-    timeval tv{5, 0};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~RawSocket() { close(fd_); }
-  void Send(const std::string& bytes) {
-    std::size_t sent = 0;
-    while (sent < bytes.size()) {
-      const ssize_t n = send(fd_, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
-      if (n <= 0) return;
-      sent += static_cast<std::size_t>(n);
-    }
-  }
-  /// One reply line (without newline); empty on timeout or close.
-  std::string Line() {
-    for (;;) {
-      if (const auto nl = buf_.find('\n'); nl != std::string::npos) {
-        std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return l;
-      }
-      char c[4096];
-      const ssize_t n = recv(fd_, c, sizeof c, 0);
-      if (n <= 0) return "";
-      buf_.append(c, static_cast<std::size_t>(n));
-    }
-  }
-
- private:
-  int fd_ = -1;
-  std::string buf_;
-};
+using RawSocket = testing::LineSocket;
 
 TEST(Server, SurvivesThousandsOfMalformedAndOversizedLinesThenServesAGoodClient) {
   Served s(testing::LoadTunnel("vt_ideal.toml"));
@@ -245,6 +206,101 @@ TEST(Server, ConnectionRefusedAndBadUrls) {
   const RigUrl u = ParseRigUrl("tcp://127.0.0.1:5555?timeout_s=0.25");
   EXPECT_EQ(u.port, 5555);
   EXPECT_EQ(u.timeout_s, 0.25);
+}
+
+// Issue 18 point 6: the session rules on the wire (docs/rig-protocol.md 3.1, 5).
+
+TEST(Server, AMoveBeforeHelloIsRefusedAndNothingMoves) {
+  Served s(testing::LoadTunnel("vt_ideal.toml"));
+  RigCoordinates c = s.tunnel().config().setup.touch.rig;
+  c.z_in += 2.0;
+  protocol::Request move;
+  move.cmd = protocol::Command::kMove;
+  move.target = c;
+  RawSocket raw(s.port());
+  raw.Send(protocol::EncodeRequest(move) + "\n");
+  const std::string reply = raw.Line();
+  EXPECT_THAT(reply, HasSubstr("\"error\":\"bad_request\""));
+  EXPECT_THAT(reply, HasSubstr("before \\\"hello\\\""));
+  EXPECT_EQ(s.tunnel().stats().moves, 0);
+  EXPECT_TRUE(s.tunnel().move_log().empty());
+}
+
+/// Hello until one is answered (another client may hold the rig), for up to
+/// `patience_s`; whether one was.
+bool HelloWithin(int port, double patience_s) {
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(patience_s);
+  while (std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    try {
+      RigClient next(ConnectTcp("127.0.0.1", port, 5.0));
+      next.Hello();
+      return true;
+    } catch (const protocol::RigError& e) {
+      EXPECT_EQ(e.code(), protocol::ErrorCode::kBusy);
+    } catch (const TransportError&) {  // closed as busy before the hello was sent
+    }
+  }
+  return false;
+}
+
+TEST(Server, ASilentClientHasTheRigStoppedAndIsDroppedForTheNext) {
+  SessionOptions options;
+  options.idle_timeout_s = 0.2;
+  Served s(testing::LoadTunnel("vt_ideal.toml"), options);
+  RigClient silent(ConnectTcp("127.0.0.1", s.port(), 5.0));
+  silent.Hello();
+  RigCoordinates c = s.tunnel().config().setup.touch.rig;
+  c.z_in += 2.0;
+  silent.Move(c);
+  // Not a timed test: the next client retries for 100 times the timeout.
+  EXPECT_TRUE(HelloWithin(s.port(), 20.0));
+  EXPECT_EQ(s.server().idle_closes(), 1);
+  EXPECT_THAT(s.tunnel().request_log(), ::testing::ElementsAre("hello", "move", "stop", "hello"));
+  EXPECT_THROW(silent.GetConditions(), TransportError);
+}
+
+TEST(Server, AClientThatKeepsAskingIsNotDropped) {
+  SessionOptions options;
+  options.idle_timeout_s = 1.0;
+  Served s(testing::LoadTunnel("vt_ideal.toml"), options);
+  RigClient client(ConnectTcp("127.0.0.1", s.port(), 5.0));
+  client.Hello();
+  // 2.5 s in all, a tenth of the timeout between requests.
+  for (int i = 0; i < 25; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    ASSERT_NO_THROW(client.GetConditions()) << i;
+  }
+  EXPECT_EQ(s.server().idle_closes(), 0);
+}
+
+TEST(Server, AWrongTokenIsUnauthorizedAndClosesTheRightOneIsServed) {
+  SessionOptions options;
+  options.token = "lab-secret-4T";
+  Served s(testing::LoadTunnel("vt_ideal.toml"), options);
+  for (const std::string& token : {std::string(), std::string("lab-secret-4t")}) {
+    RigClient wrong(ConnectTcp("127.0.0.1", s.port(), 5.0), token);
+    try {
+      wrong.Hello();
+      ADD_FAILURE() << token;
+    } catch (const protocol::RigError& e) {
+      EXPECT_EQ(e.code(), protocol::ErrorCode::kUnauthorized);
+      EXPECT_THAT(e.what(), HasSubstr("the connection is closed"));
+    }
+    EXPECT_THROW(wrong.Move(s.tunnel().config().setup.touch.rig), TransportError);
+  }
+  EXPECT_EQ(s.tunnel().stats().moves, 0);
+  RigClient right(ConnectTcp("127.0.0.1", s.port(), 5.0), "lab-secret-4T");
+  EXPECT_EQ(right.Hello(), "virtual 4T");
+  EXPECT_GT(right.Move(s.tunnel().config().setup.touch.rig), 0.0);
+}
+
+TEST(Server, InvalidOptionsAndLocalhost) {
+  SessionOptions bad;
+  bad.idle_timeout_s = 0.0;
+  EXPECT_THROW(RigServer(nullptr, "127.0.0.1", 0, bad), std::invalid_argument);
+  EXPECT_GT(RigServer(nullptr, "localhost", 0).port(), 0);
 }
 
 }  // namespace

@@ -26,6 +26,7 @@ enum class ErrorCode {
   kBadRequest,  ///< the request is malformed, unknown or not allowed now
   kBusy,        ///< another client holds the rig
   kInternal,    ///< the rig failed in a way the client cannot fix
+  kUnauthorized,  ///< hello without the rig's shared token, or a wrong one: the connection is closed
 };
 const char* ErrorCodeName(ErrorCode code);
 std::optional<ErrorCode> ErrorCodeFromName(std::string_view name);
@@ -36,6 +37,8 @@ const char* CommandName(Command c);
 struct Request {
   Command cmd = Command::kHello;
   int protocol = kVersion;  ///< hello
+  /// hello: the rig's shared token (member "token"), if it has one.
+  std::optional<std::string> token;
   double alpha_deg = 0.0;   ///< set_alpha
   RigCoordinates target;    ///< move
   /// move: all six drives together along the straight line in rig

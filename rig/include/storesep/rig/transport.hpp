@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "storesep/rig/protocol.hpp"
+#include "storesep/rig/session_rules.hpp"
 
 namespace storesep::rig {
 
@@ -79,8 +80,9 @@ std::unique_ptr<RigTransport> ConnectInProcess(LineHandler* handler, double time
 /// is sent after a fault).
 class RigClient {
  public:
-  explicit RigClient(std::unique_ptr<RigTransport> transport);
-  /// hello with protocol 1; returns the rig's name.
+  /// `token`: the rig's shared token, sent in hello (empty: none sent).
+  explicit RigClient(std::unique_ptr<RigTransport> transport, std::string token = {});
+  /// hello with protocol 1 (and the token); returns the rig's name.
   std::string Hello();
   protocol::Conditions GetConditions();
   void SetAlpha(double alpha_deg);
@@ -100,6 +102,7 @@ class RigClient {
  private:
   std::string Exchange(const protocol::Request& r);
   std::unique_ptr<RigTransport> transport_;
+  std::string token_;
   bool broken_ = false;
   bool straight_moves_ = false;
   std::int64_t requests_ = 0;
@@ -109,12 +112,16 @@ class RigClient {
 /// Serves a LineHandler on a TCP port, one client at a time (the rig is one
 /// machine): a second connection while one is active gets a `busy` error and
 /// is closed. Lines longer than the protocol allows get one bad_request reply
-/// and are discarded up to their newline; the connection stays up.
+/// and are discarded up to their newline; the connection stays up. Every
+/// connection goes through a SessionGate (hello first, the token), and one
+/// idle for `options.idle_timeout_s` is made safe and closed.
 class RigServer {
  public:
-  /// Binds and listens on host:port (port 0: an ephemeral port). Throws
-  /// std::runtime_error naming the address if that fails.
-  RigServer(LineHandler* handler, const std::string& host = "127.0.0.1", int port = 0);
+  /// Binds and listens on host:port (port 0: an ephemeral port; "localhost"
+  /// is 127.0.0.1). Throws std::runtime_error naming the address if that
+  /// fails, std::invalid_argument for invalid options.
+  RigServer(LineHandler* handler, const std::string& host = "127.0.0.1", int port = 0,
+            SessionOptions options = {});
   ~RigServer();
   RigServer(const RigServer&) = delete;
   RigServer& operator=(const RigServer&) = delete;
@@ -128,15 +135,28 @@ class RigServer {
   std::int64_t connections() const { return connections_.load(); }
   std::int64_t lines() const { return lines_.load(); }
   std::int64_t oversized_lines() const { return oversized_.load(); }
+  /// Connections closed for idleness.
+  std::int64_t idle_closes() const { return idle_closes_.load(); }
 
  private:
+  struct Client;  // one connection: socket, unread bytes, session, idle deadline
+  /// Accepts a pending connection: the client, or `busy` if one is served.
+  void Accept(Client& c);
+  /// Answers every complete line in the client's buffer; false if Stop()
+  /// came during a reply's delay.
+  bool AnswerLines(Client& c);
+  /// Makes the rig safe (the session's stop) and closes the connection.
+  void DropIdle(Client& c);
+
   LineHandler* handler_;
+  SessionOptions options_;
   int listen_fd_ = -1;
   int stop_pipe_[2] = {-1, -1};
   int port_ = 0;
   std::atomic<std::int64_t> connections_{0};
   std::atomic<std::int64_t> lines_{0};
   std::atomic<std::int64_t> oversized_{0};
+  std::atomic<std::int64_t> idle_closes_{0};
 };
 
 }  // namespace storesep::rig
