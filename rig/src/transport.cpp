@@ -438,7 +438,8 @@ void RigServer::Accept(Client& c) {
   if (c.connected()) {
     char peek;
     const ssize_t p = recv(c.fd, &peek, 1, MSG_PEEK | MSG_DONTWAIT);
-    if (p == 0 || (p < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) c.Close();
+    if (p == 0 || (p < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR))
+      EndSession(c);
   }
   const int fd = accept(listen_fd_, nullptr, nullptr);
   if (fd < 0) return;
@@ -457,13 +458,12 @@ void RigServer::Accept(Client& c) {
   ++connections_;
 }
 
-void RigServer::DropIdle(Client& c) {
+void RigServer::EndSession(Client& c) {
   try {
-    c.gate->MakeSafe();
+    if (c.gate) c.gate->MakeSafe();
   } catch (const std::exception&) {
     // The connection goes either way; nobody is left to tell of the failure.
   }
-  ++idle_closes_;
   c.Close();
 }
 
@@ -480,7 +480,7 @@ bool RigServer::AnswerLines(Client& c) {
                                fmt::format("line longer than {} bytes; discarded up to its newline",
                                            kMaxLineBytes)) +
                                "\n")) {
-          c.Close();
+          EndSession(c);
         }
       }
       if (c.discarding) c.buffer.clear();
@@ -510,7 +510,11 @@ bool RigServer::AnswerLines(Client& c) {
       pollfd p{stop_pipe_[0], POLLIN, 0};
       if (poll(&p, 1, static_cast<int>(reply.delay_s * 1000.0)) > 0) return false;
     }
-    if ((reply.line && !SendAll(c.fd, *reply.line + "\n")) || reply.close) {
+    if (reply.line && !SendAll(c.fd, *reply.line + "\n")) {
+      EndSession(c);
+      return true;
+    }
+    if (reply.close) {  // the handler's choice (a refused hello, an injected fault): no stop
       c.Close();
       return true;
     }
@@ -530,7 +534,8 @@ void RigServer::Serve() {
     }
     if (fds[0].revents & POLLIN) break;
     if (c.connected() && Clock::now() >= c.idle_deadline) {
-      DropIdle(c);
+      ++idle_closes_;
+      EndSession(c);
       continue;
     }
     const std::int64_t served = connections_.load();
@@ -542,7 +547,7 @@ void RigServer::Serve() {
     const ssize_t got = recv(c.fd, chunk, sizeof chunk, 0);
     if (got <= 0) {
       if (got < 0 && errno == EINTR) continue;
-      c.Close();
+      EndSession(c);
       continue;
     }
     c.buffer.append(chunk, static_cast<std::size_t>(got));

@@ -27,7 +27,9 @@ TEST(Protocol, RequestsRoundTrip) {
   const Request back = ParseRequest(EncodeRequest(m));
   EXPECT_EQ(back.cmd, Command::kMove);
   EXPECT_EQ(back.target.ToArray(), m.target.ToArray());
-  EXPECT_EQ(EncodeRequest(Request{.cmd = Command::kHello, .protocol = 1}), R"({"cmd":"hello","protocol":1})");
+  Request hello;
+  hello.cmd = Command::kHello;
+  EXPECT_EQ(EncodeRequest(hello), R"({"cmd":"hello","protocol":1})");
   EXPECT_EQ(ParseRequest(R"({"cmd":"set_alpha","alpha_deg":4.5})").alpha_deg, 4.5);
   // Unknown members are ignored (forward compatibility), member order is free.
   EXPECT_EQ(ParseRequest(R"({"x":[1],"cmd":"read","comment":"hi"})").cmd, Command::kRead);
@@ -46,6 +48,25 @@ TEST(Protocol, BadRequestsSayWhatIsWrong) {
       HasSubstr("\"x_in\" must be a number"));
   EXPECT_THAT(BadRequestMessage(R"({"cmd":"hello","protocol":1.5})"), HasSubstr("integer"));
   EXPECT_THAT(BadRequestMessage(std::string(70000, ' ')), HasSubstr("longer than 65536"));
+  EXPECT_THAT(BadRequestMessage(R"({"cmd":"hello","protocol":1,"token":["x"]})"),
+              HasSubstr("\"token\" must be a string"));
+}
+
+TEST(Protocol, HelloCarriesAnOptionalTokenAndUnauthorizedIsACode) {
+  Request hello;
+  hello.cmd = Command::kHello;
+  EXPECT_FALSE(ParseRequest(EncodeRequest(hello)).token);
+  hello.token = "lab \"secret\"";
+  EXPECT_EQ(EncodeRequest(hello), R"({"cmd":"hello","protocol":1,"token":"lab \"secret\""})");
+  EXPECT_EQ(ParseRequest(EncodeRequest(hello)).token, "lab \"secret\"");
+  EXPECT_EQ(ErrorCodeFromName("unauthorized"), ErrorCode::kUnauthorized);
+  EXPECT_STREQ(ErrorCodeName(ErrorCode::kUnauthorized), "unauthorized");
+  try {
+    DecodeOk(EncodeError(ErrorCode::kUnauthorized, "wrong token"));
+    ADD_FAILURE();
+  } catch (const RigError& e) {
+    EXPECT_EQ(e.code(), ErrorCode::kUnauthorized);
+  }
 }
 
 TEST(Protocol, RepliesDecodeAndErrorsBecomeRigErrors) {

@@ -245,10 +245,14 @@ bool HelloWithin(int port, double patience_s) {
   return false;
 }
 
+SessionOptions IdleAfter(double idle_timeout_s) {
+  SessionOptions o;
+  o.idle_timeout_s = idle_timeout_s;
+  return o;
+}
+
 TEST(Server, ASilentClientHasTheRigStoppedAndIsDroppedForTheNext) {
-  SessionOptions options;
-  options.idle_timeout_s = 0.2;
-  Served s(testing::LoadTunnel("vt_ideal.toml"), options);
+  Served s(testing::LoadTunnel("vt_ideal.toml"), IdleAfter(0.2));
   RigClient silent(ConnectTcp("127.0.0.1", s.port(), 5.0));
   silent.Hello();
   RigCoordinates c = s.tunnel().config().setup.touch.rig;
@@ -261,10 +265,20 @@ TEST(Server, ASilentClientHasTheRigStoppedAndIsDroppedForTheNext) {
   EXPECT_THROW(silent.GetConditions(), TransportError);
 }
 
+TEST(Server, AClientThatHangsUpHasTheRigStopped) {
+  Served s(testing::LoadTunnel("vt_ideal.toml"));
+  {
+    RigClient gone(ConnectTcp("127.0.0.1", s.port(), 5.0));
+    gone.Hello();
+    gone.Move(s.tunnel().config().setup.touch.rig);
+  }
+  EXPECT_TRUE(HelloWithin(s.port(), 20.0));
+  EXPECT_THAT(s.tunnel().request_log(), ::testing::ElementsAre("hello", "move", "stop", "hello"));
+  EXPECT_EQ(s.server().idle_closes(), 0);
+}
+
 TEST(Server, AClientThatKeepsAskingIsNotDropped) {
-  SessionOptions options;
-  options.idle_timeout_s = 1.0;
-  Served s(testing::LoadTunnel("vt_ideal.toml"), options);
+  Served s(testing::LoadTunnel("vt_ideal.toml"), IdleAfter(1.0));
   RigClient client(ConnectTcp("127.0.0.1", s.port(), 5.0));
   client.Hello();
   // 2.5 s in all, a tenth of the timeout between requests.

@@ -60,8 +60,8 @@ class SessionGate {
   Reply Handle(std::string_view line);
   /// A hello has been answered "ok": true on this connection.
   bool open() const { return open_; }
-  /// The server is dropping the connection (idle): sends the handler `stop`
-  /// if the session was open (before hello nothing can have moved).
+  /// The session ends without the client's leave (idle, hung up): sends the
+  /// handler `stop` if it was open (before hello nothing can have moved).
   void MakeSafe();
 
  private:

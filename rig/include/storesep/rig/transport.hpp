@@ -113,8 +113,9 @@ class RigClient {
 /// machine): a second connection while one is active gets a `busy` error and
 /// is closed. Lines longer than the protocol allows get one bad_request reply
 /// and are discarded up to their newline; the connection stays up. Every
-/// connection goes through a SessionGate (hello first, the token), and one
-/// idle for `options.idle_timeout_s` is made safe and closed.
+/// connection goes through a SessionGate (hello first, the token); a session
+/// that ends without the client's leave (idle for `options.idle_timeout_s`,
+/// hung up, unreachable) is made safe (the handler gets `stop`) and closed.
 class RigServer {
  public:
   /// Binds and listens on host:port (port 0: an ephemeral port; "localhost"
@@ -146,7 +147,7 @@ class RigServer {
   /// came during a reply's delay.
   bool AnswerLines(Client& c);
   /// Makes the rig safe (the session's stop) and closes the connection.
-  void DropIdle(Client& c);
+  void EndSession(Client& c);
 
   LineHandler* handler_;
   SessionOptions options_;
