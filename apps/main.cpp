@@ -75,7 +75,8 @@ int main(int argc, char** argv) {
   rigd_cmd->add_option("config", rigd.config, "virtual-tunnel file (data/rig/*.toml)")->required()->check(CLI::ExistingFile);
   rigd_cmd->add_option("--port", rigd.port, "TCP port; 0 picks a free one (printed)")->capture_default_str()
       ->check(CLI::Range(0, 65535));
-  rigd_cmd->add_option("--host", rigd.host, "IPv4 address to listen on")->capture_default_str();
+  rigd_cmd->add_option("--host", rigd.host, "IPv4 address to listen on (not loopback: needs a token or --insecure)")
+      ->capture_default_str();
   rigd_cmd->add_option("--time-scale", rigd.time_scale, "real seconds per rig second (default: the file's)")
       ->check(CLI::NonNegativeNumber);
   rigd_cmd->add_option("--idle-timeout", rigd.idle_timeout_s,

@@ -795,6 +795,20 @@ TEST_F(RigCli, RigdWithATokenRefusesAMissingOrWrongOneAndServesTheRightOne) {
   r = Storesep("captive " + Deck() + " --rig " + rigd->url() + " --setup " + vt +
                " --token-file " + token + " -o " + Path("ok.h5"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
+  {
+    const ScopedEnv env("STORESEP_RIG_TOKEN", "lab-secret-4T");
+    r = Storesep("grid " + Data("rig/grid_pylon.toml") + " --rig " + rigd->url() + " --setup " +
+                 vt + " -o " + Path("g.h5"));
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+  }
+  // A token file that cannot be one is bad input, before anything is written.
+  for (const std::string& bad : {Path("missing"), Write("empty", "\n")}) {
+    r = Storesep("captive " + Deck() + " --rig " + rigd->url() + " --setup " + vt +
+                 " --token-file " + bad + " -o " + Path("bad.h5"));
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_THAT(r.output, HasSubstr("--token-file " + bad));
+    EXPECT_FALSE(fs::exists(Path("bad.h5")));
+  }
   EXPECT_EQ(rigd->Stop(), 0);
   EXPECT_THAT(rigd->Output(), Not(HasSubstr(" 0 moves")));
 }
