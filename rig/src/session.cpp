@@ -251,8 +251,20 @@ std::string RigSession::At(double t_s) const {
 
 void RigSession::PollOperator(double t_s) {
   if (!operator_) return;
+  const auto keepalive = std::chrono::duration<double>(operator_->keepalive_s);
+  auto last_request = std::chrono::steady_clock::now();
   while (operator_->pause.load() && !operator_->terminate.load()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (std::chrono::steady_clock::now() - last_request < keepalive) continue;
+    try {
+      client_->GetConditions();
+    } catch (const std::exception& e) {
+      RigRow row;
+      row.t_s = t_s;
+      row.measured = false;
+      Fault(row, fmt::format("rig link failed while paused {}: {}", At(t_s), e.what()));
+    }
+    last_request = std::chrono::steady_clock::now();
   }
   if (operator_->terminate.load()) {
     RigRow row;

@@ -5,6 +5,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -435,6 +436,35 @@ TEST(CaptiveFaults, OperatorTerminateEndsBeforeTheNextMove) {
   EXPECT_EQ(sink.points.size(), 21u);
   EXPECT_EQ(sink.points[19][Column::kDataPoint], 1.0);
   EXPECT_EQ(sink.points[20][Column::kDataPoint], 0.0);
+}
+
+TEST(CaptiveFaults, APausedRunKeepsItsSessionWithConditionsRequests) {
+  const core::Deck deck = testing::LoadSampleDeck();
+  const VirtualTunnelConfig vt = testing::LoadTunnel("vt_ideal.toml");
+  VirtualTunnel tunnel(vt);
+  OperatorControl op;
+  op.keepalive_s = 0.05;
+  testing::RecordingSink sink;
+  CaptiveOptions options{"sim:test", &op, {}};
+  int calls = 0;
+  std::thread operator_thread;
+  options.progress = [&](double, double) {
+    if (++calls != 10) return;
+    op.pause.store(true);
+    operator_thread = std::thread([&op] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      op.pause.store(false);
+    });
+  };
+  const CaptiveResult r = RunCaptive(
+      deck.config, "", vt.setup, std::make_unique<RigClient>(ConnectInProcess(&tunnel, 5.0, "sim")),
+      &sink, options);
+  if (operator_thread.joinable()) operator_thread.join();
+  EXPECT_EQ(r.termination.kind, core::TerminationKind::kEndTime) << r.termination.reason;
+  // The run's own conditions request, then at least one while paused (no
+  // count is asserted: the pause is ten keepalive intervals long).
+  const std::vector<std::string> log = tunnel.request_log();
+  EXPECT_GE(std::count(log.begin(), log.end(), "conditions"), 2);
 }
 
 // ---------------------------------------------------------------------------

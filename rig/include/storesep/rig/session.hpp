@@ -77,6 +77,10 @@ struct RigRow {
 struct OperatorControl {
   std::atomic<bool> pause{false};
   std::atomic<bool> terminate{false};
+  /// While paused, a `conditions` request this often (real s) keeps the
+  /// session: a rig server drops a silent connection after its idle timeout
+  /// (storesep rigd: 60 s by default, docs/rig-protocol.md section 5).
+  double keepalive_s = 10.0;
 };
 
 /// What one data point gave.
