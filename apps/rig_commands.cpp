@@ -180,66 +180,80 @@ int RigdCommand(const RigdArgs& args) {
   return kExitOk;
 }
 
-int CaptiveCommand(const CaptiveArgs& args) {
+/// What a captive run needs before the rig is touched.
+struct CaptiveInputs {
   core::Deck deck;
-  Connection conn;
-  std::unique_ptr<FittedPredictionModel> prediction_model;
-  std::string token;
-  try {
-    deck = core::LoadDecks(args.decks);
-    const rig::RigUrl url = rig::ParseRigUrl(args.rig);
-    if (url.kind == rig::RigUrl::Kind::kTcp) token = rig::ResolveToken(args.token_file);
-    // Setup first (bad input before anything connects or is written): --setup,
-    // else the deck's rig.setup, else the sim: file's own.
-    const std::string setup_path = !args.setup.empty() ? args.setup : deck.config.rig.setup;
-    if (!setup_path.empty()) {
-      conn.setup = rig::LoadRigSetup(setup_path);
-    } else if (url.kind == rig::RigUrl::Kind::kSim) {
-      conn.setup = rig::LoadVirtualTunnel(url.config_path).setup;
-    } else {
+  rig::RigSetup setup;
+  std::unique_ptr<FittedPredictionModel> model;
+  std::string token;  ///< a tcp:// rig's shared token (empty: none)
+};
+
+/// Reads the decks, the setup, the flags over the deck's rig choices, the
+/// model and the token, and chooses dt for a tolerance. Throws core::DeckError,
+/// rig::SetupError, std::invalid_argument or std::runtime_error for bad input.
+CaptiveInputs ReadCaptiveInputs(const CaptiveArgs& args) {
+  CaptiveInputs in;
+  in.deck = core::LoadDecks(args.decks);
+  const rig::RigUrl url = rig::ParseRigUrl(args.rig);
+  if (url.kind == rig::RigUrl::Kind::kTcp) in.token = rig::ResolveToken(args.token_file);
+  // Setup first (bad input before anything connects or is written): --setup,
+  // else the deck's rig.setup, else the sim: file's own.
+  const std::string setup_path = !args.setup.empty() ? args.setup : in.deck.config.rig.setup;
+  if (!setup_path.empty()) {
+    in.setup = rig::LoadRigSetup(setup_path);
+  } else if (url.kind == rig::RigUrl::Kind::kSim) {
+    in.setup = rig::LoadVirtualTunnel(url.config_path).setup;
+  } else {
+    throw std::invalid_argument(
+        fmt::format("rig URL '{}': a TCP rig needs the installation the facility computer knows: "
+                    "--setup SETUP.toml or the deck's rig.setup",
+                    args.rig));
+  }
+  // The command line overrides the deck's [rig] choices, which override the
+  // setup's; RunCaptive applies config.rig.
+  if (!args.prediction.empty()) {
+    if (!rig::PredictionModeFromName(args.prediction)) {
+      throw std::invalid_argument("--prediction must be fixed, adaptive or model");
+    }
+    in.deck.config.rig.prediction.mode = args.prediction;
+  }
+  if (!args.model.empty()) {
+    if (!args.prediction.empty() && args.prediction != "model")
+      throw std::invalid_argument("--model flies mode model; --prediction " + args.prediction +
+                                  " contradicts it");
+    in.deck.config.rig.prediction.mode = "model";
+    in.deck.config.rig.prediction.model_file = args.model;
+  }
+  if (!args.kinematics.empty()) {
+    if (!rig::KinematicsModeFromName(args.kinematics)) {
+      throw std::invalid_argument("--kinematics must be exact or report");
+    }
+    in.deck.config.rig.kinematics = args.kinematics;
+  }
+  in.setup = rig::ApplyDeckRigChoices(in.setup, in.deck.config.rig, args.decks.back());
+  rig::CheckDeckAgainstSetup(in.deck.config, args.decks.back(), in.setup);
+  if (in.setup.loop.prediction.mode == rig::PredictionMode::kModel) {
+    const std::string& model_file = in.deck.config.rig.prediction.model_file;
+    if (model_file.empty())
       throw std::invalid_argument(
-          fmt::format("rig URL '{}': a TCP rig needs the installation the facility computer knows: "
-                      "--setup SETUP.toml or the deck's rig.setup",
-                      args.rig));
-    }
-    // The command line overrides the deck's [rig] choices, which override the
-    // setup's; RunCaptive applies config.rig.
-    if (!args.prediction.empty()) {
-      if (!rig::PredictionModeFromName(args.prediction)) {
-        throw std::invalid_argument("--prediction must be fixed, adaptive or model");
-      }
-      deck.config.rig.prediction.mode = args.prediction;
-    }
-    if (!args.model.empty()) {
-      if (!args.prediction.empty() && args.prediction != "model")
-        throw std::invalid_argument("--model flies mode model; --prediction " + args.prediction +
-                                    " contradicts it");
-      deck.config.rig.prediction.mode = "model";
-      deck.config.rig.prediction.model_file = args.model;
-    }
-    if (!args.kinematics.empty()) {
-      if (!rig::KinematicsModeFromName(args.kinematics)) {
-        throw std::invalid_argument("--kinematics must be exact or report");
-      }
-      deck.config.rig.kinematics = args.kinematics;
-    }
-    conn.setup = rig::ApplyDeckRigChoices(conn.setup, deck.config.rig, args.decks.back());
-    rig::CheckDeckAgainstSetup(deck.config, args.decks.back(), conn.setup);
-    if (conn.setup.loop.prediction.mode == rig::PredictionMode::kModel) {
-      const std::string& model_file = deck.config.rig.prediction.model_file;
-      if (model_file.empty())
-        throw std::invalid_argument(
-            "rig.prediction.mode = \"model\" needs a model file: --model MODEL.h5 or the deck's "
-            "rig.prediction.model_file");
-      prediction_model = std::make_unique<FittedPredictionModel>(model_file);
-      rig::CheckModelAgainstRun(*prediction_model, deck.config, conn.setup);
-    }
-    // A tolerance chooses dt only, the rig's data cycle held; its pilots fly
-    // the deck's own aero source as a stand-in for the rig (docs/integration.md).
-    if (deck.config.integration.tolerance_ft || deck.config.integration.tolerance_deg) {
-      const std::unique_ptr<core::AeroSource> stand_in = MakeAeroSource(deck.config);
-      deck.config = core::ApplyTolerance(deck.config, *stand_in, true);
-    }
+          "rig.prediction.mode = \"model\" needs a model file: --model MODEL.h5 or the deck's "
+          "rig.prediction.model_file");
+    in.model = std::make_unique<FittedPredictionModel>(model_file);
+    rig::CheckModelAgainstRun(*in.model, in.deck.config, in.setup);
+  }
+  // A tolerance chooses dt only, the rig's data cycle held; its pilots fly
+  // the deck's own aero source as a stand-in for the rig (docs/integration.md).
+  if (in.deck.config.integration.tolerance_ft || in.deck.config.integration.tolerance_deg) {
+    const std::unique_ptr<core::AeroSource> stand_in = MakeAeroSource(in.deck.config);
+    in.deck.config = core::ApplyTolerance(in.deck.config, *stand_in, true);
+  }
+  return in;
+}
+
+int CaptiveCommand(const CaptiveArgs& args) {
+  CaptiveInputs in;
+  try {
+    in = ReadCaptiveInputs(args);
   } catch (const core::DeckError& e) {
     return BadInput(e.what());
   } catch (const rig::SetupError& e) {
@@ -278,7 +292,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
           rig::ConnectInProcess(tunnel.get(), url.timeout_s, args.rig));
     } else {
       client = std::make_unique<rig::RigClient>(rig::ConnectTcp(url.host, url.port, url.timeout_s),
-                                                token);
+                                                in.token);
     }
   } catch (const rig::SetupError& e) {
     return BadInput(e.what());
@@ -288,8 +302,8 @@ int CaptiveCommand(const CaptiveArgs& args) {
   if (!client) {
     // A rig that cannot be reached is a rig fault: write the record saying so.
     core::RecordHeader header;
-    header.title = deck.config.title;
-    header.deck_text = deck.merged_toml;
+    header.title = in.deck.config.title;
+    header.deck_text = in.deck.merged_toml;
     header.aero_source = fmt::format("CTS rig at {} (not reached)", args.rig);
     header.aux_tables.push_back(rig::RigTableSpec());
     sinks.Begin(header);
@@ -314,10 +328,10 @@ int CaptiveCommand(const CaptiveArgs& args) {
   options.url = args.rig;
   options.control = &g_operator;
   options.progress = [&](double t, double tf) { progress(t, tf); };
-  options.model = prediction_model.get();
+  options.model = in.model.get();
   rig::CaptiveResult r;
   try {
-    r = rig::RunCaptive(deck.config, deck.merged_toml, conn.setup, std::move(client), &sinks,
+    r = rig::RunCaptive(in.deck.config, in.deck.merged_toml, in.setup, std::move(client), &sinks,
                         options);
   } catch (const std::invalid_argument& e) {
     return BadInput(e.what());
@@ -343,13 +357,13 @@ int CaptiveCommand(const CaptiveArgs& args) {
         r.points, static_cast<long long>(r.passes), core::JsonQuoted(r.rig_name).c_str(),
         static_cast<long long>(r.rig_points), static_cast<long long>(r.moves),
         static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
-        core::JsonQuoted(rig::PredictionModeName(conn.setup.loop.prediction.mode)).c_str(),
+        core::JsonQuoted(rig::PredictionModeName(in.setup.loop.prediction.mode)).c_str(),
         static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
         MissShare(r), core::JsonQuoted(args.output_h5).c_str(), last.c_str());
   } else {
-    if (conn.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
+    if (in.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
       std::printf("  prediction %s: %lld hits, %lld misses (%.0f %% of the trajectory's rig points)\n",
-                  rig::PredictionModeName(conn.setup.loop.prediction.mode),
+                  rig::PredictionModeName(in.setup.loop.prediction.mode),
                   static_cast<long long>(r.prediction_hits),
                   static_cast<long long>(r.prediction_misses), 100.0 * MissShare(r));
     }
