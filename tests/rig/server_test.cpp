@@ -245,6 +245,15 @@ bool HelloWithin(int port, double patience_s) {
   return false;
 }
 
+/// The tunnel's request log up to HelloWithin's hello: the probe's own
+/// hang-up then stops the rig too, a last "stop" whose timing against this
+/// read is the scheduler's.
+std::vector<std::string> LogToTheProbesHello(const VirtualTunnel& tunnel) {
+  std::vector<std::string> log = tunnel.request_log();
+  if (log.size() >= 2 && log.back() == "stop" && log[log.size() - 2] == "hello") log.pop_back();
+  return log;
+}
+
 SessionOptions IdleAfter(double idle_timeout_s) {
   SessionOptions o;
   o.idle_timeout_s = idle_timeout_s;
@@ -261,7 +270,7 @@ TEST(Server, ASilentClientHasTheRigStoppedAndIsDroppedForTheNext) {
   // Not a timed test: the next client retries for 100 times the timeout.
   EXPECT_TRUE(HelloWithin(s.port(), 20.0));
   EXPECT_EQ(s.server().idle_closes(), 1);
-  EXPECT_THAT(s.tunnel().request_log(), ::testing::ElementsAre("hello", "move", "stop", "hello"));
+  EXPECT_THAT(LogToTheProbesHello(s.tunnel()), ::testing::ElementsAre("hello", "move", "stop", "hello"));
   EXPECT_THROW(silent.GetConditions(), TransportError);
 }
 
@@ -273,7 +282,7 @@ TEST(Server, AClientThatHangsUpHasTheRigStopped) {
     gone.Move(s.tunnel().config().setup.touch.rig);
   }
   EXPECT_TRUE(HelloWithin(s.port(), 20.0));
-  EXPECT_THAT(s.tunnel().request_log(), ::testing::ElementsAre("hello", "move", "stop", "hello"));
+  EXPECT_THAT(LogToTheProbesHello(s.tunnel()), ::testing::ElementsAre("hello", "move", "stop", "hello"));
   EXPECT_EQ(s.server().idle_closes(), 0);
 }
 
