@@ -7,7 +7,7 @@ packages=(
   build-essential cmake make pkg-config
   libeigen3-dev libsundials-dev libnlopt-cxx-dev libceres-dev libhdf5-dev
   libgtest-dev libgmock-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
-  libfmt-dev libbenchmark-dev hdf5-tools
+  libfmt-dev libbenchmark-dev hdf5-tools nlohmann-json3-dev
   libopenmpi-dev openmpi-bin
 )
 # `make fuzz` only (scripts/install-deps.sh --fuzz): clang's libFuzzer.

@@ -31,51 +31,61 @@ constexpr std::array<std::pair<Command, const char*>, 6> kCommandNames = {{
   throw RequestError(ErrorCode::kBadRequest, message);
 }
 
-double RequireNumber(const json::Value& obj, std::string_view key, std::string_view cmd) {
-  const json::Value* v = obj.Find(key);
-  if (!v) Bad(fmt::format("\"{}\" needs a number \"{}\"", cmd, key));
-  if (!v->is_number()) Bad(fmt::format("\"{}\": \"{}\" must be a number", cmd, key));
-  const double d = v->as_number();
-  if (!std::isfinite(d)) Bad(fmt::format("\"{}\": \"{}\" must be finite", cmd, key));
-  return d;
+/// Object member by name, or null if absent or `obj` is not an object.
+const json::Value* Member(const json::Value& obj, std::string_view key) {
+  if (!obj.is_object()) return nullptr;
+  const auto it = obj.find(key);
+  return it == obj.end() ? nullptr : &*it;
 }
 
-json::Value Object() { return json::Value::MakeObject(); }
+double RequireNumber(const json::Value& obj, std::string_view key, std::string_view cmd) {
+  const json::Value* v = Member(obj, key);
+  if (!v) Bad(fmt::format("\"{}\" needs a number \"{}\"", cmd, key));
+  if (!v->is_number()) Bad(fmt::format("\"{}\": \"{}\" must be a number", cmd, key));
+  return v->get<double>();  // finite: Parse refuses overflow, JSON has no NaN
+}
 
 json::Value CoordinatesObject(const RigCoordinates& c) {
-  json::Value o = Object();
+  json::Value o = json::Value::object();
   const auto a = c.ToArray();
-  for (std::size_t i = 0; i < a.size(); ++i) o.Set(std::string(kAxisKeys[i]), a[i]);
+  for (std::size_t i = 0; i < a.size(); ++i) o[std::string(kAxisKeys[i])] = a[i];
   return o;
 }
 
 // Client-side decoding helpers: a missing or mistyped member is a ProtocolError.
 double ReplyNumber(const json::Value& obj, std::string_view key, std::string_view what) {
-  const json::Value* v = obj.Find(key);
+  const json::Value* v = Member(obj, key);
   if (!v || !v->is_number()) {
     throw ProtocolError(fmt::format("{} reply lacks the number \"{}\"", what, key));
   }
-  return v->as_number();
+  return v->get<double>();
 }
 
 bool ReplyBool(const json::Value& obj, std::string_view key, std::string_view what, bool required) {
-  const json::Value* v = obj.Find(key);
+  const json::Value* v = Member(obj, key);
   if (!v) {
     if (required) throw ProtocolError(fmt::format("{} reply lacks the boolean \"{}\"", what, key));
     return false;
   }
-  if (!v->is_bool())
+  if (!v->is_boolean())
     throw ProtocolError(fmt::format("{} reply: \"{}\" must be a boolean", what, key));
-  return v->as_bool();
+  return v->get<bool>();
 }
 
 const json::Value& ReplyObject(const json::Value& obj, std::string_view key,
                                std::string_view what) {
-  const json::Value* v = obj.Find(key);
+  const json::Value* v = Member(obj, key);
   if (!v || !v->is_object()) {
     throw ProtocolError(fmt::format("{} reply lacks the object \"{}\"", what, key));
   }
   return *v;
+}
+
+/// A string member, or nullopt if absent or not a string.
+std::optional<std::string> StringMember(const json::Value& obj, std::string_view key) {
+  const json::Value* v = Member(obj, key);
+  if (!v || !v->is_string()) return std::nullopt;
+  return v->get<std::string>();
 }
 
 }  // namespace
@@ -119,13 +129,12 @@ Request ParseRequest(std::string_view line) {
     Bad(fmt::format("not JSON: {}", e.what()));
   }
   if (!v.is_object()) Bad("a request must be a JSON object");
-  const json::Value* cmd = v.Find("cmd");
-  if (!cmd || !cmd->is_string()) Bad("a request needs a string \"cmd\"");
-  const std::string& name = cmd->as_string();
+  const std::optional<std::string> name = StringMember(v, "cmd");
+  if (!name) Bad("a request needs a string \"cmd\"");
   Request r;
   bool known = false;
   for (const auto& [k, n] : kCommandNames) {
-    if (name == n) {
+    if (*name == n) {
       r.cmd = k;
       known = true;
     }
@@ -133,16 +142,16 @@ Request ParseRequest(std::string_view line) {
   if (!known) {
     Bad(fmt::format(
         "unknown cmd \"{}\" (protocol v1 knows hello, conditions, set_alpha, move, read, stop)",
-        name.size() > 64 ? name.substr(0, 64) + "..." : name));
+        name->size() > 64 ? name->substr(0, 64) + "..." : *name));
   }
   switch (r.cmd) {
     case Command::kHello: {
       const double p = RequireNumber(v, "protocol", "hello");
       if (p != std::floor(p)) Bad("\"hello\": \"protocol\" must be an integer");
       r.protocol = static_cast<int>(std::clamp(p, -1e9, 1e9));
-      if (const json::Value* token = v.Find("token")) {
-        if (!token->is_string()) Bad("\"hello\": \"token\" must be a string");
-        r.token = token->as_string();
+      if (Member(v, "token")) {
+        r.token = StringMember(v, "token");
+        if (!r.token) Bad("\"hello\": \"token\" must be a string");
       }
       break;
     }
@@ -153,11 +162,11 @@ Request ParseRequest(std::string_view line) {
       std::array<double, 6> a{};
       for (std::size_t i = 0; i < a.size(); ++i) a[i] = RequireNumber(v, kAxisKeys[i], "move");
       r.target = RigCoordinates::FromArray(a);
-      if (const json::Value* path = v.Find("path")) {
-        if (!path->is_string() ||
-            (path->as_string() != "straight" && path->as_string() != "independent"))
+      if (Member(v, "path")) {
+        const std::optional<std::string> path = StringMember(v, "path");
+        if (path != "straight" && path != "independent")
           Bad("\"move\": \"path\" must be \"straight\" or \"independent\"");
-        r.straight = path->as_string() == "straight";
+        r.straight = path == "straight";
       }
       break;
     }
@@ -170,80 +179,64 @@ Request ParseRequest(std::string_view line) {
 }
 
 std::string EncodeError(ErrorCode code, const std::string& message, std::optional<Axis> axis) {
-  json::Value o = Object();
-  o.Set("ok", false);
-  o.Set("error", ErrorCodeName(code));
-  o.Set("message", message);
-  if (axis) o.Set("axis", std::string(kAxisNames[static_cast<std::size_t>(*axis)]));
+  json::Value o = {{"ok", false}, {"error", ErrorCodeName(code)}, {"message", message}};
+  if (axis) o["axis"] = kAxisNames[static_cast<std::size_t>(*axis)];
   return json::Serialize(o);
 }
 
 std::string EncodeOk() { return R"({"ok":true})"; }
 
 std::string EncodeHello(const std::string& rig_name, bool straight_moves) {
-  json::Value o = Object();
-  o.Set("ok", true);
-  o.Set("protocol", kVersion);
-  o.Set("rig", rig_name);
-  if (straight_moves) o.Set("straight_moves", true);
+  json::Value o = {{"ok", true}, {"protocol", kVersion}, {"rig", rig_name}};
+  if (straight_moves) o["straight_moves"] = true;
   return json::Serialize(o);
 }
 
 std::string EncodeConditions(const Conditions& c) {
-  json::Value o = Object();
-  o.Set("ok", true);
-  o.Set("mach", c.mach);
-  o.Set("q_psf", c.q_psf);
-  o.Set("p_psf", c.p_psf);
-  o.Set("T_R", c.T_R);
-  o.Set("alpha_deg", c.alpha_deg);
-  return json::Serialize(o);
+  return json::Serialize({{"ok", true},
+                          {"mach", c.mach},
+                          {"q_psf", c.q_psf},
+                          {"p_psf", c.p_psf},
+                          {"T_R", c.T_R},
+                          {"alpha_deg", c.alpha_deg}});
 }
 
 std::string EncodeMoved(double elapsed_s) {
-  json::Value o = Object();
-  o.Set("ok", true);
-  o.Set("elapsed_s", elapsed_s);
-  return json::Serialize(o);
+  return json::Serialize({{"ok", true}, {"elapsed_s", elapsed_s}});
 }
 
 std::string EncodeReading(const Reading& r) {
-  json::Value o = Object();
-  o.Set("ok", true);
-  o.Set("position", CoordinatesObject(r.position));
-  json::Value b = Object();
+  json::Value b = json::Value::object();
   const auto loads = r.balance.ToArray();
-  for (std::size_t i = 0; i < loads.size(); ++i) b.Set(std::string(kLoadKeys[i]), loads[i]);
-  o.Set("balance", b);
-  json::Value f = Object();
-  f.Set("ground", r.flags.ground);
-  f.Set("estop", r.flags.estop);
-  f.Set("limit",
-        r.flags.limit
-            ? json::Value(std::string(kAxisNames[static_cast<std::size_t>(*r.flags.limit)]))
-            : json::Value());
-  f.Set("touch", r.flags.touch);
-  f.Set("balance_dynamic", r.flags.balance_dynamic);
-  o.Set("flags", f);
-  o.Set("elapsed_s", r.elapsed_s);
-  return json::Serialize(o);
+  for (std::size_t i = 0; i < loads.size(); ++i) b[std::string(kLoadKeys[i])] = loads[i];
+  const json::Value limit =
+      r.flags.limit ? json::Value(kAxisNames[static_cast<std::size_t>(*r.flags.limit)]) : nullptr;
+  return json::Serialize({{"ok", true},
+                          {"position", CoordinatesObject(r.position)},
+                          {"balance", b},
+                          {"flags",
+                           {{"ground", r.flags.ground},
+                            {"estop", r.flags.estop},
+                            {"limit", limit},
+                            {"touch", r.flags.touch},
+                            {"balance_dynamic", r.flags.balance_dynamic}}},
+                          {"elapsed_s", r.elapsed_s}});
 }
 
 std::string EncodeRequest(const Request& r) {
-  json::Value o = Object();
-  o.Set("cmd", CommandName(r.cmd));
+  json::Value o = {{"cmd", CommandName(r.cmd)}};
   switch (r.cmd) {
     case Command::kHello:
-      o.Set("protocol", r.protocol);
-      if (r.token) o.Set("token", *r.token);
+      o["protocol"] = r.protocol;
+      if (r.token) o["token"] = *r.token;
       break;
     case Command::kSetAlpha:
-      o.Set("alpha_deg", r.alpha_deg);
+      o["alpha_deg"] = r.alpha_deg;
       break;
     case Command::kMove: {
       const auto a = r.target.ToArray();
-      for (std::size_t i = 0; i < a.size(); ++i) o.Set(std::string(kAxisKeys[i]), a[i]);
-      if (r.straight) o.Set("path", std::string("straight"));
+      for (std::size_t i = 0; i < a.size(); ++i) o[std::string(kAxisKeys[i])] = a[i];
+      if (r.straight) o["path"] = "straight";
       break;
     }
     default:
@@ -261,17 +254,15 @@ json::Value ParseReply(std::string_view line) {
                                     line.substr(0, 120)));
   }
   if (!v.is_object()) throw ProtocolError("malformed reply from the rig: not a JSON object");
-  const json::Value* ok = v.Find("ok");
-  if (!ok || !ok->is_bool()) throw ProtocolError("malformed reply from the rig: no boolean \"ok\"");
-  if (!ok->as_bool()) {
-    const json::Value* err = v.Find("error");
-    const json::Value* msg = v.Find("message");
-    const std::string code_name = err && err->is_string() ? err->as_string() : "internal";
-    const std::string message = msg && msg->is_string() ? msg->as_string() : "(no message)";
+  const json::Value* ok = Member(v, "ok");
+  if (!ok || !ok->is_boolean())
+    throw ProtocolError("malformed reply from the rig: no boolean \"ok\"");
+  if (!ok->get<bool>()) {
+    const std::string code_name = StringMember(v, "error").value_or("internal");
+    const std::string message = StringMember(v, "message").value_or("(no message)");
     const ErrorCode code = ErrorCodeFromName(code_name).value_or(ErrorCode::kInternal);
-    std::optional<Axis> axis;
-    if (const json::Value* a = v.Find("axis"); a && a->is_string())
-      axis = AxisFromName(a->as_string());
+    const std::optional<std::string> axis_name = StringMember(v, "axis");
+    const std::optional<Axis> axis = axis_name ? AxisFromName(*axis_name) : std::nullopt;
     throw RigError(code, fmt::format("{}: {}", code_name, message), axis);
   }
   return v;
@@ -284,11 +275,10 @@ std::string DecodeHello(std::string_view line, bool* straight_moves) {
     throw ProtocolError(fmt::format("the rig speaks protocol {}, this client {}", p, kVersion));
   }
   if (straight_moves) {
-    const json::Value* s = v.Find("straight_moves");
-    *straight_moves = s && s->is_bool() && s->as_bool();
+    const json::Value* s = Member(v, "straight_moves");
+    *straight_moves = s && s->is_boolean() && s->get<bool>();
   }
-  const json::Value* rig = v.Find("rig");
-  return rig && rig->is_string() ? rig->as_string() : std::string("rig");
+  return StringMember(v, "rig").value_or("rig");
 }
 
 Conditions DecodeConditions(std::string_view line) {
@@ -320,18 +310,19 @@ Reading DecodeReading(std::string_view line) {
   const json::Value& flags = ReplyObject(v, "flags", "read");
   r.flags.ground = ReplyBool(flags, "ground", "read flags", true);
   r.flags.estop = ReplyBool(flags, "estop", "read flags", true);
-  const json::Value* limit = flags.Find("limit");
+  const json::Value* limit = Member(flags, "limit");
   if (!limit) throw ProtocolError("read flags lack \"limit\" (null or an axis name)");
-  if (limit->is_string()) {
-    r.flags.limit = AxisFromName(limit->as_string());
+  if (const std::optional<std::string> axis = StringMember(flags, "limit")) {
+    r.flags.limit = AxisFromName(*axis);
     if (!r.flags.limit)
-      throw ProtocolError(fmt::format("read flags: unknown limit axis \"{}\"", limit->as_string()));
+      throw ProtocolError(fmt::format("read flags: unknown limit axis \"{}\"", *axis));
   } else if (!limit->is_null()) {
     throw ProtocolError("read flags: \"limit\" must be null or an axis name");
   }
   r.flags.touch = ReplyBool(flags, "touch", "read flags", false);
   r.flags.balance_dynamic = ReplyBool(flags, "balance_dynamic", "read flags", false);
-  if (const json::Value* e = v.Find("elapsed_s"); e && e->is_number()) r.elapsed_s = e->as_number();
+  if (const json::Value* e = Member(v, "elapsed_s"); e && e->is_number())
+    r.elapsed_s = e->get<double>();
   return r;
 }
 

@@ -50,6 +50,34 @@ TEST(Protocol, BadRequestsSayWhatIsWrong) {
   EXPECT_THAT(BadRequestMessage(std::string(70000, ' ')), HasSubstr("longer than 65536"));
   EXPECT_THAT(BadRequestMessage(R"({"cmd":"hello","protocol":1,"token":["x"]})"),
               HasSubstr("\"token\" must be a string"));
+  EXPECT_THAT(BadRequestMessage(R"({"cmd":"read","cmd":"stop"})"),
+              HasSubstr("not JSON: duplicate member \"cmd\""));
+  EXPECT_THAT(BadRequestMessage(R"({"cmd":"read","x":)" + std::string(16, '[') +
+                                std::string(16, ']') + "}"),
+              HasSubstr("not JSON: nesting deeper than 16"));
+  EXPECT_THAT(BadRequestMessage(R"({"cmd":"set_alpha","alpha_deg":1e400})"),
+              HasSubstr("not JSON: number overflow"));
+  // Integer texts are numbers like any other, however large.
+  EXPECT_EQ(ParseRequest(R"({"cmd":"set_alpha","alpha_deg":-2})").alpha_deg, -2.0);
+  EXPECT_EQ(ParseRequest(R"({"cmd":"set_alpha","alpha_deg":100000000000000000000})").alpha_deg,
+            1e20);
+}
+
+// A refusal that echoes the request (an unknown cmd cut at 64 bytes, which
+// can split a character; nlohmann quoting an invalid byte) still goes out as
+// a reply the client can read.
+TEST(Protocol, RefusalsThatEchoBadBytesAreStillValidReplies) {
+  std::string name = "a";
+  for (int i = 0; i < 40; ++i) name += "\xc3\xa9";
+  for (const std::string& line : {R"({"cmd":")" + name + R"("})", std::string("\"\xff\"")}) {
+    const std::string reply = EncodeError(ErrorCode::kBadRequest, BadRequestMessage(line));
+    try {
+      DecodeOk(reply);
+      ADD_FAILURE() << reply;
+    } catch (const RigError& e) {
+      EXPECT_EQ(e.code(), ErrorCode::kBadRequest) << reply;
+    }
+  }
 }
 
 TEST(Protocol, HelloCarriesAnOptionalTokenAndUnauthorizedIsACode) {
