@@ -47,10 +47,11 @@ int Step(bool quiet, const std::string& title, const std::function<int()>& step)
   return code;
 }
 
-std::string Number(double v) {
-  std::string s;
-  core::AppendJsonNumber(s, v);
-  return s;
+core::Json AccuracyJson(const fitting::ExtensionAccuracy& a) {
+  return {{"t_s", a.t_end_s},
+          {"position_error_ft", a.position_error_ft},
+          {"peak_attitude_error_deg", a.peak_attitude_error_deg},
+          {"band_coverage", a.band_coverage_all}};
 }
 
 }  // namespace
@@ -186,23 +187,17 @@ int DemoCommand(const DemoArgs& args) {
                           : std::nan("");
   }
   if (args.json) {
-    std::string s = "{\"captive\":{\"t_stop_s\":" + Number(t_handoff) +
-                    ",\"reason\":" + core::JsonQuoted(cap.termination.reason) + "}";
-    auto acc = [&](const char* name, const fitting::ExtensionAccuracy& a) {
-      s += fmt::format(",\"{}\":{{\"t_s\":{},\"position_error_ft\":{},"
-                       "\"peak_attitude_error_deg\":{},\"band_coverage\":{}}}",
-                       name, Number(a.t_end_s), Number(a.position_error_ft),
-                       Number(a.peak_attitude_error_deg), Number(a.band_coverage_all));
-    };
-    acc("extension_vs_reference", model_ref);
-    acc("free_stream_vs_reference", fs_ref);
-    acc("extension_vs_continuation", model_cont);
-    acc("free_stream_vs_continuation", fs_cont);
-    s += ",\"band_width_95_at_end\":{";
-    for (std::size_t q = 0; q < 6; ++q) {
-      s += fmt::format("{}\"{}\":{}", q ? "," : "", fitting::kBandQuantities[q], Number(spread[q]));
-    }
-    s += "},\"out\":" + core::JsonQuoted(out.string()) + "}\n";
+    core::Json width = core::Json::object();
+    for (std::size_t q = 0; q < 6; ++q) width[fitting::kBandQuantities[q]] = spread[q];
+    const std::string s =
+        core::JsonText({{"captive", {{"t_stop_s", t_handoff}, {"reason", cap.termination.reason}}},
+                        {"extension_vs_reference", AccuracyJson(model_ref)},
+                        {"free_stream_vs_reference", AccuracyJson(fs_ref)},
+                        {"extension_vs_continuation", AccuracyJson(model_cont)},
+                        {"free_stream_vs_continuation", AccuracyJson(fs_cont)},
+                        {"band_width_95_at_end", width},
+                        {"out", out.string()}}) +
+        "\n";
     std::fputs(s.c_str(), stdout);
     return 0;
   }

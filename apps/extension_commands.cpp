@@ -26,69 +26,77 @@ namespace storesep::apps {
 
 namespace {
 
-std::string Number(double v) {
-  std::string s;
-  core::AppendJsonNumber(s, v);
-  return s;
+core::Json TerminationJson(const core::Termination& t) {
+  return {{"kind", core::TerminationKindName(t.kind)}, {"reason", t.reason}, {"t_s", t.t_s}};
+}
+
+core::Json BiasJson(const fitting::ExtensionResult& r) {
+  const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray(), m = r.bias.mean.ToArray(),
+             se = r.bias.standard_error.ToArray(), w = r.bias.weight.ToArray();
+  core::Json o = core::Json::object();
+  for (std::size_t c = 0; c < 6; ++c) {
+    o[core::kCoefficientNames[c]] = {{"bias", b[c]},
+                                     {"sigma", s[c]},
+                                     {"mean", m[c]},
+                                     {"standard_error", se[c]},
+                                     {"weight", w[c]}};
+  }
+  return o;
+}
+
+/// The band's 95 % width at its last time, per quantity.
+core::Json SpreadJson(const fitting::ExtensionBand& band) {
+  core::Json o = core::Json::object();
+  for (std::size_t q = 0; q < 6; ++q) {
+    o[fitting::kBandQuantities[q]] =
+        band.t_s.empty() ? std::nan("") : band.hi[q].back() - band.lo[q].back();
+  }
+  return o;
+}
+
+/// The readings' induced-attitude error at the hand-off (reading minus
+/// flight), per coefficient; null when the readings were not corrected.
+core::Json InducedJson(const fitting::ExtensionResult& r) {
+  if (!r.induced_attitude_corrected) return nullptr;
+  const auto d = r.induced_attitude_error.ToArray();
+  core::Json o = core::Json::object();
+  for (std::size_t c = 0; c < 6; ++c) o[core::kCoefficientNames[c]] = d[c];
+  return o;
+}
+
+/// Where the nominal extension leaves the grid's box, per coordinate; null
+/// without a box (an --aero source).
+core::Json CoverageJson(const fitting::ExtensionResult& r) {
+  if (r.coverage.t_s.empty()) return nullptr;
+  core::Json o = core::Json::object();
+  for (std::size_t d = 0; d < 6; ++d) {
+    o[fitting::kCoverageCoordinates[d]] = {{"first_outside_t_s", r.coverage.first_outside_t_s[d]},
+                                           {"max_excursion", r.coverage.max_excursion[d]},
+                                           {"max_excursion_t_s", r.coverage.max_excursion_t_s[d]}};
+  }
+  return o;
 }
 
 std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& output) {
-  std::string bias = "{";
-  const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray(), m = r.bias.mean.ToArray(),
-             se = r.bias.standard_error.ToArray(), w = r.bias.weight.ToArray();
-  for (std::size_t c = 0; c < 6; ++c) {
-    bias += fmt::format(
-        "{}\"{}\":{{\"bias\":{},\"sigma\":{},\"mean\":{},\"standard_error\":{},\"weight\":{}}}",
-        c ? "," : "", core::kCoefficientNames[c], Number(b[c]), Number(s[c]), Number(m[c]),
-        Number(se[c]), Number(w[c]));
-  }
-  bias += "}";
-  std::string spread = "{";
   const fitting::ExtensionBand& band = r.band;
-  for (std::size_t q = 0; q < 6; ++q) {
-    const double width = band.t_s.empty() ? std::nan("") : band.hi[q].back() - band.lo[q].back();
-    spread += fmt::format("{}\"{}\":{}", q ? "," : "", fitting::kBandQuantities[q], Number(width));
-  }
-  spread += "}";
-  // The readings' induced-attitude error at the hand-off (reading minus
-  // flight), per coefficient; null when the readings were not corrected.
-  std::string induced = "null";
-  if (r.induced_attitude_corrected) {
-    induced = "{";
-    const auto d = r.induced_attitude_error.ToArray();
-    for (std::size_t c = 0; c < 6; ++c)
-      induced += fmt::format("{}\"{}\":{}", c ? "," : "", core::kCoefficientNames[c], Number(d[c]));
-    induced += "}";
-  }
-  auto termination = [](const core::Termination& t) {
-    return fmt::format("{{\"kind\":{},\"reason\":{},\"t_s\":{}}}",
-                       core::JsonQuoted(core::TerminationKindName(t.kind)),
-                       core::JsonQuoted(t.reason), Number(t.t_s));
-  };
-  // Where the nominal extension leaves the grid's box, per coordinate;
-  // null without a box (an --aero source).
-  std::string coverage = "null";
-  if (!r.coverage.t_s.empty()) {
-    coverage = "{";
-    for (std::size_t d = 0; d < 6; ++d) {
-      coverage += fmt::format(
-          "{}\"{}\":{{\"first_outside_t_s\":{},\"max_excursion\":{},\"max_excursion_t_s\":{}}}",
-          d ? "," : "", fitting::kCoverageCoordinates[d], Number(r.coverage.first_outside_t_s[d]),
-          Number(r.coverage.max_excursion[d]), Number(r.coverage.max_excursion_t_s[d]));
-    }
-    coverage += "}";
-  }
-  return fmt::format(
-      "{{\"record\":{},\"coverage\":{},\"model_form_in_band\":{},\"handoff_t_s\":{},\"captive\":{},\"extension\":{},"
-      "\"captive_points\":{},\"extended_points\":{},\"handoff_bias\":{},\"bias_points\":{},"
-      "\"fade_length_ft\":{},\"induced_attitude\":{},\"extrapolated_from_s\":{},"
-      "\"band\":{{\"members\":{},\"t_s\":{},"
-      "\"width_95\":{}}}}}\n",
-      core::JsonQuoted(output), coverage, r.model_form_in_band ? "true" : "false",
-      Number(r.handoff_t_s), termination(r.captive_termination),
-      termination(r.termination), r.captive_points, r.extended_points, bias, r.bias.points,
-      Number(r.fade_length_ft), induced, Number(r.first_extrapolated_t_s), band.members,
-      Number(band.t_s.empty() ? std::nan("") : band.t_s.back()), spread);
+  return core::JsonText({{"record", output},
+                         {"coverage", CoverageJson(r)},
+                         {"model_form_in_band", r.model_form_in_band},
+                         {"handoff_t_s", r.handoff_t_s},
+                         {"captive", TerminationJson(r.captive_termination)},
+                         {"extension", TerminationJson(r.termination)},
+                         {"captive_points", r.captive_points},
+                         {"extended_points", r.extended_points},
+                         {"handoff_bias", BiasJson(r)},
+                         {"bias_points", r.bias.points},
+                         {"fade_length_ft", r.fade_length_ft},
+                         {"induced_attitude", InducedJson(r)},
+                         {"extrapolated_from_s", r.first_extrapolated_t_s},
+                         {"band",
+                          {{"members", band.members},
+                           {"t_s", band.t_s.empty() ? std::nan("") : band.t_s.back()},
+                           {"width_95", SpreadJson(band)}}}}) +
+         "\n";
 }
 
 std::string ExtensionText(const fitting::ExtensionResult& r, const ExtendArgs& args) {

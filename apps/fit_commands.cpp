@@ -34,120 +34,93 @@ const char* GrowthSourceName(fitting::GrowthSource g) {
   return "none";
 }
 
+/// Six numbers keyed by `names` (the coefficients or the pose axes).
+template <typename Names>
+core::Json Keyed(const Names& names, const std::array<double, 6>& v) {
+  core::Json o = core::Json::object();
+  for (std::size_t k = 0; k < 6; ++k) o[std::string(names[k])] = v[k];
+  return o;
+}
+
+/// Per coefficient, a table per pose axis.
+core::Json PerCoefficientPerAxis(const std::array<std::array<double, 6>, 6>& table) {
+  core::Json o = core::Json::object();
+  for (std::size_t c = 0; c < 6; ++c) {
+    o[std::string(core::kCoefficientNames[c])] = Keyed(kAxes, table[c]);
+  }
+  return o;
+}
+
 /// `model_form`: the error model (docs/fitting.md, "Model-form error"), null
 /// without one.
-void AppendModelFormJson(std::string& s, const fitting::FitResult& r) {
+core::Json ModelFormJson(const fitting::FitResult& r) {
   const fitting::ModelFormError& m = r.model_form;
-  if (m.empty()) {
-    s += "null";
-    return;
+  if (m.empty()) return nullptr;
+  core::Json source = core::Json::object();
+  for (std::size_t d = 0; d < 6; ++d) source[std::string(kAxes[d])] = GrowthSourceName(m.source[d]);
+  core::Json held_out = core::Json::array();
+  for (const fitting::HeldOutBlock& b : r.held_out) {
+    held_out.push_back({{"axis", kAxes[b.axis]},
+                        {"side", b.side < 0 ? "low" : "high"},
+                        {"stations", b.stations},
+                        {"points", b.points},
+                        {"mean_distance", b.mean_distance},
+                        {"rms", Keyed(core::kCoefficientNames, b.rms)}});
   }
-  auto per_axis = [&](const std::array<double, 6>& v) {
-    s += "{";
-    for (int d = 0; d < 6; ++d) {
-      s += fmt::format("{}\"{}\":", d ? "," : "", kAxes[d]);
-      core::AppendJsonNumber(s, v[d]);
-    }
-    s += "}";
-  };
-  s += "{\"inside\":{";
+  return {{"inside", Keyed(core::kCoefficientNames, m.inside)},
+          {"growth", PerCoefficientPerAxis(m.growth)},
+          {"cap", PerCoefficientPerAxis(m.cap)},
+          {"source", source},
+          {"resolution", Keyed(kAxes, m.resolution)},
+          {"correlation_length", Keyed(kAxes, m.correlation_length)},
+          {"support_points", m.support.size()},
+          {"held_out", held_out}};
+}
+
+core::Json SelectionJson(const fitting::FitResult& r) {
+  if (!r.selection.done) return nullptr;
+  return {{"candidates", r.selection.candidates},
+          {"seconds", r.selection.seconds},
+          {"score", r.selection.score},
+          {"termination", r.selection.termination},
+          {"chosen", r.selection.chosen}};
+}
+
+core::Json CoefficientsJson(const fitting::FitResult& r) {
+  core::Json o = core::Json::object();
   for (int c = 0; c < 6; ++c) {
-    s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
-    core::AppendJsonNumber(s, m.inside[c]);
-  }
-  for (const auto& [name, table] : {std::pair{"growth", &m.growth}, std::pair{"cap", &m.cap}}) {
-    s += fmt::format("}},\"{}\":{{", name);
-    for (int c = 0; c < 6; ++c) {
-      s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
-      per_axis((*table)[c]);
+    const auto& st = r.stats[c];
+    core::Json outliers = core::Json::array();
+    for (const auto& out : r.outliers) {
+      if (out.coefficient != c) continue;
+      outliers.push_back(
+          {{"row", out.row}, {"residual", out.residual}, {"residual_sigmas", out.residual_sigmas}});
     }
+    o[std::string(core::kCoefficientNames[c])] = {{"rms_residual", st.rms_residual},
+                                                  {"cv_rms", st.cv_rms},  // null without CV
+                                                  {"noise_sigma", st.noise_sigma},
+                                                  {"model_error", st.model_error},
+                                                  {"misfit_kept", st.misfit_kept},
+                                                  {"misfit_max", st.misfit_max},
+                                                  {"outliers", outliers}};
   }
-  s += "},\"source\":{";
-  for (int d = 0; d < 6; ++d) {
-    s += fmt::format("{}\"{}\":", d ? "," : "", kAxes[d]);
-    core::AppendJsonString(s, GrowthSourceName(m.source[d]));
-  }
-  s += "},\"resolution\":";
-  per_axis(m.resolution);
-  s += ",\"correlation_length\":";
-  per_axis(m.correlation_length);
-  s += fmt::format(",\"support_points\":{},\"held_out\":[", m.support.size());
-  for (std::size_t k = 0; k < r.held_out.size(); ++k) {
-    const fitting::HeldOutBlock& b = r.held_out[k];
-    s += fmt::format("{}{{\"axis\":\"{}\",\"side\":\"{}\",\"stations\":{},\"points\":{},"
-                     "\"mean_distance\":",
-                     k ? "," : "", kAxes[b.axis], b.side < 0 ? "low" : "high", b.stations,
-                     b.points);
-    core::AppendJsonNumber(s, b.mean_distance);
-    s += ",\"rms\":{";
-    for (int c = 0; c < 6; ++c) {
-      s += fmt::format("{}\"{}\":", c ? "," : "", core::kCoefficientNames[c]);
-      core::AppendJsonNumber(s, b.rms[c]);
-    }
-    s += "}}";
-  }
-  s += "]}";
+  return o;
 }
 
 std::string Json(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {
-  std::string s = "{\"model\":";
-  core::AppendJsonString(s, a.output);
-  s += ",\"family\":";
-  core::AppendJsonString(s, a.family);
-  s += fmt::format(",\"points\":{},\"parameters_per_coefficient\":{},\"fit_seconds\":", r.points,
-                   r.parameters_per_coefficient);
-  core::AppendJsonNumber(s, r.fit_seconds);
-  s += ",\"decay_length_ft\":";
-  core::AppendJsonNumber(s, r.model->basis().decay_length_ft);
-  s += ",\"regularisation\":";
-  core::AppendJsonNumber(s, r.regularisation);
-  s += fmt::format(",\"cv_folds\":{},\"basis\":", o.cv_folds);
-  core::AppendJsonString(s, r.model->Describe());
-  s += ",\"selection\":";
-  if (!r.selection.done) {
-    s += "null";
-  } else {
-    s += fmt::format("{{\"candidates\":{},\"seconds\":", r.selection.candidates);
-    core::AppendJsonNumber(s, r.selection.seconds);
-    s += ",\"score\":";
-    core::AppendJsonNumber(s, r.selection.score);
-    s += ",\"termination\":";
-    core::AppendJsonString(s, r.selection.termination);
-    s += ",\"chosen\":";
-    core::AppendJsonString(s, r.selection.chosen);
-    s += "}";
-  }
-  s += ",\"coefficients\":{";
-  for (int c = 0; c < 6; ++c) {
-    const auto& st = r.stats[c];
-    if (c) s += ",";
-    s += fmt::format("\"{}\":{{\"rms_residual\":", core::kCoefficientNames[c]);
-    core::AppendJsonNumber(s, st.rms_residual);
-    s += ",\"cv_rms\":";
-    core::AppendJsonNumber(s, st.cv_rms);  // null without cross-validation
-    s += ",\"noise_sigma\":";
-    core::AppendJsonNumber(s, st.noise_sigma);
-    s += ",\"model_error\":";
-    core::AppendJsonNumber(s, st.model_error);
-    s += fmt::format(",\"misfit_kept\":{},\"misfit_max\":", st.misfit_kept);
-    core::AppendJsonNumber(s, st.misfit_max);
-    s += ",\"outliers\":[";
-    bool first = true;
-    for (const auto& out : r.outliers) {
-      if (out.coefficient != c) continue;
-      s += fmt::format("{}{{\"row\":{},\"residual\":", first ? "" : ",", out.row);
-      core::AppendJsonNumber(s, out.residual);
-      s += ",\"residual_sigmas\":";
-      core::AppendJsonNumber(s, out.residual_sigmas);
-      s += "}";
-      first = false;
-    }
-    s += "]}";
-  }
-  s += "},\"model_form\":";
-  AppendModelFormJson(s, r);
-  s += "}\n";
-  return s;
+  return core::JsonText({{"model", a.output},
+                         {"family", a.family},
+                         {"points", r.points},
+                         {"parameters_per_coefficient", r.parameters_per_coefficient},
+                         {"fit_seconds", r.fit_seconds},
+                         {"decay_length_ft", r.model->basis().decay_length_ft},
+                         {"regularisation", r.regularisation},
+                         {"cv_folds", o.cv_folds},
+                         {"basis", r.model->Describe()},
+                         {"selection", SelectionJson(r)},
+                         {"coefficients", CoefficientsJson(r)},
+                         {"model_form", ModelFormJson(r)}}) +
+         "\n";
 }
 
 std::string Text(const fitting::FitResult& r, const fitting::FitOptions& o, const FitArgs& a) {

@@ -138,14 +138,13 @@ int PlanGridCommand(const PlanGridArgs& a) {
   if (!out) return BadInput(fmt::format("plan-grid: {}: cannot write the schedule", a.output));
   const double reduction = plan.variance_before > 0.0 ? 1.0 - plan.variance_after / plan.variance_before : 0.0;
   if (a.json) {
-    std::string s = fmt::format("{{\"schedule\":{},\"points\":{},\"candidates\":{},\"unreachable\":{},"
-                                "\"variance_before\":",
-                                core::JsonQuoted(a.output), plan.points.size(), plan.candidates,
-                                plan.unreachable);
-    core::AppendJsonNumber(s, plan.variance_before);
-    s += ",\"variance_after\":";
-    core::AppendJsonNumber(s, plan.variance_after);
-    s += "}\n";
+    const std::string s = core::JsonText({{"schedule", a.output},
+                                          {"points", plan.points.size()},
+                                          {"candidates", plan.candidates},
+                                          {"unreachable", plan.unreachable},
+                                          {"variance_before", plan.variance_before},
+                                          {"variance_after", plan.variance_after}}) +
+                          "\n";
     std::fputs(s.c_str(), stdout);
   } else {
     std::printf("%zu grid points -> %s (of %d candidates along the extension, %d beyond the rig's "

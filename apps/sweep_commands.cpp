@@ -184,19 +184,22 @@ int SweepCommand(const SweepArgs& args) {
   const std::int64_t unsafe = study.case_count - by_status["safe"];
   const std::array<std::string, 2>& envelope = study.output.envelope;
   if (args.json) {
-    std::string status = "{";
+    core::Json status = core::Json::object();
     for (const auto& [name, n] : by_status) {
-      if (n == 0) continue;
-      status += fmt::format("{}{}:{}", status.size() > 1 ? "," : "", core::JsonQuoted(name), n);
+      if (n != 0) status[name] = n;
     }
-    status += "}";
-    std::printf(
-        "{\"study\":%s,\"cases\":%lld,\"run\":%lld,\"resumed\":%lld,\"safe\":%lld,\"unsafe\":%lld,"
-        "\"status\":%s,\"ranks\":%d,\"threads_per_rank\":%d,\"wall_s\":%.6g,\"output\":%s}\n",
-        core::JsonQuoted(study.name).c_str(), static_cast<long long>(study.case_count),
-        static_cast<long long>(ran), static_cast<long long>(resumed),
-        static_cast<long long>(study.case_count - unsafe), static_cast<long long>(unsafe),
-        status.c_str(), mpi.size(), run.threads, run.wall_s, core::JsonQuoted(args.output).c_str());
+    const core::Json summary = {{"study", study.name},
+                                {"cases", study.case_count},
+                                {"run", ran},
+                                {"resumed", resumed},
+                                {"safe", study.case_count - unsafe},
+                                {"unsafe", unsafe},
+                                {"status", status},
+                                {"ranks", mpi.size()},
+                                {"threads_per_rank", run.threads},
+                                {"wall_s", run.wall_s},
+                                {"output", args.output}};
+    std::printf("%s\n", core::JsonText(summary).c_str());
   } else {
     std::printf("sweep %s: %lld cases (%lld run now, %lld from the journal) on %d rank%s x %d "
                 "thread%s in %.1f s\n",

@@ -663,22 +663,76 @@ std::string Sci(double v) {
   return fmt::format("{:.3e}", v);
 }
 
-void JsonString(std::string& out, std::string_view text) { AppendJsonString(out, text); }
-void JsonNumber(std::string& out, double v) { AppendJsonNumber(out, v); }
+Json WorkJson(const IntegrationWork& w, const std::string& description) {
+  return {{"description", description},
+          {"method", w.method},
+          {"rhs_evaluations", w.rhs_evaluations},
+          {"steps", w.steps},
+          {"termination",
+           {{"kind", TerminationKindName(w.termination.kind)},
+            {"reason", w.termination.reason},
+            {"t_s", w.termination.t_s}}}};
+}
 
-void JsonWork(std::string& out, const IntegrationWork& w, const std::string& description) {
-  out += "{\"description\":";
-  JsonString(out, description);
-  out += ",\"method\":";
-  JsonString(out, w.method);
-  out += fmt::format(",\"rhs_evaluations\":{},\"steps\":{},\"termination\":{{\"kind\":",
-                     w.rhs_evaluations, w.steps);
-  JsonString(out, TerminationKindName(w.termination.kind));
-  out += ",\"reason\":";
-  JsonString(out, w.termination.reason);
-  out += ",\"t_s\":";
-  JsonNumber(out, w.termination.t_s);
-  out += "}}";
+Json StateJson(const StateDeviation& s) {
+  return {{"column", s.column},
+          {"unit", s.unit},
+          {"max_abs", s.max_abs},
+          {"t_at_max_s", s.t_at_max_s},
+          {"final_abs", s.final_abs},
+          {"scatter_effect", s.scatter_effect},
+          {"step_allowance", s.step_allowance},
+          {"interpolation_effect", s.interpolation_effect},
+          {"reference_accuracy", s.reference_accuracy},
+          {"floor", s.floor},
+          {"budget", s.budget},
+          {"within_budget", s.within_budget}};
+}
+
+Json ToleranceJson(const ToleranceCheck& t) {
+  return {{"kint", t.kint},
+          {"tolerance_ft", t.tolerance_ft},
+          {"tolerance_deg", t.tolerance_deg},
+          {"dt_s", t.dt_s},
+          {"order", t.order},
+          {"predicted_ft", t.predicted_ft},
+          {"predicted_deg", t.predicted_deg},
+          {"final_ft", t.final_ft},
+          {"final_deg", t.final_deg},
+          {"max_ft", t.max_ft},
+          {"max_deg", t.max_deg},
+          {"holds", t.holds}};
+}
+
+/// One number per crosschecked state, keyed by its column.
+template <typename PerState>
+Json PerStateJson(const PerState& values) {
+  Json o = Json::object();
+  for (std::size_t k = 0; k < kStates; ++k)
+    o[std::string(ColumnName(kCrosscheckStates[k]))] = values[k];
+  return o;
+}
+
+Json StudyJson(const ConvergenceStudy& study) {
+  Json levels = Json::array();
+  for (const ConvergenceLevel& l : study.levels) {
+    levels.push_back({{"dt_s", l.dt_s},
+                      {"kint", l.kint},
+                      {"common_points", l.common_points},
+                      {"max_abs", PerStateJson(l.max_abs)}});
+  }
+  Json orders = Json::array();
+  for (const auto& order : study.observed_order) orders.push_back(PerStateJson(order));
+  return {{"levels", levels}, {"observed_order", orders}};
+}
+
+Json InterpolationJson(const CoefficientInterpolation& in) {
+  Json loo = Json::object();
+  for (std::size_t k = 0; k < 6; ++k) {
+    loo[std::string(kMeasuredColumns[k])] = {{"residual", in.leave_one_out[k]},
+                                             {"t_s", in.leave_one_out_t_s[k]}};
+  }
+  return {{"method", in.method}, {"knots", in.knots}, {"leave_one_out", loo}};
 }
 
 }  // namespace
@@ -796,123 +850,32 @@ std::string FormatCrosscheckText(const CrosscheckReport& r) {
 }
 
 std::string CrosscheckJson(const CrosscheckReport& r) {
-  std::string out = "{\"mode\":";
-  JsonString(out, r.record_mode ? "record" : "deck");
-  out += ",\"title\":";
-  JsonString(out, r.title);
-  out += ",\"checked\":";
-  JsonWork(out, r.checked, r.checked_description);
-  out += ",\"reference\":";
-  JsonWork(out, r.reference, r.reference_description);
-  out += ",\"scatter\":";
-  JsonNumber(out, r.scatter);
-  out += ",\"budget_fraction\":";
-  JsonNumber(out, r.budget_fraction);
-  out += ",\"dt_s\":";
-  JsonNumber(out, r.dt_s);
-  out += fmt::format(",\"common_points\":{},\"t_first_s\":", r.common_points);
-  JsonNumber(out, r.t_first_s);
-  out += ",\"t_last_s\":";
-  JsonNumber(out, r.t_last_s);
-  out += ",\"events\":[";
-  for (std::size_t i = 0; i < r.events.size(); ++i) {
-    out += i ? ",{\"t_s\":" : "{\"t_s\":";
-    JsonNumber(out, r.events[i].t_s);
-    out += ",\"accel_jump_fps2\":";
-    JsonNumber(out, r.events[i].accel_jump_fps2);
-    out += ",\"angular_accel_jump_degps2\":";
-    JsonNumber(out, r.events[i].angular_accel_jump_degps2);
-    out += fmt::format(",\"applied_at_commit\":{}}}",
-                       r.events[i].applied_at_commit ? "true" : "false");
+  Json events = Json::array();
+  for (const CrosscheckEvent& e : r.events) {
+    events.push_back({{"t_s", e.t_s},
+                      {"accel_jump_fps2", e.accel_jump_fps2},
+                      {"angular_accel_jump_degps2", e.angular_accel_jump_degps2},
+                      {"applied_at_commit", e.applied_at_commit}});
   }
-  out += "],\"states\":[";
-  for (std::size_t i = 0; i < r.states.size(); ++i) {
-    const StateDeviation& s = r.states[i];
-    out += i ? ",{\"column\":" : "{\"column\":";
-    JsonString(out, s.column);
-    out += ",\"unit\":";
-    JsonString(out, s.unit);
-    const std::pair<const char*, double> numbers[] = {
-        {"max_abs", s.max_abs},
-        {"t_at_max_s", s.t_at_max_s},
-        {"final_abs", s.final_abs},
-        {"scatter_effect", s.scatter_effect},
-        {"step_allowance", s.step_allowance},
-        {"interpolation_effect", s.interpolation_effect},
-        {"reference_accuracy", s.reference_accuracy},
-        {"floor", s.floor},
-        {"budget", s.budget}};
-    for (const auto& [key, value] : numbers) {
-      out += fmt::format(",\"{}\":", key);
-      JsonNumber(out, value);
-    }
-    out += fmt::format(",\"within_budget\":{}}}", s.within_budget ? "true" : "false");
-  }
-  out += fmt::format("],\"within_budget\":{}", r.within_budget ? "true" : "false");
-  out += ",\"tolerance\":";
-  if (!r.tolerance) {
-    out += "null";
-  } else {
-    const ToleranceCheck& t = *r.tolerance;
-    const std::pair<const char*, double> numbers[] = {
-        {"tolerance_ft", t.tolerance_ft}, {"tolerance_deg", t.tolerance_deg},
-        {"dt_s", t.dt_s},                 {"order", t.order},
-        {"predicted_ft", t.predicted_ft}, {"predicted_deg", t.predicted_deg},
-        {"final_ft", t.final_ft},         {"final_deg", t.final_deg},
-        {"max_ft", t.max_ft},             {"max_deg", t.max_deg}};
-    out += fmt::format("{{\"kint\":{}", t.kint);
-    for (const auto& [key, value] : numbers) {
-      out += fmt::format(",\"{}\":", key);
-      JsonNumber(out, value);
-    }
-    out += fmt::format(",\"holds\":{}}}", t.holds ? "true" : "false");
-  }
-  out += ",\"study\":";
-  if (!r.study) {
-    out += "null";
-  } else {
-    out += "{\"levels\":[";
-    for (std::size_t j = 0; j < r.study->levels.size(); ++j) {
-      const ConvergenceLevel& l = r.study->levels[j];
-      out += j ? ",{\"dt_s\":" : "{\"dt_s\":";
-      JsonNumber(out, l.dt_s);
-      out +=
-          fmt::format(",\"kint\":{},\"common_points\":{},\"max_abs\":{{", l.kint, l.common_points);
-      for (std::size_t k = 0; k < kStates; ++k) {
-        out += fmt::format("{}\"{}\":", k ? "," : "", ColumnName(kCrosscheckStates[k]));
-        JsonNumber(out, l.max_abs[k]);
-      }
-      out += "}}";
-    }
-    out += "],\"observed_order\":[";
-    for (std::size_t j = 0; j < r.study->observed_order.size(); ++j) {
-      out += j ? ",{" : "{";
-      for (std::size_t k = 0; k < kStates; ++k) {
-        out += fmt::format("{}\"{}\":", k ? "," : "", ColumnName(kCrosscheckStates[k]));
-        JsonNumber(out, r.study->observed_order[j][k]);
-      }
-      out += "}";
-    }
-    out += "]}";
-  }
-  out += ",\"interpolation\":";
-  if (!r.interpolation) {
-    out += "null";
-  } else {
-    out += "{\"method\":";
-    JsonString(out, r.interpolation->method);
-    out += fmt::format(",\"knots\":{},\"leave_one_out\":{{", r.interpolation->knots);
-    for (std::size_t k = 0; k < 6; ++k) {
-      out += fmt::format("{}\"{}\":{{\"residual\":", k ? "," : "", kMeasuredColumns[k]);
-      JsonNumber(out, r.interpolation->leave_one_out[k]);
-      out += ",\"t_s\":";
-      JsonNumber(out, r.interpolation->leave_one_out_t_s[k]);
-      out += "}";
-    }
-    out += "}}";
-  }
-  out += "}";
-  return out;
+  Json states = Json::array();
+  for (const StateDeviation& s : r.states) states.push_back(StateJson(s));
+  return JsonText(
+      {{"mode", r.record_mode ? "record" : "deck"},
+       {"title", r.title},
+       {"checked", WorkJson(r.checked, r.checked_description)},
+       {"reference", WorkJson(r.reference, r.reference_description)},
+       {"scatter", r.scatter},
+       {"budget_fraction", r.budget_fraction},
+       {"dt_s", r.dt_s},
+       {"common_points", r.common_points},
+       {"t_first_s", r.t_first_s},
+       {"t_last_s", r.t_last_s},
+       {"events", events},
+       {"states", states},
+       {"within_budget", r.within_budget},
+       {"tolerance", r.tolerance ? ToleranceJson(*r.tolerance) : Json()},
+       {"study", r.study ? StudyJson(*r.study) : Json()},
+       {"interpolation", r.interpolation ? InterpolationJson(*r.interpolation) : Json()}});
 }
 
 }  // namespace storesep::core

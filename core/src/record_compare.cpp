@@ -65,15 +65,6 @@ std::optional<std::string> UnitOf(const TrajectoryRecord& record, const std::str
   return it->second;
 }
 
-void AppendJsonStringArray(std::string& out, const std::vector<std::string>& items) {
-  out += '[';
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    if (i > 0) out += ',';
-    AppendJsonString(out, items[i]);
-  }
-  out += ']';
-}
-
 }  // namespace
 
 RecordComparison CompareRecords(const TrajectoryRecord& a, const TrajectoryRecord& b,
@@ -203,35 +194,22 @@ std::string FormatComparisonTable(const RecordComparison& comparison) {
 }
 
 std::string ComparisonJson(const RecordComparison& comparison) {
-  std::string out = fmt::format("{{\"common_points\":{},\"t_first_s\":", comparison.common_points);
-  AppendJsonNumber(out, comparison.t_first_s);
-  out += ",\"t_last_s\":";
-  AppendJsonNumber(out, comparison.t_last_s);
-  out += comparison.interpolated ? ",\"interpolated\":true" : ",\"interpolated\":false";
-  out += ",\"columns\":[";
-  for (std::size_t i = 0; i < comparison.columns.size(); ++i) {
-    const ColumnDeviation& dev = comparison.columns[i];
-    if (i > 0) out += ',';
-    out += "{\"column\":";
-    AppendJsonString(out, dev.column);
-    out += ",\"unit\":";
-    AppendJsonString(out, dev.unit);
-    out += ",\"max_abs\":";
-    AppendJsonNumber(out, dev.max_abs);
-    out += ",\"t_at_max_s\":";
-    AppendJsonNumber(out, dev.t_at_max_s);
-    out += ",\"final_abs\":";
-    AppendJsonNumber(out, dev.final_abs);
-    out += ",\"rms\":";
-    AppendJsonNumber(out, dev.rms);
-    out += '}';
+  Json columns = Json::array();
+  for (const ColumnDeviation& dev : comparison.columns) {
+    columns.push_back({{"column", dev.column},
+                       {"unit", dev.unit},
+                       {"max_abs", dev.max_abs},
+                       {"t_at_max_s", dev.t_at_max_s},
+                       {"final_abs", dev.final_abs},
+                       {"rms", dev.rms}});
   }
-  out += "],\"only_in_a\":";
-  AppendJsonStringArray(out, comparison.only_in_a);
-  out += ",\"only_in_b\":";
-  AppendJsonStringArray(out, comparison.only_in_b);
-  out += '}';
-  return out;
+  return JsonText({{"common_points", comparison.common_points},
+                   {"t_first_s", comparison.t_first_s},
+                   {"t_last_s", comparison.t_last_s},
+                   {"interpolated", comparison.interpolated},
+                   {"columns", columns},
+                   {"only_in_a", comparison.only_in_a},
+                   {"only_in_b", comparison.only_in_b}});
 }
 
 namespace {

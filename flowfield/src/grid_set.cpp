@@ -143,68 +143,16 @@ internal::Checker ReadChecker(const std::string& path, std::string column = {}) 
 // ---------------------------------------------------------------------------
 // CSV quoting of metadata strings: core::JsonQuoted writes them.
 
-/// Parses a metadata value: a quoted string with the escapes core::JsonQuoted
-/// writes (\u00XX for control characters; any \uXXXX is read as UTF-8), or
-/// the raw trimmed text.
+/// Parses a metadata value: a JSON string (what core::JsonQuoted writes), or
+/// the raw trimmed text if it does not start with a quote.
 bool UnquoteString(std::string_view text, std::string* out) {
   if (text.empty() || text.front() != '"') {
     *out = std::string(text);
     return true;
   }
-  if (text.size() < 2 || text.back() != '"') return false;
-  out->clear();
-  for (std::size_t i = 1; i + 1 < text.size(); ++i) {
-    char ch = text[i];
-    if (ch == '\\') {
-      if (i + 2 >= text.size()) return false;
-      const char next = text[++i];
-      switch (next) {
-        case '"':
-          ch = '"';
-          break;
-        case '\\':
-          ch = '\\';
-          break;
-        case 'n':
-          ch = '\n';
-          break;
-        case 'r':
-          ch = '\r';
-          break;
-        case 't':
-          ch = '\t';
-          break;
-        case 'u': {
-          if (i + 5 >= text.size()) return false;
-          unsigned code = 0;
-          for (int k = 0; k < 4; ++k) {
-            const char h = text[++i];
-            const int v = h >= '0' && h <= '9'   ? h - '0'
-                          : h >= 'a' && h <= 'f' ? h - 'a' + 10
-                          : h >= 'A' && h <= 'F' ? h - 'A' + 10
-                                                 : -1;
-            if (v < 0) return false;
-            code = code * 16 + static_cast<unsigned>(v);
-          }
-          // UTF-8 of a code point of the basic plane.
-          if (code < 0x80) {
-            *out += static_cast<char>(code);
-          } else if (code < 0x800) {
-            *out += static_cast<char>(0xC0 | (code >> 6));
-            *out += static_cast<char>(0x80 | (code & 0x3F));
-          } else {
-            *out += static_cast<char>(0xE0 | (code >> 12));
-            *out += static_cast<char>(0x80 | ((code >> 6) & 0x3F));
-            *out += static_cast<char>(0x80 | (code & 0x3F));
-          }
-          continue;
-        }
-        default:
-          return false;
-      }
-    }
-    *out += ch;
-  }
+  const core::Json quoted = core::Json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (!quoted.is_string()) return false;
+  *out = quoted.get<std::string>();
   return true;
 }
 

@@ -204,6 +204,20 @@ TEST(DeckMerge, MergedTomlRoundTripsToTheSameConfig) {
   EXPECT_THAT(first.merged_toml, StartsWith("title = "));
 }
 
+// The merged deck writes strings with JSON's escapes, which TOML basic strings
+// share, and DEL escaped too (TOML forbids it raw, JSON does not).
+TEST(DeckMerge, MergedTomlEscapesControlCharactersAndDel) {
+  const std::string text =
+      std::string("title = \"a\\u0001b\\u007fc\\bd\\fe\\tf \u00e9\"\n") + kMinimalDeck;
+  const Deck first = ParseDeckString(text, "a.toml");
+  ASSERT_EQ(first.config.title,
+            "a\x01"
+            "b\x7f"
+            "c\bd\fe\tf \u00e9");
+  EXPECT_THAT(first.merged_toml, StartsWith("title = \"a\\u0001b\\u007fc\\bd\\fe\\tf \u00e9\"\n"));
+  EXPECT_EQ(ParseDeckString(first.merged_toml, "record").config.title, first.config.title);
+}
+
 // Base decks parsed once (a sweep's) merge with an override exactly as the
 // texts do, and errors still name the file and line they are in.
 TEST(DeckMerge, ParsedBaseDecksMergeAsTheirTexts) {

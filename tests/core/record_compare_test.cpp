@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -213,17 +214,18 @@ TEST(RecordCompareTest, TableAndJsonCarryTheNumbers) {
   EXPECT_EQ(std::count(table.begin(), table.end(), '\n'),
             static_cast<long>(2 + comparison.columns.size()));
 
-  const std::string json = ComparisonJson(comparison);
-  EXPECT_EQ(json.front(), '{');
-  EXPECT_EQ(json.back(), '}');
-  EXPECT_NE(json.find("\"common_points\":10,"), std::string::npos) << json;
-  EXPECT_NE(json.find("\"interpolated\":false"), std::string::npos);
-  EXPECT_NE(json.find("{\"column\":\"Cm\",\"unit\":\"1\",\"max_abs\":0.25,\"t_at_max_s\":"
-                      "0.046875,\"final_abs\":0,"),
-            std::string::npos)
-      << json;
-  EXPECT_EQ(std::count(json.begin(), json.end(), '{'), std::count(json.begin(), json.end(), '}'));
-  EXPECT_EQ(std::count(json.begin(), json.end(), '['), std::count(json.begin(), json.end(), ']'));
+  const nlohmann::json json = nlohmann::json::parse(ComparisonJson(comparison));
+  EXPECT_EQ(json["common_points"], 10);
+  EXPECT_EQ(json["interpolated"], false);
+  const auto& columns = json["columns"];
+  const auto cm = std::find_if(columns.begin(), columns.end(),
+                               [](const nlohmann::json& c) { return c["column"] == "Cm"; });
+  ASSERT_NE(cm, columns.end()) << json;
+  EXPECT_EQ((*cm)["unit"], "1");
+  EXPECT_EQ((*cm)["max_abs"].get<double>(), 0.25);
+  EXPECT_EQ((*cm)["t_at_max_s"].get<double>(), a.column("t_s")[3]);
+  EXPECT_EQ((*cm)["final_abs"].get<double>(), 0.0);
+  EXPECT_EQ(columns.size(), comparison.columns.size());
 }
 
 TEST(RecordTable1Test, SummaryHasHeaderBlockAndOneLinePerPointInEachBlock) {

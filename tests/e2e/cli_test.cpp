@@ -1,9 +1,9 @@
 // End-to-end tests of the storesep program: a run writes a readable record, and
 // every class of bad input ends with exit code 2 and a message naming the file
 // and the key, before anything is written.
-#include <fmt/core.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <sys/wait.h>
 
@@ -178,7 +178,8 @@ TEST_F(CliTest, DemoRunsTheMainJobOnTheBuiltInVirtualTunnel) {
   EXPECT_NEAR(ext.column("t_s").back(), 1.0, 1e-9);
   EXPECT_EQ(ext.sources.front(), "rig");
   EXPECT_EQ(ext.sources.back(), "extension");
-  EXPECT_THAT(r.output, HasSubstr(fmt::format("\"t_stop_s\":{:.17g}", cap.column("t_s").back())));
+  const nlohmann::json summary = nlohmann::json::parse(r.output);
+  EXPECT_EQ(summary["captive"]["t_stop_s"].get<double>(), cap.column("t_s").back());
   std::ifstream svg(Path("demo/trajectory.svg"));
   const std::string figure((std::istreambuf_iterator<char>(svg)), std::istreambuf_iterator<char>());
   EXPECT_THAT(figure, HasSubstr("<polygon"));            // the band

@@ -250,7 +250,8 @@ TEST_F(LoadHistoryCliTest, CompareReadsATrajectoryCsvInAStatedFrame) {
   const std::string path = Write("traj.csv", csv);
   const auto pylon = Storesep("compare " + original + " " + path + " --csv-frame pylon --json");
   ASSERT_EQ(pylon.exit_code, 0) << pylon.output;
-  EXPECT_THAT(pylon.output, HasSubstr("\"column\":\"theta_p_deg\",\"unit\":\"deg\",\"max_abs\":0,"));
+  EXPECT_THAT(pylon.output,
+              HasSubstr("\"column\":\"theta_p_deg\",\"unit\":\"deg\",\"max_abs\":0.0,"));
   // A cell that is not a number is bad input, named by row, line and column.
   const std::string bad = Write("bad.csv", "t_s,x_ft\n0,0\n0.1,0\nx,0\n");
   const auto r = Storesep("compare " + original + " " + bad);

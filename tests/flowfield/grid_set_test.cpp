@@ -127,19 +127,20 @@ TEST(GridSetTest, CsvRoundTripIsLosslessAndStable) {
   EXPECT_EQ(ReadText(dir / "g.csv"), ReadText(dir / "g2.csv"));
 }
 
-// A \uXXXX escape of any code point of the basic plane reads as its UTF-8
-// (a hand-edited file may carry one; the writer escapes only control
-// characters).
+// A \uXXXX escape reads as its UTF-8, a surrogate pair as the one character
+// beyond the basic plane it encodes (a hand-edited file may carry one; the
+// writer escapes only control characters).
 TEST(GridSetTest, CsvReadsUnicodeEscapesAsUtf8) {
   const fs::path dir = TestDir();
   WriteGridCsv(SampleSet(), (dir / "g.csv").string());
   std::string text = ReadText(dir / "g.csv");
   const std::size_t at = text.find("# description = ");
   ASSERT_NE(at, std::string::npos);
-  text.replace(at, text.find('\n', at) - at, "# description = \"Mach \\u2248 0.95, \\u00e9t\\u00E9\"");
+  text.replace(at, text.find('\n', at) - at,
+               "# description = \"Mach \\u2248 0.95, \\u00e9t\\u00E9 \\ud83d\\ude00\"");
   std::ofstream(dir / "u.csv") << text;
   EXPECT_EQ(ReadGridCsv((dir / "u.csv").string()).metadata.description,
-            "Mach \u2248 0.95, \u00e9t\u00e9");
+            "Mach \u2248 0.95, \u00e9t\u00e9 \xf0\x9f\x98\x80");
 }
 
 TEST(GridSetTest, CsvHasMetadataCommentsThenTheHeader) {

@@ -72,7 +72,8 @@ std::string FormatComparisonTable(const RecordComparison& comparison);
 /// {"common_points":N,"t_first_s":..,"t_last_s":..,"interpolated":bool,
 ///  "columns":[{"column":..,"unit":..,"max_abs":..,"t_at_max_s":..,
 ///  "final_abs":..,"rms":..},...],"only_in_a":[..],"only_in_b":[..]}.
-/// Numbers are printed with 17 significant digits; a non-finite number is null.
+/// Numbers are printed in the shortest form that reads back to the same
+/// double (nlohmann-json); a non-finite number is null.
 std::string ComparisonJson(const RecordComparison& comparison);
 
 /// The standard trajectory tabulated summary of Vol. II Table 1: a header block
