@@ -222,6 +222,7 @@ int FitCommand(const FitArgs& a) {
                                 a.family));
   fitting::FitOptions options;
   options.cv_folds = a.folds;
+  options.max_memory_mb = a.max_memory_mb;
   if (a.loss == "huber") {
     options.loss = fitting::Loss::kHuber;
   } else if (a.loss == "cauchy") {

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "storesep/fitting/fit.hpp"
+
 namespace storesep::apps {
 
 struct FitArgs {
@@ -28,6 +30,8 @@ struct FitArgs {
   /// regularisation; FitOptions::selection_time_budget_s), which runs by
   /// default with its own budget.
   double time_budget_s = 0.0;
+  /// FitOptions::max_memory_mb: the fit's memory estimate may not exceed it.
+  double max_memory_mb = fitting::FitOptions{}.max_memory_mb;
   bool json = false;
 };
 

@@ -127,6 +127,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 50));
   fit_cmd->add_option("--time-budget", fit.time_budget_s, "seconds for the selection of basis size, decay length "
                       "and regularisation by cross-validation (default: its own, 30 s at most)")->check(CLI::NonNegativeNumber);
+  fit_cmd->add_option("--max-memory-mb", fit.max_memory_mb, "bounded work: the memory the fit's estimate "
+                      "(design matrix and Grams) may reach, MiB")->capture_default_str();
   fit_cmd->add_flag("--json", fit.json, "machine-readable summary on stdout");
 
   ExtendArgs extend;

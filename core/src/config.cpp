@@ -219,28 +219,43 @@ void CheckIntegration(const IntegrationConfig& i, Checker& c) {
   }
 }
 
-/// Bounded work (issue 18): a run's steps within termination.max_steps, known
-/// before it starts. With a tolerance the step is chosen by pilot runs down
-/// to the finest pilot step (core/step_choice.hpp), which bounds them.
+/// Bounded work (issue 18): a run's steps within termination.max_steps and
+/// its record points within termination.max_points, known before it starts.
+/// With a tolerance the step is chosen by pilot runs down to the finest pilot
+/// step (core/step_choice.hpp), which bounds both (a point at every step).
 void CheckBoundedWork(const RunConfig& config, Checker& c) {
   const TerminationConfig& term = config.termination;
   const IntegrationConfig& i = config.integration;
-  if (term.max_steps < 1) {
+  if (term.max_steps < 1)
     c.Add("termination.max_steps", fmt::format("must be >= 1 (got {})", term.max_steps));
-    return;
-  }
+  if (term.max_points < 1)
+    c.Add("termination.max_points", fmt::format("must be >= 1 (got {})", term.max_points));
+  if (term.max_steps < 1 || term.max_points < 1) return;
   const bool chosen = i.tolerance_ft || i.tolerance_deg;
   const double dt = chosen ? kCoarsestPilotStep_s / (1 << (kPilotLevels - 1)) : i.dt_s;
   const double span = term.t_final_s - config.initial.t_s;
-  if (!std::isfinite(span) || !(span > 0.0) || !(dt > 0.0)) return;  // reported by their own checks
+  if (!std::isfinite(span) || !(span > 0.0) || !(dt > 0.0) || i.kint < 1)
+    return;  // reported by their own checks
+  const std::string from =
+      fmt::format("{:.6g} s from initial.t_s = {:.6g} s at {} = {:.6g} s", term.t_final_s,
+                  config.initial.t_s, chosen ? "the finest pilot step" : "integration.dt_s", dt);
   const double steps = span / dt;
   if (steps > term.max_steps) {
     c.Add("termination.t_final_s",
-          fmt::format("{:.6g} s from initial.t_s = {:.6g} s at {} = {:.6g} s is {:.6g} steps, "
-                      "more than termination.max_steps = {} (raise it to run this)",
-                      term.t_final_s, config.initial.t_s,
-                      chosen ? "the finest pilot step" : "integration.dt_s", dt, steps,
-                      term.max_steps));
+          fmt::format(
+              "{} is {:.6g} steps, more than termination.max_steps = {} (raise it to run this)",
+              from, steps, term.max_steps));
+    return;
+  }
+  const int steps_per_point = chosen || i.record_every_step ? 1 : i.kint;
+  const double points = steps / steps_per_point;
+  if (points > term.max_points) {
+    c.Add("termination.t_final_s",
+          fmt::format(
+              "{}{} is {:.6g} record points, more than termination.max_points = {} (raise it "
+              "to run this)",
+              from, steps_per_point > 1 ? fmt::format(", {} steps a point", steps_per_point) : "",
+              points, term.max_points));
   }
 }
 

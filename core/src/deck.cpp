@@ -214,6 +214,7 @@ const std::vector<KeySpec>& Schema() {
 
       STORESEP_KEY("termination.t_final_s", termination.t_final_s, kDefault, "final time, s"),
       STORESEP_KEY("termination.max_steps", termination.max_steps, kDefault, "integration steps a run may take"),
+      STORESEP_KEY("termination.max_points", termination.max_points, kDefault, "record points a run may write"),
       STORESEP_KEY("termination.max_miss_distance_ft", termination.max_miss_distance_ft, kOptional, "miss-distance bound, ft"),
       STORESEP_KEY("termination.max_attitude_deg", termination.max_attitude_deg, kOptional, "attitude bound, deg"),
 

@@ -53,6 +53,9 @@ bool FitOptions::IsValid(std::string* why) const {
     return no(fmt::format("selection_time_budget_s = {} must be > 0", selection_time_budget_s));
   if (!(station_tolerance_ft >= 0.0) || !(station_tolerance_deg >= 0.0))
     return no("station tolerances must be >= 0");
+  if (!(max_memory_mb > 0.0) || !std::isfinite(max_memory_mb))
+    return no(fmt::format(
+        "max_memory_mb = {:.6g} (fit --max-memory-mb) must be positive and finite", max_memory_mb));
   return true;
 }
 
@@ -1093,6 +1096,19 @@ ExpansionBasis LargeBasisFor(const flowfield::GridSet& set, const FitOptions& op
   return b;
 }
 
+/// FitOptions::max_memory_mb's estimate for n points and p basis functions,
+/// before the fit allocates: std::invalid_argument (bad input) beyond it.
+void RequireMemory(int n, int p, double max_memory_mb) {
+  const double mb =
+      8.0 * (static_cast<double>(n) * p + 8.0 * static_cast<double>(p) * p) / (1024.0 * 1024.0);
+  if (mb > max_memory_mb) {
+    throw std::invalid_argument(fmt::format(
+        "{} points x {} basis functions need about {:.6g} MiB, more than the fit's memory limit "
+        "max_memory_mb = {:.6g} (fit --max-memory-mb; raise it to fit this)",
+        n, p, mb, max_memory_mb));
+  }
+}
+
 }  // namespace
 
 FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& options) {
@@ -1108,6 +1124,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
         " axes; the model is fitted in pylon axes (flowfield::ToPylonAxes)");
   ExpansionBasis basis = BasisForGrid(set, options);
   const int n = static_cast<int>(set.points.size());
+  RequireMemory(n, basis.NumFeatures(), options.max_memory_mb);
   std::vector<flowfield::StorePose> poses;
   poses.reserve(n);
   Eigen::MatrixXd Y(n, 6);
@@ -1131,6 +1148,7 @@ FitResult FitInterference(const flowfield::GridSet& set, const FitOptions& optio
     basis = ChooseWave(basis, poses, Y, coverage, stations);
   }
   const int p = basis.NumFeatures();
+  RequireMemory(n, p, options.max_memory_mb);  // the chosen basis may have the wave's features
   RowMatrix F(n, p);
   PoseBox box;
   box.min.fill(std::numeric_limits<double>::infinity());

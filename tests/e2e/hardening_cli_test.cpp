@@ -27,6 +27,17 @@ using ::testing::HasSubstr;
 class HardeningCli : public storesep::testing::ScratchDirTest {
  protected:
   std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  /// `COMMAND DECK extra.toml` (with -o for `run`) must refuse: exit 2, the
+  /// text `expected` in its message, nothing written.
+  void ExpectRefusedBeforeItRuns(const std::string& command, const std::string& deck,
+                                 const std::string& expected) {
+    const std::string out = Path("out.h5");
+    const CliResult r = Storesep(command + " " + deck + " " + Path("extra.toml") +
+                                 (command == "run" ? " -o " + out : ""));
+    EXPECT_EQ(r.exit_code, 2) << command << r.output;
+    EXPECT_THAT(r.output, HasSubstr(expected)) << command;
+    EXPECT_FALSE(fs::exists(out)) << command;
+  }
   /// `plot FILE` must refuse FILE: exit 2, the file named, no figure.
   void ExpectPlotRefuses(const std::string& file) {
     const std::string svg = Path("figure.svg");
@@ -119,19 +130,64 @@ TEST_F(HardeningCli, ARunBeyondItsStepLimitIsRefusedBeforeItStarts) {
   for (const char* extra : {"[termination]\nt_final_s = 1e308\n", "[termination]\nt_final_s = 1e6\n",
                             "[integration]\ndt_s = 1e-9\n", "[integration]\ndt_s = 5e-324\n"}) {
     std::ofstream(Path("extra.toml")) << extra;
+    SCOPED_TRACE(extra);
     for (const char* command : {"run", "crosscheck"}) {
-      const std::string out = Path("out.h5");
-      const CliResult r = Storesep(std::string(command) + " " + deck + " " + Path("extra.toml") +
-                                   (std::string(command) == "run" ? " -o " + out : ""));
-      EXPECT_EQ(r.exit_code, 2) << command << " with " << extra << r.output;
-      EXPECT_THAT(r.output, HasSubstr("termination.max_steps = 2000000")) << extra;
-      EXPECT_FALSE(fs::exists(out));
+      ExpectRefusedBeforeItRuns(command, deck, "termination.max_steps = 2000000");
     }
   }
   // The limit is a key: raised, the same deck is valid.
   std::ofstream(Path("extra.toml")) << "[termination]\nt_final_s = 3000\nmax_steps = 4000000\n";
   const CliResult r = Storesep("deck " + deck + " " + Path("extra.toml"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+// A run's record points are bounded like its steps (issue 18 point 2): a
+// point every data cycle (dt_s x kint) or every step with record_every_step,
+// counted before anything runs; 1,000,000 points is termination.max_points.
+TEST_F(HardeningCli, ARunBeyondItsPointLimitIsRefusedBeforeItStarts) {
+  const std::string deck =
+      STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";  // dt 0.001, kint 10
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"[integration]\nrecord_every_step = true\n[termination]\nt_final_s = 1500\n",
+       "is 1.5e+06 record points"},
+      {"[integration]\nkint = 1\n[termination]\nt_final_s = 1500\n", "is 1.5e+06 record points"},
+      {"[termination]\nt_final_s = 15000\nmax_steps = 20000000\n",
+       "10 steps a point is 1.5e+06 record points"}};
+  for (const auto& [extra, expected] : cases) {
+    std::ofstream(Path("extra.toml")) << extra;
+    SCOPED_TRACE(extra);
+    for (const char* command : {"run", "deck"}) {
+      ExpectRefusedBeforeItRuns(command, deck, expected);
+      ExpectRefusedBeforeItRuns(command, deck, "termination.max_points = 1000000");
+    }
+  }
+  std::ofstream(Path("extra.toml")) << "[termination]\nt_final_s = 1500\nmax_points = 0\n";
+  EXPECT_THAT(Storesep("deck " + deck + " " + Path("extra.toml")).output,
+              HasSubstr("extra.toml:3: termination.max_points: must be >= 1 (got 0)"));
+  // Raised, the same deck is valid.
+  std::ofstream(Path("extra.toml"))
+      << "[integration]\nkint = 1\n[termination]\nt_final_s = 1500\nmax_points = 1500000\n";
+  const CliResult r = Storesep("deck " + deck + " " + Path("extra.toml"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+// A fit's memory is estimated from its points and basis functions before
+// the design matrix is allocated (issue 18 point 2); the limit is a flag.
+TEST_F(HardeningCli, AFitBeyondItsMemoryLimitIsRefusedBeforeItAllocates) {
+  const std::string fit = "fit " STORESEP_DATA_DIR
+                          "/grids/wing_pylon_interference.h5 --freestream " STORESEP_DATA_DIR
+                          "/grids/finned_store_free_air.h5 -o " +
+                          Path("model.h5");
+  const CliResult r = Storesep(fit + " --max-memory-mb 0.01");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("basis functions need about"));
+  EXPECT_THAT(r.output, HasSubstr("more than the fit's memory limit max_memory_mb = 0.01"));
+  EXPECT_THAT(r.output, HasSubstr("--max-memory-mb"));
+  EXPECT_FALSE(fs::exists(Path("model.h5")));
+  const CliResult zero = Storesep(fit + " --max-memory-mb 0");
+  EXPECT_EQ(zero.exit_code, 2) << zero.output;
+  EXPECT_THAT(zero.output, HasSubstr("must be positive"));
+  EXPECT_FALSE(fs::exists(Path("model.h5")));
 }
 
 // Was exit 1 with a partial record: a title holding a NUL character.

@@ -239,6 +239,10 @@ struct TerminationConfig {
   /// Bounded work: the integration steps a run may take, (t_final - t_0) /
   /// dt, checked before it starts (issue 18). Raise it for a longer run.
   int max_steps = 2'000'000;
+  /// Bounded work: the points a run's record may hold, (t_final - t_0) / the
+  /// data cycle (dt_s * kint, or dt_s with record_every_step), checked before
+  /// it starts: it bounds the record's memory and file size.
+  int max_points = 1'000'000;
   /// Stop when the cg is this far from its carriage position, ft (none: no bound).
   std::optional<double> max_miss_distance_ft;
   /// Stop when |pitch| or |yaw| relative to the pylon axes exceeds this, deg.

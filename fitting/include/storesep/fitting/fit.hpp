@@ -89,6 +89,12 @@ struct FitOptions {
   /// functions of it.
   double station_tolerance_ft = 0.1;
   double station_tolerance_deg = 0.5;
+  /// Bounded work (issue 18): the memory the fit may take, MiB, estimated
+  /// as 8 bytes x (n p + 8 p^2) for n points and p basis functions (the
+  /// design matrix, the p x p Grams, factors and six covariances), before
+  /// the selection with its largest basis and again with the chosen one.
+  /// `storesep fit --max-memory-mb`.
+  double max_memory_mb = 4096.0;
   /// Called (if set) as the fit goes: the fraction of the work done, in
   /// [0, 1], and what it is doing ("CN", "cross-validation fold 2 of 5", ...).
   /// Not written to model files.
