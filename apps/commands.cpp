@@ -21,6 +21,7 @@
 #include "storesep/core/load_history.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_compare.hpp"
+#include "storesep/core/record_resume.hpp"
 #include "storesep/core/simulation.hpp"
 #include "storesep/core/step_choice.hpp"
 #include "storesep/core/version.hpp"
@@ -88,6 +89,20 @@ struct RunResult {
   core::RunConfig config;  ///< as run (the step a tolerance chose)
 };
 
+/// Flush the HDF5 file at least every 0.1 s of wall time: a killed run keeps
+/// all but the last fraction of a second of points (docs/file-formats.md).
+constexpr double kRunFlushInterval_s = 0.1;
+
+core::RecordHeader RunHeader(const core::Deck& deck, const core::AeroSource& aero) {
+  core::RecordHeader header;
+  header.title = deck.config.title;
+  header.deck_text = deck.merged_toml;
+  header.build_version = core::BuildVersion();
+  header.integrator = core::IntegratorSettings(deck.config);
+  header.aero_source = aero.Describe();
+  return header;
+}
+
 /// One trajectory from a loaded deck into the given files.
 RunResult RunDeck(const core::Deck& deck, const core::AeroSource& aero, const std::string& h5,
                  const std::string& csv) {
@@ -95,21 +110,35 @@ RunResult RunDeck(const core::Deck& deck, const core::AeroSource& aero, const st
   Progress progress;
   sim.SetProgress([&](double t, double tf) { progress(t, tf); });
   core::MultiSink sinks;
-  // Flush the HDF5 file at least every 0.1 s of wall time: a killed run keeps
-  // all but the last fraction of a second of points (docs/file-formats.md).
-  const auto h5_sink = core::MakeHdf5RecordWriter(h5, 0.1);
+  const auto h5_sink = core::MakeHdf5RecordWriter(h5, kRunFlushInterval_s);
   sinks.Add(h5_sink.get());
   std::unique_ptr<core::RecordSink> csv_sink;
   if (!csv.empty()) {
     csv_sink = core::MakeCsvRecordWriter(csv);
     sinks.Add(csv_sink.get());
   }
-  core::RecordHeader header;
-  header.title = deck.config.title;
-  header.deck_text = deck.merged_toml;
-  header.build_version = core::BuildVersion();
   RunResult r;
-  r.summary = sim.Run(&sinks, header);
+  r.summary = sim.Run(&sinks, RunHeader(deck, aero));
+  r.last = sim.CurrentPoint();
+  r.config = deck.config;
+  return r;
+}
+
+/// The rest of a killed run, from its record's last resumable point, into
+/// the same record (docs/cli.md, "Resuming a run"). Throws core::ResumeError.
+RunResult ResumeDeck(const core::Deck& deck, const core::AeroSource& aero,
+                     const std::string& h5) {
+  const core::ResumableRecord resumable = core::ReadForResume(h5);
+  const core::RecordHeader header = RunHeader(deck, aero);
+  core::RequireSameRun(h5, resumable.record.header, header);
+  core::Simulation sim(deck.config, aero, resumable.snapshot);
+  Progress progress;
+  sim.SetProgress([&](double t, double tf) { progress(t, tf); });
+  const auto h5_sink = core::ResumeHdf5RecordWriter(h5, header, resumable, kRunFlushInterval_s);
+  core::BegunSink begun(h5_sink.get());
+  RunResult r;
+  r.summary = sim.Run(&begun, header, /*record_first=*/false);
+  r.summary.points += resumable.points;
   r.last = sim.CurrentPoint();
   r.config = deck.config;
   return r;
@@ -184,16 +213,27 @@ int RunCommand(const RunArgs& args) {
   } catch (const std::invalid_argument& e) {  // a tolerance the pilots cannot meet
     return BadInput(e);
   }
+  if (!args.resume.empty() && !args.output_csv.empty()) {
+    return apps::BadInput("--csv cannot go with --resume (the export would lack the first part)");
+  }
+  const std::string& h5 = args.resume.empty() ? args.output_h5 : args.resume;
+  if (h5.empty()) return apps::BadInput("run: give -o OUT.h5, or --resume REC.h5");
   RunResult r;
   try {
-    r = RunDeck(deck, *aero, args.output_h5, args.output_csv);
+    r = args.resume.empty() ? RunDeck(deck, *aero, h5, args.output_csv)
+                            : ResumeDeck(deck, *aero, h5);
+  } catch (const core::NothingToResume& e) {
+    std::fprintf(stdout, "%s\n", e.what());
+    return kExitOk;
+  } catch (const core::ResumeError& e) {
+    return BadInput(e);
   } catch (const core::DeckError& e) {
     return BadInput(e);
   }
   if (args.json) {
-    std::fputs(SummaryJson(r, args.output_h5).c_str(), stdout);
+    std::fputs(SummaryJson(r, h5).c_str(), stdout);
   } else {
-    std::fputs(SummaryText(r, args.output_h5).c_str(), stdout);
+    std::fputs(SummaryText(r, h5).c_str(), stdout);
   }
   return core::IsNormalTermination(r.summary.termination.kind) ? kExitOk : kExitAbnormal;
 }

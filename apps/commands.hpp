@@ -17,6 +17,7 @@ struct RunArgs {
   std::string output_h5;
   std::string output_csv;  ///< empty: no CSV
   bool json = false;
+  std::string resume;  ///< a killed run's record to continue (instead of output_h5)
 };
 
 struct CompareArgs {

@@ -21,9 +21,11 @@ int main(int argc, char** argv) {
   RunArgs run;
   auto* run_cmd = app.add_subcommand("run", "trajectory against the aero source named in the deck");
   run_cmd->add_option("decks", run.decks, "deck files, merged in order")->required()->check(CLI::ExistingFile);
-  run_cmd->add_option("-o,--output", run.output_h5, "HDF5 trajectory record to write")->required();
+  auto* run_output = run_cmd->add_option("-o,--output", run.output_h5, "HDF5 trajectory record to write");
   run_cmd->add_option("--csv", run.output_csv, "also write a CSV export");
   run_cmd->add_flag("--json", run.json, "machine-readable summary on stdout");
+  run_cmd->add_option("--resume", run.resume, "continue this killed run's record from its last good point (instead of -o)")
+      ->check(CLI::ExistingFile)->excludes(run_output);
 
   std::vector<std::string> deck_files;
   auto* deck_cmd = app.add_subcommand("deck", "print the merged deck and the staging calculations");
@@ -89,7 +91,9 @@ int main(int argc, char** argv) {
   auto* captive_cmd = app.add_subcommand("captive", "closed-loop captive trajectory on a rig");
   captive_cmd->add_option("decks", captive.decks, "deck files, merged in order")->required()->check(CLI::ExistingFile);
   captive_cmd->add_option("--rig", captive.rig, "sim:CONFIG.toml or tcp://HOST:PORT[?timeout_s=T]")->required();
-  captive_cmd->add_option("-o,--output", captive.output_h5, "HDF5 trajectory record to write")->required();
+  auto* captive_output = captive_cmd->add_option("-o,--output", captive.output_h5, "HDF5 trajectory record to write");
+  captive_cmd->add_option("--resume", captive.resume, "continue this killed run's record from its last good point, the rig moved back there first (instead of -o)")
+      ->check(CLI::ExistingFile)->excludes(captive_output);
   captive_cmd->add_option("--csv", captive.output_csv, "also write a CSV export");
   captive_cmd->add_option("--setup", captive.setup, "rig setup file (needed for tcp:// rigs)")->check(CLI::ExistingFile);
   captive_cmd->add_option("--model", captive.model, "fitted model file: prediction mode model (issue 17)");

@@ -17,6 +17,7 @@
 #include "storesep/core/deck.hpp"
 #include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
+#include "storesep/core/record_resume.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 #include "storesep/core/step_choice.hpp"
 #include "storesep/fitting/model_file.hpp"
@@ -250,6 +251,27 @@ CaptiveInputs ReadCaptiveInputs(const CaptiveArgs& args) {
   return in;
 }
 
+/// The writer that continues a killed captive run's record (captive
+/// --resume), after checking that the decks and rig choices given are the
+/// record's. Throws core::ResumeError (NothingToResume for a finished record)
+/// and std::invalid_argument for a run that cannot resume.
+static std::unique_ptr<core::RecordSink> ResumeCaptiveRecord(const CaptiveArgs& args,
+                                                      const CaptiveInputs& in,
+                                                      const rig::CaptiveOptions& options,
+                                                      core::ResumableRecord* resumable) {
+  if (in.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
+    throw std::invalid_argument(fmt::format(
+        "--resume needs the fixed data cycle; rig.prediction.mode = \"{}\" runs cannot be "
+        "resumed by this build",
+        rig::PredictionModeName(in.setup.loop.prediction.mode)));
+  }
+  *resumable = core::ReadForResume(args.resume);
+  const core::RecordHeader header =
+      rig::CaptiveRecordHeader(in.deck.config, in.deck.merged_toml, in.setup, options);
+  core::RequireSameRun(args.resume, resumable->record.header, header);
+  return core::ResumeHdf5RecordWriter(args.resume, header, *resumable, 0.0);
+}
+
 int CaptiveCommand(const CaptiveArgs& args) {
   CaptiveInputs in;
   try {
@@ -264,20 +286,47 @@ int CaptiveCommand(const CaptiveArgs& args) {
     return BadInput(e.what());
   }
 
+  const std::string& record = args.resume.empty() ? args.output_h5 : args.resume;
+  if (record.empty()) return BadInput("captive: give -o OUT.h5, or --resume REC.h5");
+  if (!args.resume.empty() && !args.output_csv.empty()) {
+    return BadInput("--csv cannot go with --resume (the export would lack the first part)");
+  }
+  Progress progress;
+  rig::CaptiveOptions options;
+  options.url = args.rig;
+  options.control = &g_operator;
+  options.progress = [&](double t, double tf) { progress(t, tf); };
+  options.model = in.model.get();
+
   // The record exists before the rig is touched (a bad path fails here), and
   // every point reaches the disk as it is written (flush interval 0), so a
   // killed run keeps all of them.
   std::unique_ptr<core::RecordSink> h5;
   std::unique_ptr<core::RecordSink> csv;
+  std::unique_ptr<core::BegunSink> begun;
+  core::ResumableRecord resumable;
   core::MultiSink sinks;
   try {
-    h5 = core::MakeHdf5RecordWriter(args.output_h5, 0.0);
-    sinks.Add(h5.get());
+    if (args.resume.empty()) {
+      h5 = core::MakeHdf5RecordWriter(args.output_h5, 0.0);
+      sinks.Add(h5.get());
+    } else {
+      h5 = ResumeCaptiveRecord(args, in, options, &resumable);
+      begun = std::make_unique<core::BegunSink>(h5.get());
+      sinks.Add(begun.get());
+      options.resume = &resumable.snapshot;
+      options.resumed_points = resumable.points;
+    }
     if (!args.output_csv.empty()) {
       csv = core::MakeCsvRecordWriter(args.output_csv);
       sinks.Add(csv.get());
     }
-  } catch (const std::runtime_error& e) {
+  } catch (const core::NothingToResume& e) {
+    std::printf("%s\n", e.what());
+    return kExitOk;
+  } catch (const std::runtime_error& e) {  // ResumeError too
+    return BadInput(e.what());
+  } catch (const std::invalid_argument& e) {
     return BadInput(e.what());
   }
 
@@ -299,6 +348,13 @@ int CaptiveCommand(const CaptiveArgs& args) {
   } catch (const rig::TransportError& e) {
     connect_error = e.what();
   }
+  if (!client && !args.resume.empty()) {
+    // The record stays as it was (resumable): closing the writer clears its
+    // SWMR marks without finishing it.
+    std::fprintf(stderr, "storesep: rig connection failed; %s is unchanged: %s\n", record.c_str(),
+                 connect_error.c_str());
+    return kExitAbnormal;
+  }
   if (!client) {
     // A rig that cannot be reached is a rig fault: write the record saying so.
     core::RecordHeader header;
@@ -317,18 +373,12 @@ int CaptiveCommand(const CaptiveArgs& args) {
           "{\"termination\":{\"kind\":\"aborted\",\"reason\":%s,\"t_s\":0,\"normal\":false},"
           "\"points\":0,"
           "\"record\":%s}\n",
-          core::JsonQuoted(t.reason).c_str(), core::JsonQuoted(args.output_h5).c_str());
+          core::JsonQuoted(t.reason).c_str(), core::JsonQuoted(record).c_str());
     }
     return kExitAbnormal;
   }
 
   InstallOperatorSignals();
-  Progress progress;
-  rig::CaptiveOptions options;
-  options.url = args.rig;
-  options.control = &g_operator;
-  options.progress = [&](double t, double tf) { progress(t, tf); };
-  options.model = in.model.get();
   rig::CaptiveResult r;
   try {
     r = rig::RunCaptive(in.deck.config, in.deck.merged_toml, in.setup, std::move(client), &sinks,
@@ -359,7 +409,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
         static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
         core::JsonQuoted(rig::PredictionModeName(in.setup.loop.prediction.mode)).c_str(),
         static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
-        MissShare(r), core::JsonQuoted(args.output_h5).c_str(), last.c_str());
+        MissShare(r), core::JsonQuoted(record).c_str(), last.c_str());
   } else {
     if (in.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
       std::printf("  prediction %s: %lld hits, %lld misses (%.0f %% of the trajectory's rig points)\n",
@@ -373,7 +423,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
         "time on %s -> %s\n",
         r.termination.reason.c_str(), r.points, static_cast<long long>(r.rig_points),
         static_cast<long long>(r.moves), static_cast<long long>(r.repositions), r.rig_time_s / 60.0,
-        r.rig_name.empty() ? args.rig.c_str() : r.rig_name.c_str(), args.output_h5.c_str());
+        r.rig_name.empty() ? args.rig.c_str() : r.rig_name.c_str(), record.c_str());
   }
   return normal ? kExitOk : kExitAbnormal;
 }

@@ -30,6 +30,7 @@ struct CaptiveArgs {
   std::string kinematics;  ///< "", "exact" or "report"
   std::string token_file;  ///< a tcp:// rig's shared token; empty: STORESEP_RIG_TOKEN, if set
   bool json = false;
+  std::string resume;  ///< a killed run's record to continue (instead of output_h5)
 };
 
 struct GridArgs {

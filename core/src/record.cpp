@@ -5,6 +5,8 @@
 
 #include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/input_file.hpp"
+#include "storesep/core/record_resume.hpp"
+#include "storesep/core/snapshot_codec.hpp"
 
 #include <fmt/format.h>
 #include <hdf5.h>
@@ -22,6 +24,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string_view>
+#include <system_error>
 
 namespace storesep::core {
 
@@ -170,6 +173,23 @@ Handle CreationOrderGroupProperties(const std::string& path) {
   Check(H5Pset_attr_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED), path,
         "tracking attribute creation order");
   return gcpl;
+}
+
+/// An empty 1-D dataspace of unlimited extent and chunked creation
+/// properties: what every column of /points, /snapshots and the auxiliary
+/// tables is created with, to be extended point by point.
+struct ExtendibleColumns {
+  Handle space, dcpl;
+};
+ExtendibleColumns MakeExtendibleColumns(const std::string& path, std::string_view what) {
+  const hsize_t initial_size = 0;
+  const hsize_t max_size = H5S_UNLIMITED;
+  ExtendibleColumns c;
+  c.space = MakeSpace(H5Screate_simple(1, &initial_size, &max_size), path, "creating a dataspace");
+  c.dcpl = MakePlist(H5Pcreate(H5P_DATASET_CREATE), path, "creating dataset properties");
+  Check(H5Pset_chunk(c.dcpl.get(), 1, &kChunkPoints), path,
+        fmt::format("setting the chunk size of {}", what));
+  return c;
 }
 
 /// Group names that HDF5 would take as a path or refuse.
@@ -385,6 +405,7 @@ class Hdf5RecordWriter final : public RecordSink {
     for (Handle& dataset : columns_) dataset = Handle();
     source_ = Handle();
     aux_.clear();
+    snapshots_ = SnapshotWriter();
     file_ = Handle();
   }
 
@@ -404,6 +425,7 @@ class Hdf5RecordWriter final : public RecordSink {
     WriteIntegrator(header.integrator);
     CreatePointDatasets();
     CreateAuxTables(header.aux_tables);
+    CreateSnapshotTable();
     // From here on the file is only ever consistent on disk: SWMR write mode
     // orders metadata writes so that a reader (or a reader after a SIGKILL)
     // sees every point up to the last flush. No new object may be created
@@ -486,6 +508,65 @@ class Hdf5RecordWriter final : public RecordSink {
     }
   }
 
+  void AppendSnapshot(const StateSnapshot& snapshot) override {
+    if (state_ != State::kWriting) {
+      throw std::logic_error(fmt::format(
+          "trajectory record '{}': AppendSnapshot called before Begin or after Finish", path_));
+    }
+    // The writer adds where the record stood, so that a resume truncates
+    // /points and every auxiliary table to this point.
+    StateSnapshot s = snapshot;
+    s.integers[std::string(kSnapshotPointsKey)] = static_cast<std::int64_t>(n_points_);
+    for (const AuxWriter& aux : aux_) {
+      s.integers[std::string(kSnapshotAuxRowsPrefix) + aux.name] = static_cast<std::int64_t>(aux.rows);
+    }
+    AppendSnapshotBytes(EncodeSnapshot(s), static_cast<std::int64_t>(n_points_));
+  }
+
+  /// One /snapshots row from its encoding; `point` (1-based, written last)
+  /// marks it complete.
+  void AppendSnapshotBytes(const std::vector<std::uint8_t>& bytes, std::int64_t point) {
+    QuietHdf5Errors quiet;
+    const std::size_t words = (bytes.size() + 7) / 8;
+    std::vector<std::int64_t> packed(words, 0);
+    if (!bytes.empty()) std::memcpy(packed.data(), bytes.data(), bytes.size());
+    const hsize_t row = snapshot_rows_;
+    WriteInt64Range(snapshots_.data.get(), snapshot_words_, packed, "data");
+    const std::int64_t fields[] = {static_cast<std::int64_t>(snapshot_words_),
+                                   static_cast<std::int64_t>(bytes.size()),
+                                   static_cast<std::int64_t>(SnapshotChecksum(bytes)), point};
+    Handle* datasets[] = {&snapshots_.offset, &snapshots_.bytes, &snapshots_.checksum,
+                          &snapshots_.point};
+    const char* names[] = {"offset", "bytes", "checksum", "point"};
+    for (std::size_t i = 0; i < 4; ++i) {
+      WriteInt64Range(datasets[i]->get(), row, {fields[i]}, names[i]);
+    }
+    snapshot_words_ += words;
+    snapshot_rows_ = row + 1;
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_flush_).count() >= flush_interval_) {
+      if (H5Fflush(file_.get(), H5F_SCOPE_GLOBAL) < 0) {
+        ThrowHdf5(path_, fmt::format("flushing snapshot {} to disk", row));
+      }
+      last_flush_ = now;
+    }
+  }
+
+  /// After a resume's replay into a temporary file: flush it, put it in
+  /// place of `final_path` (one rename, so a kill leaves either the old
+  /// record or the new), and go on writing there.
+  void MoveTo(const std::string& final_path) {
+    QuietHdf5Errors quiet;
+    if (H5Fflush(file_.get(), H5F_SCOPE_GLOBAL) < 0) ThrowHdf5(path_, "flushing the replay");
+    std::error_code ec;
+    std::filesystem::rename(path_, final_path, ec);
+    if (ec) {
+      throw std::runtime_error(fmt::format("trajectory record '{}': replacing it with '{}' failed: {}",
+                                           final_path, path_, ec.message()));
+    }
+    path_ = final_path;
+  }
+
   void Finish(const Termination& termination, const StateSnapshot& snapshot) override {
     if (state_ != State::kWriting) {
       throw std::logic_error(fmt::format(
@@ -500,6 +581,10 @@ class Hdf5RecordWriter final : public RecordSink {
     for (AuxWriter& aux : aux_) {
       for (Handle& dataset : aux.columns) Close(dataset, path_, "closing an auxiliary dataset");
       Close(aux.row, path_, "closing an auxiliary dataset");
+    }
+    for (Handle* dataset : {&snapshots_.data, &snapshots_.offset, &snapshots_.bytes,
+                            &snapshots_.checksum, &snapshots_.point}) {
+      Close(*dataset, path_, "closing a /snapshots dataset");
     }
     Close(source_type_, path_, "closing the source label type");
     Close(element_space_, path_, "closing a dataspace");
@@ -561,12 +646,7 @@ class Hdf5RecordWriter final : public RecordSink {
     Handle group =
         MakeGroup(H5Gcreate2(file_.get(), "points", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
                   "creating /points");
-    const hsize_t initial_size = 0;
-    const hsize_t max_size = H5S_UNLIMITED;
-    Handle space =
-        MakeSpace(H5Screate_simple(1, &initial_size, &max_size), path_, "creating a dataspace");
-    Handle dcpl = MakePlist(H5Pcreate(H5P_DATASET_CREATE), path_, "creating dataset properties");
-    Check(H5Pset_chunk(dcpl.get(), 1, &kChunkPoints), path_, "setting the /points chunk size");
+    const auto [space, dcpl] = MakeExtendibleColumns(path_, "/points");
 
     for (std::size_t c = 0; c < kNumColumns; ++c) {
       const std::string name(kColumns[c].name);
@@ -596,7 +676,8 @@ class Hdf5RecordWriter final : public RecordSink {
   /// Root groups of auxiliary tables, one extendible float64 dataset per
   /// column plus `row`, created before SWMR write mode begins.
   void CreateAuxTables(const std::vector<AuxTableSpec>& tables) {
-    static const char* const kReserved[] = {"points", "deck", "integrator", "snapshot"};
+    static const char* const kReserved[] = {"points", "deck", "integrator", "snapshot",
+                                            "snapshots"};
     for (const AuxTableSpec& spec : tables) {
       RequirePlainName(spec.name, path_, "auxiliary table");
       for (const char* reserved : kReserved) {
@@ -617,12 +698,7 @@ class Hdf5RecordWriter final : public RecordSink {
           H5Gcreate2(file_.get(), spec.name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
           "creating " + where);
       WriteStringAttribute(group.get(), "aux_table", spec.description, path_, where);
-      const hsize_t initial_size = 0;
-      const hsize_t max_size = H5S_UNLIMITED;
-      Handle space =
-          MakeSpace(H5Screate_simple(1, &initial_size, &max_size), path_, "creating a dataspace");
-      Handle dcpl = MakePlist(H5Pcreate(H5P_DATASET_CREATE), path_, "creating dataset properties");
-      Check(H5Pset_chunk(dcpl.get(), 1, &kChunkPoints), path_, "setting an auxiliary chunk size");
+      const auto [space, dcpl] = MakeExtendibleColumns(path_, where);
       AuxWriter aux;
       aux.name = spec.name;
       auto create = [&](const std::string& name, const std::string& unit,
@@ -656,6 +732,57 @@ class Hdf5RecordWriter final : public RecordSink {
                                    "a row that was not completed");
       Close(group, path_, "closing " + where);
       aux_.push_back(std::move(aux));
+    }
+  }
+
+  /// /snapshots: one row per point of a run that can resume (offset, bytes,
+  /// checksum, point), the encodings packed in int64 words in `data`.
+  void CreateSnapshotTable() {
+    const std::string where = "/snapshots";
+    Handle gcpl = CreationOrderGroupProperties(path_);
+    Handle group = MakeGroup(
+        H5Gcreate2(file_.get(), "snapshots", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
+        "creating /snapshots");
+    WriteInt64Attribute(group.get(), "encoding_version", kSnapshotEncodingVersion, path_, where);
+    WriteStringAttribute(group.get(), "description",
+                         "the resumable state at each point (docs/file-formats.md); row i: "
+                         "data[offset, offset + ceil(bytes / 8)) holds its encoding",
+                         path_, where);
+    const auto [space, dcpl] = MakeExtendibleColumns(path_, where);
+    auto create = [&](const char* name, const char* description) {
+      const std::string op = fmt::format("creating /snapshots/{}", name);
+      Handle dataset = MakeDataset(H5Dcreate2(group.get(), name, H5T_STD_I64LE, space.get(),
+                                              H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                                   path_, op);
+      WriteStringAttribute(dataset.get(), "description", description, path_, where + "/" + name);
+      return dataset;
+    };
+    snapshots_.data = create("data", "the encodings, 8 bytes a word, little-endian");
+    snapshots_.offset = create("offset", "first word of the row's encoding in data");
+    snapshots_.bytes = create("bytes", "length of the row's encoding, bytes");
+    snapshots_.checksum = create("checksum", "FNV-1a 64 of the encoding (as int64)");
+    snapshots_.point =
+        create("point", "points in /points when the row was written, written last: 0 (the "
+                        "fill value) marks a row that was not completed");
+    Close(group, path_, "closing /snapshots");
+  }
+
+  /// Extends `dataset` to hold `values` from element `first` on and writes them.
+  void WriteInt64Range(hid_t dataset, hsize_t first, const std::vector<std::int64_t>& values,
+                       std::string_view name) {
+    if (values.empty()) return;
+    const hsize_t count = values.size();
+    const hsize_t new_size = first + count;
+    if (H5Dset_extent(dataset, &new_size) < 0) {
+      ThrowHdf5(path_, fmt::format("extending /snapshots/{} to {}", name, new_size));
+    }
+    Handle file_space = MakeSpace(H5Dget_space(dataset), path_, "getting a dataspace");
+    Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &count, nullptr),
+          path_, "selecting snapshot words");
+    Handle memory = MakeSpace(H5Screate_simple(1, &count, nullptr), path_, "creating a dataspace");
+    if (H5Dwrite(dataset, H5T_NATIVE_INT64, memory.get(), file_space.get(), H5P_DEFAULT,
+                 values.data()) < 0) {
+      ThrowHdf5(path_, fmt::format("writing /snapshots/{} from {}", name, first));
     }
   }
 
@@ -745,6 +872,11 @@ class Hdf5RecordWriter final : public RecordSink {
     hsize_t rows = 0;
   };
   std::vector<AuxWriter> aux_;
+  struct SnapshotWriter {
+    Handle data, offset, bytes, checksum, point;
+  } snapshots_;
+  hsize_t snapshot_rows_ = 0;
+  hsize_t snapshot_words_ = 0;
   std::chrono::steady_clock::time_point last_flush_;
 };
 
@@ -873,6 +1005,10 @@ void MultiSink::Append(const TrajectoryPoint& point) {
 
 void MultiSink::AppendAux(std::size_t table, const std::vector<double>& row) {
   for (RecordSink* sink : sinks_) sink->AppendAux(table, row);
+}
+
+void MultiSink::AppendSnapshot(const StateSnapshot& snapshot) {
+  for (RecordSink* sink : sinks_) sink->AppendSnapshot(snapshot);
 }
 
 void MultiSink::Finish(const Termination& termination, const StateSnapshot& snapshot) {
@@ -1130,6 +1266,46 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
   }
   Close(file, path, "closing the file");
   return record;
+}
+
+}  // namespace storesep::core
+
+namespace storesep::core {
+
+std::unique_ptr<RecordSink> ResumeHdf5RecordWriter(const std::string& path,
+                                                   const RecordHeader& header,
+                                                   const ResumableRecord& resumable,
+                                                   double flush_interval_s) {
+  const std::string temporary = path + ".resume-tmp";
+  auto writer = std::make_unique<Hdf5RecordWriter>(temporary, flush_interval_s);
+  writer->Begin(header);
+  const TrajectoryRecord& old = resumable.record;
+  for (std::size_t i = 0; i < resumable.points; ++i) {
+    TrajectoryPoint point;
+    for (std::size_t c = 0; c < kNumColumns; ++c) {
+      point.values[c] = old.column(std::string(kColumns[c].name))[i];
+    }
+    point.source = old.sources[i];
+    writer->Append(point);
+  }
+  for (std::size_t t = 0; t < header.aux_tables.size(); ++t) {
+    const AuxTableSpec& spec = header.aux_tables[t];
+    const auto table = old.aux.find(spec.name);
+    if (table == old.aux.end()) continue;
+    std::vector<double> row(spec.columns.size());
+    for (std::size_t r = 0; r < table->second.rows; ++r) {
+      for (std::size_t c = 0; c < spec.columns.size(); ++c) {
+        row[c] = table->second.column(spec.columns[c].name)[r];
+      }
+      writer->AppendAux(t, row);
+    }
+  }
+  for (const std::vector<std::uint8_t>& bytes : resumable.snapshot_rows) {
+    const StateSnapshot s = DecodeSnapshot(bytes);
+    writer->AppendSnapshotBytes(bytes, s.integers.at(std::string(kSnapshotPointsKey)));
+  }
+  writer->MoveTo(path);
+  return writer;
 }
 
 }  // namespace storesep::core

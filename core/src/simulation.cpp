@@ -260,9 +260,13 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
     sink->Begin(header);
   }
   const bool every = model_.config().integration.record_every_step;
+  StateSnapshot snapshot;
   auto record = [&] {
     if (!sink) return;
     sink->Append(CurrentPoint());
+    snapshot = {};
+    Save(&snapshot);
+    sink->AppendSnapshot(snapshot);
     ++summary_.points;
     if (progress_) progress_(t(), model_.config().termination.t_final_s);
   };
@@ -297,7 +301,7 @@ RunSummary Simulation::Run(RecordSink* sink, RecordHeader header, bool record_fi
   summary_.passes = integrator_->pass();
   summary_.termination = end;
   if (sink) {
-    StateSnapshot snapshot;
+    snapshot = {};
     Save(&snapshot);
     sink->Finish(end, snapshot);
   }

@@ -329,18 +329,61 @@ bool OpenLoop(CaptiveRun& run, const core::TrajectoryModel& model, const core::A
   return true;
 }
 
+/// A resumed run reconnected: the tunnel's conditions checked and the
+/// carriage attitude set as at the start, the session's state restored (no
+/// Reset CTS or Set CTS to IP: the trajectory is under way). False (the run
+/// finished with the fault) if the rig failed.
+bool ReopenLoop(CaptiveRun& run, const core::TrajectoryModel& model,
+                const core::StateSnapshot& resume) {
+  run.session.Restore(resume);
+  try {
+    run.session.Connect();
+    run.session.CheckConditions(run.cfg.flight.mach, run.cfg.flight.aircraft_alpha_deg);
+    run.session.SetCarriageAttitude(model.R_BI0());
+  } catch (const core::SourceFault& fault) {
+    run.Finish(internal::Aborted(fmt::format("{} (while resuming; the record is as it was)",
+                                             fault.what()),
+                                 resume.reals.at("am.t0_s").at(0)),
+               resume);
+    return false;
+  }
+  return true;
+}
+
+/// Before a resumed run goes on: the rig back at the last good point. False
+/// (the run finished with the fault) if it could not get there.
+bool ReturnToLastPoint(CaptiveRun& run, const core::Simulation& sim) {
+  try {
+    run.session.ReturnToLastPoint(run.session.TargetPose(internal::QueryNow(sim)), sim.t());
+  } catch (const core::SourceFault& fault) {
+    core::StateSnapshot snapshot;
+    sim.Save(&snapshot);
+    run.Finish(internal::Aborted(fmt::format("{} (while resuming at t = {:.4f} s; the record is as "
+                                             "it was)",
+                                             fault.what(), sim.t()),
+                                 sim.t()),
+               snapshot);
+    return false;
+  }
+  return true;
+}
+
 /// Fixed data cycle: the core samples the rig at every data point.
 void RunFixedCycle(CaptiveRun& run) {
   RigAeroSource source(&run.session, run.options.url);
+  const core::StateSnapshot* resume = run.options.resume;
   std::unique_ptr<core::Simulation> sim;
   try {
-    sim = std::make_unique<core::Simulation>(run.cfg, source);  // samples the rig at t0
+    // A fresh run samples the rig at t0; a resumed one has that point's state.
+    sim = resume ? std::make_unique<core::Simulation>(run.cfg, source, *resume)
+                 : std::make_unique<core::Simulation>(run.cfg, source);
   } catch (const core::SourceFault& fault) {
     run.FinishBeforeFirstPoint(fault, core::TrajectoryModel(run.cfg).t0(), "at the first point");
     return;
   }
+  if (resume && !ReturnToLastPoint(run, *sim)) return;
   if (run.options.progress) sim->SetProgress(run.options.progress);
-  const core::RunSummary summary = sim->Run(&run.early, run.header);
+  const core::RunSummary summary = sim->Run(&run.early, run.header, /*record_first=*/!resume);
   run.result.passes = summary.passes;
   run.result.termination = summary.termination;
   run.result.points = run.early.points();
@@ -481,11 +524,24 @@ void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
 
 }  // namespace
 
+core::RecordHeader CaptiveRecordHeader(const core::RunConfig& config, const std::string& deck_toml,
+                                       const RigSetup& installation,
+                                       const CaptiveOptions& options) {
+  const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
+  return CaptiveHeader(DriverConfig(config, setup), deck_toml, setup, options);
+}
+
 CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_toml,
                          const RigSetup& installation, std::unique_ptr<RigClient> client,
                          core::RecordSink* sink, const CaptiveOptions& options) {
   const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
   const PredictionMode mode = setup.loop.prediction.mode;
+  if (options.resume && mode != PredictionMode::kFixed) {
+    throw std::invalid_argument(fmt::format(
+        "resuming a captive run needs the fixed data cycle; rig.prediction.mode = \"{}\" runs "
+        "cannot be resumed by this build (docs/rig.md, \"Resuming a captive run\")",
+        PredictionModeName(mode)));
+  }
   if (mode == PredictionMode::kModel) {
     if (!options.model)
       throw std::invalid_argument(
@@ -497,6 +553,8 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
   internal::EarlySink early(sink);
   RigSession session(setup, std::move(client), &early, 0);
   session.set_operator(options.control);
+  early.set_session(&session);
+  early.set_points(options.resumed_points);
   const core::TrajectoryModel model(cfg);
   const core::RecordHeader header = CaptiveHeader(cfg, deck_toml, setup, options);
   early.Begin(header);
@@ -504,6 +562,10 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
   CaptiveRun run{cfg, setup, options, header, early, session, result, config.integration.kint};
   const double t0 = model.t0();
   const core::AeroQuery q0 = model.Query(t0, model.Convert(t0, model.InitialState()));
+  if (options.resume) {
+    if (ReopenLoop(run, model, *options.resume)) RunFixedCycle(run);
+    return result;
+  }
   if (!OpenLoop(run, model, q0)) return result;
   switch (mode) {
     case PredictionMode::kFixed: RunFixedCycle(run); break;

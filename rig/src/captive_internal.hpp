@@ -33,10 +33,21 @@ class EarlySink final : public core::RecordSink {
   void AppendAux(std::size_t table, const std::vector<double>& row) override {
     if (inner_) inner_->AppendAux(table, row);
   }
+  /// The driver's snapshot plus the session's state (RigSession::Save).
+  void AppendSnapshot(const core::StateSnapshot& snapshot) override {
+    if (!inner_) return;
+    core::StateSnapshot s = snapshot;
+    if (session_) session_->Save(&s);
+    inner_->AppendSnapshot(s);
+  }
   std::size_t points() const { return points_; }
+  void set_session(const RigSession* session) { session_ = session; }
+  /// A resumed run counts the points its record holds already.
+  void set_points(std::size_t points) { points_ = points; }
 
  private:
   core::RecordSink* inner_;
+  const RigSession* session_ = nullptr;
   bool begun_ = false;
   std::size_t points_ = 0;
 };

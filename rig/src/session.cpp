@@ -41,7 +41,7 @@ core::AuxTableSpec RigTableSpec() {
       Col("event", "1",
           "1 station keeping, 2 initial position, 3 trajectory point, 4 reposition (tolerance), "
           "5 reposition (deflection change), 6 limit stop (nothing sent), 7 fault, 8 grid point, "
-          "9 prediction miss (discarded)"));
+          "9 prediction miss (discarded), 10 resume (moved back to the last good point)"));
   c.push_back(Col("rig_time_s", "s", "cumulative rig time (moves, settling, data acquisition)"));
   c.push_back(Col("move_s", "s", "rig time of this move"));
   c.push_back(Col("read_s", "s", "rig time of this reading"));
@@ -356,17 +356,23 @@ RigCoordinates RigSession::Command(const ModelPose& target,
   return ToCoordinates(rig);
 }
 
-void RigSession::CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& target, double t_s,
-                                 const char* what) {
+RigRow RigSession::UnreadRow(const RigCoordinates& cmd, const ModelPose& target, double t_s,
+                             RigEvent event) const {
   RigRow row;
   row.t_s = t_s;
-  row.event = RigEvent::kLimitStop;
+  row.event = event;
   row.commanded = cmd;
   row.deflections = defl_;
   row.target_cg_R_in = target.p_cg_R_in;
   row.conditions = conditions_;
   row.measured = false;
   row.rig_time_s = rig_time_s_;
+  return row;
+}
+
+void RigSession::CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& target, double t_s,
+                                 const char* what) {
+  RigRow row = UnreadRow(cmd, target, t_s, RigEvent::kLimitStop);
   auto stop = [&](const std::string& message) {
     WriteRow(row);
     if (!client_->broken()) {
@@ -752,6 +758,104 @@ std::string RigAeroSource::Describe() const {
       session_->rig_name(), url_, KinematicsModeName(s.loop.kinematics), s.sting.name,
       s.sting.prebend_pitch_deg, s.sting.prebend_yaw_deg, s.sting.roll_mechanism_offset_in,
       s.loop.noroll);
+}
+
+}  // namespace storesep::rig
+
+namespace storesep::rig {
+
+namespace {
+
+const std::vector<double>& Reals(const core::StateSnapshot& s, const std::string& key,
+                                 std::size_t size) {
+  const auto it = s.reals.find(key);
+  if (it == s.reals.end() || (size > 0 && it->second.size() != size)) {
+    throw std::runtime_error(fmt::format(
+        "snapshot lacks the rig session's '{}' ({} values): not a captive run's snapshot", key,
+        size));
+  }
+  return it->second;
+}
+
+std::int64_t Integer(const core::StateSnapshot& s, const std::string& key) {
+  const auto it = s.integers.find(key);
+  if (it == s.integers.end()) {
+    throw std::runtime_error(
+        fmt::format("snapshot lacks the rig session's '{}': not a captive run's snapshot", key));
+  }
+  return it->second;
+}
+
+}  // namespace
+
+void RigSession::Save(core::StateSnapshot* s) const {
+  s->reals["rig.deflections"] = {defl_.pitch, defl_.yaw, defl_.roll, defl_.y_in, defl_.z_in};
+  s->reals["rig.report_deflections"] = {report_defl_.dnu, report_defl_.deta, report_defl_.domega,
+                                        report_defl_.dy_in, report_defl_.dz_up_in};
+  s->reals["rig.last_roll_rad"] = {last_roll_.value_or(kNaN)};
+  if (last_cmd_) {
+    const auto c = last_cmd_->ToArray();
+    s->reals["rig.last_command"] = std::vector<double>(c.begin(), c.end());
+  } else {
+    s->reals["rig.last_command"] = {};
+  }
+  s->reals["rig.noroll_roll_rad"] = {noroll_roll_};
+  s->reals["rig.rig_time_s"] = {rig_time_s_};
+  s->reals["rig.max_roll_error_deg"] = {max_roll_error_deg_};
+  s->integers["rig.points"] = points_;
+  s->integers["rig.repositions"] = repositions_;
+  if (pending_stop_) s->strings["rig.pending_stop"] = *pending_stop_;
+}
+
+void RigSession::Restore(const core::StateSnapshot& s) {
+  const auto& d = Reals(s, "rig.deflections", 5);
+  defl_ = {d[0], d[1], d[2], d[3], d[4]};
+  const auto& r = Reals(s, "rig.report_deflections", 5);
+  report_defl_ = {r[0], r[1], r[2], r[3], r[4]};
+  const double roll = Reals(s, "rig.last_roll_rad", 1)[0];
+  last_roll_ = std::isnan(roll) ? std::nullopt : std::optional<double>(roll);
+  const auto& c = Reals(s, "rig.last_command", 0);
+  if (c.size() == RigCoordinates::kSize) {
+    std::array<double, RigCoordinates::kSize> a{};
+    std::copy(c.begin(), c.end(), a.begin());
+    last_cmd_ = RigCoordinates::FromArray(a);
+  } else if (c.empty()) {
+    last_cmd_.reset();
+  } else {
+    throw std::runtime_error("snapshot's rig.last_command has the wrong size");
+  }
+  noroll_roll_ = Reals(s, "rig.noroll_roll_rad", 1)[0];
+  rig_time_s_ = Reals(s, "rig.rig_time_s", 1)[0];
+  max_roll_error_deg_ = Reals(s, "rig.max_roll_error_deg", 1)[0];
+  points_ = Integer(s, "rig.points");
+  repositions_ = Integer(s, "rig.repositions");
+  const auto stop = s.strings.find("rig.pending_stop");
+  pending_stop_ = stop == s.strings.end() ? std::nullopt : std::optional<std::string>(stop->second);
+}
+
+void RigSession::ReturnToLastPoint(const ModelPose& target, double t_s) {
+  if (!last_cmd_) return;
+  const RigCoordinates cmd = *last_cmd_;
+  RigRow row = UnreadRow(cmd, target, t_s, RigEvent::kResume);
+  try {
+    const protocol::Reading where = client_->Read();
+    rig_time_s_ += where.elapsed_s;
+    row.read_s = where.elapsed_s;
+    // Stage the way back from where the rig stands, not from the last command.
+    last_cmd_ = where.position;
+  } catch (const std::exception& e) {
+    Fault(row, fmt::format("reading where the rig stands before resuming {} failed: {}", At(t_s),
+                           e.what()));
+  }
+  CheckBeforeMove(cmd, target, t_s, "move back to the last good point");
+  try {
+    row.move_s = StagedMove(cmd, target, t_s);
+  } catch (const std::exception& e) {
+    Fault(row, fmt::format("moving the rig back to the last good point {} failed: {}", At(t_s),
+                           e.what()));
+  }
+  row.rig_time_s = rig_time_s_;
+  WriteRow(row);
 }
 
 }  // namespace storesep::rig

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <bit>
 #include <cmath>
 #include <numbers>
 #include <thread>
@@ -37,18 +38,41 @@ RigSetup Unzeroed(RigSetup s) {
   return s;
 }
 
-/// Standard normal deviate from the generator's raw output (Box-Muller), so
-/// that the sequence is the same with any standard library.
-double Normal(std::mt19937_64& rng) {
-  constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
-  const double u1 = (static_cast<double>(rng() >> 11) + 0.5) * kScale;
-  const double u2 = (static_cast<double>(rng() >> 11) + 0.5) * kScale;
-  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
-}
-
 double Uniform(std::mt19937_64& rng) {  // in (-1, 1)
   constexpr double kScale = 1.0 / 9007199254740992.0;
   return 2.0 * ((static_cast<double>(rng() >> 11) + 0.5) * kScale) - 1.0;
+}
+
+/// SplitMix64's finaliser: a bijection of 64-bit words with good avalanche.
+std::uint64_t Mix(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+/// A key of the counter-based noise: the seed, what the draw is for (1: a
+/// move's arrival, 2: a reading), the commanded coordinates' bits, and how
+/// many times in a row that command was sent (and read). A resumed run on
+/// a fresh tunnel thus meets the noise of the uninterrupted one (docs/rig.md,
+/// "Virtual tunnel": scatter).
+std::uint64_t NoiseKey(std::uint64_t seed, std::uint64_t stream, const RigCoordinates& command,
+                       std::int64_t repeat) {
+  std::uint64_t h = Mix(seed ^ Mix(stream));
+  for (double v : command.ToArray()) h = Mix(h ^ std::bit_cast<std::uint64_t>(v));
+  return Mix(h ^ static_cast<std::uint64_t>(repeat));
+}
+
+/// Draw `index` of a key: 53 random bits as a double in (0, 1).
+double Unit(std::uint64_t key, std::uint64_t index) {
+  constexpr double kScale = 1.0 / 9007199254740992.0;
+  return (static_cast<double>(Mix(key ^ Mix(index + 1)) >> 11) + 0.5) * kScale;
+}
+
+/// Standard normal deviate `index` of a key (Box-Muller on draws 2 index, 2 index + 1).
+double KeyedNormal(std::uint64_t key, std::uint64_t index) {
+  const double u1 = Unit(key, 2 * index), u2 = Unit(key, 2 * index + 1);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
 }
 
 std::string Fmt(double v, int axis) {
@@ -237,6 +261,8 @@ std::string VirtualTunnel::DoMove(const RigCoordinates& target, bool straight) {
   }
   ++stats_.moves;
   move_log_.push_back(target);
+  same_command_moves_ = stats_.moves > 1 && target.ToArray() == commanded_.ToArray() ? same_command_moves_ + 1 : 0;
+  reads_since_move_ = 0;
   const auto from = actual_.ToArray();
   std::array<double, 6> times{};
   double T = 0.0;
@@ -311,10 +337,11 @@ std::string VirtualTunnel::DoMove(const RigCoordinates& target, bool straight) {
   // by the potentiometers; the true position differs by the readout error.
   std::array<double, 6> rep = tgt, act = tgt;
   const DriveConfig& dc = config_.drives;
+  const std::uint64_t key = NoiseKey(config_.seed, 1, target, same_command_moves_);
   for (int i = 0; i < 6; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (dc.positioning_error) {
-      rep[k] = tgt[k] + dc.threshold * FullScale(i) * Uniform(rng_);
+      rep[k] = tgt[k] + dc.threshold * FullScale(i) * (2.0 * Unit(key, k) - 1.0);
       act[k] = rep[k] - ReadoutError(i, rep[k]);
     }
   }
@@ -347,8 +374,11 @@ std::string VirtualTunnel::DoRead() {
   Loads6 g = GrossLoadsAt(pose);
   auto a = g.ToArray();
   const auto sigma = config_.scatter_sigma.ToArray();
+  // Repeated moves to one command and repeated readings there each draw anew.
+  const std::uint64_t key =
+      NoiseKey(config_.seed, 2, commanded_, (same_command_moves_ << 32) + reads_since_move_++);
   for (std::size_t i = 0; i < 6; ++i) {
-    if (sigma[i] > 0.0) a[i] += sigma[i] * Normal(rng_);
+    if (sigma[i] > 0.0) a[i] += sigma[i] * KeyedNormal(key, i);
   }
   const FaultConfig& f = config_.faults;
   if (f.spike_at_read > 0 && stats_.reads == f.spike_at_read) {

@@ -30,11 +30,10 @@
 #include "storesep/core/record.hpp"
 #include "storesep/flowfield/grid_set.hpp"
 
+#include "support/child_process.hpp"
 #include "support/cli.hpp"
 #include "support/line_socket.hpp"
 #include "support/scratch_dir.hpp"
-
-extern char** environ;
 
 namespace {
 
@@ -43,67 +42,11 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 
 using Result = storesep::testing::CliResult;
+using storesep::testing::Child;
 using storesep::testing::LineSocket;
 using storesep::testing::Storesep;
 
 std::string Data(const std::string& rel) { return std::string(STORESEP_DATA_DIR) + "/" + rel; }
-
-/// A child process with its stdout (and, if asked, its stderr) on a pipe.
-class Child {
- public:
-  explicit Child(const std::vector<std::string>& argv, bool with_stderr = false) {
-    int out[2];
-    if (pipe(out) != 0) return;
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
-    if (with_stderr) posix_spawn_file_actions_adddup2(&fa, out[1], STDERR_FILENO);
-    posix_spawn_file_actions_addclose(&fa, out[0]);
-    std::vector<char*> args;
-    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    if (posix_spawn(&pid_, argv[0].c_str(), &fa, nullptr, args.data(), environ) != 0) pid_ = -1;
-    posix_spawn_file_actions_destroy(&fa);
-    close(out[1]);
-    fd_ = out[0];
-  }
-  ~Child() {
-    if (pid_ > 0 && !reaped_) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-    if (fd_ >= 0) close(fd_);
-  }
-  /// Reads stdout until `needle` appears or `timeout_s` passes.
-  std::string ReadUntil(const std::string& needle, double timeout_s) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (out_.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, 50) > 0) {
-        char b[4096];
-        const ssize_t n = read(fd_, b, sizeof b);
-        if (n <= 0) break;
-        out_.append(b, static_cast<std::size_t>(n));
-      }
-    }
-    return out_;
-  }
-  /// Sends `sig` and waits; the exit code, or -signal.
-  int Stop(int sig) {
-    kill(pid_, sig);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    reaped_ = true;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
-  }
-  pid_t pid() const { return pid_; }
-
- private:
-  pid_t pid_ = -1;
-  int fd_ = -1;
-  bool reaped_ = false;
-  std::string out_;
-};
 
 /// `storesep rigd CONFIG --port 0` on 127.0.0.1; the port it printed.
 class Rigd {

@@ -78,6 +78,10 @@ class RecordSink {
   /// One row of auxiliary table `table` (index into RecordHeader::aux_tables),
   /// one value per column. Sinks without auxiliary tables ignore it.
   virtual void AppendAux(std::size_t /*table*/, const std::vector<double>& /*row*/) {}
+  /// The snapshot at the point just appended (everything needed to resume
+  /// there; docs/file-formats.md, "Per-point snapshots"). Sinks that cannot
+  /// resume ignore it.
+  virtual void AppendSnapshot(const StateSnapshot& /*snapshot*/) {}
 };
 
 /// Feeds several sinks (HDF5 and CSV together).
@@ -88,6 +92,7 @@ class MultiSink final : public RecordSink {
   void Append(const TrajectoryPoint& point) override;
   void Finish(const Termination& termination, const StateSnapshot& snapshot) override;
   void AppendAux(std::size_t table, const std::vector<double>& row) override;
+  void AppendSnapshot(const StateSnapshot& snapshot) override;
 
  private:
   std::vector<RecordSink*> sinks_;

@@ -51,8 +51,10 @@ class Simulation final : public IntegratedSystem {
   /// Integrates to t_final or a termination criterion. Calls sink->Begin with
   /// `header` (integrator settings filled in if empty), records the current
   /// point if `record_first`, then every data point (every pass if the deck
-  /// says so) and the last point, and finally sink->Finish with the snapshot.
-  /// `sink` may be null.
+  /// says so) and the last point, each followed by sink->AppendSnapshot with
+  /// the state there, and finally sink->Finish with the snapshot. `sink` may
+  /// be null. A run resumed from a snapshot passes record_first = false (its
+  /// point is in the record already).
   RunSummary Run(RecordSink* sink, RecordHeader header, bool record_first = true);
 
   /// One integration pass with its commit and STEP check; false if the state

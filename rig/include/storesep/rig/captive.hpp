@@ -45,6 +45,12 @@ struct CaptiveOptions {
   /// The fitted model of rig.prediction.mode = "model" (model_captive.hpp);
   /// not owned. Required in that mode, unused in the others.
   const PredictionModel* model = nullptr;
+  /// Resume (captive --resume): the snapshot of the record's last good point
+  /// (core::ReadForResume) and the points the record keeps. The sink has
+  /// begun already; the rig is moved back to that point, then the run goes
+  /// on as the uninterrupted one would. Fixed data cycle only.
+  const core::StateSnapshot* resume = nullptr;
+  std::size_t resumed_points = 0;
 };
 
 struct CaptiveResult {
@@ -62,6 +68,12 @@ struct CaptiveResult {
   bool has_last = false;
   core::TrajectoryPoint last;
 };
+
+/// The record header RunCaptive writes (deck, integrator and rig settings,
+/// the /rig table and, in mode "model", /model_bias), for a resumed run's
+/// writer. Throws as RunCaptive does for an unusable configuration.
+core::RecordHeader CaptiveRecordHeader(const core::RunConfig& config, const std::string& deck_toml,
+                                       const RigSetup& setup, const CaptiveOptions& options);
 
 /// Runs a captive trajectory. The deck's [rig] choices (`config.rig`) apply
 /// over `setup`'s (ApplyDeckRigChoices). `sink` gets the header (with the

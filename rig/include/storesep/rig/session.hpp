@@ -39,6 +39,7 @@ enum class RigEvent {
   kFault = 7,                 ///< the rig or the link failed
   kGrid = 8,                  ///< a grid or free-air point
   kPredictionMiss = 9,        ///< adaptive prediction: the point missed the band and is discarded
+  kResume = 10,               ///< a resumed run moved the rig back to its last good point
 };
 
 /// The /rig auxiliary table (columns in order; docs/rig.md lists them).
@@ -137,6 +138,19 @@ class RigSession {
   /// the /rig rows of repositions and faults; the point's own row is written
   /// too unless `defer_row` (the adaptive driver writes it after deciding).
   Measurement MeasureAt(const core::AeroQuery& query, bool defer_row = false);
+  /// A resumed run (captive --resume): reads where the rig is, then moves
+  /// it back to the last good point's command (the restored last command),
+  /// staged and checked like any move, and writes a kResume row. `target` is
+  /// the store's pose there, for the row and the clearance checks. Throws
+  /// core::SourceFault. Nothing to do before any command was sent.
+  void ReturnToLastPoint(const ModelPose& target, double t_s);
+  /// The session state a resumed run needs to command, check and count as
+  /// the uninterrupted one would (keys "rig.*"; docs/file-formats.md).
+  void Save(core::StateSnapshot* snapshot) const;
+  /// Restores what Save wrote; throws std::runtime_error for a snapshot
+  /// without it.
+  void Restore(const core::StateSnapshot& snapshot);
+
   /// A grid point at a model pose (rig axes). Throws core::SourceFault.
   Measurement MeasurePose(const ModelPose& target, RigEvent event, double t_s);
   /// Writes a row to the record (no-op without a sink).
@@ -168,6 +182,9 @@ class RigSession {
 
  private:
   [[noreturn]] void Fault(RigRow row, const std::string& message);
+  /// A row for a command at `target` before (or without) a reading.
+  RigRow UnreadRow(const RigCoordinates& cmd, const ModelPose& target, double t_s,
+                   RigEvent event) const;
   /// Limits, nose clearance, sting clearance for a command: throws a
   /// SourceFault (and writes a kLimitStop row) before anything is sent.
   void CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& target, double t_s,

@@ -101,7 +101,10 @@ class VirtualTunnel final : public LineHandler {
   Stats stats_;
   std::vector<RigCoordinates> move_log_;
   std::vector<std::string> request_log_;
-  std::mt19937_64 rng_;
+  std::mt19937_64 rng_;  ///< the readout error's phases and biases, drawn once
+  /// Keys of the move and reading noise (virtual_tunnel.cpp, NoiseKey).
+  std::int64_t same_command_moves_ = 0;
+  std::int64_t reads_since_move_ = 0;
   std::array<double, 6> readout_phase_{};
   std::array<double, 6> readout_bias_{};
 };

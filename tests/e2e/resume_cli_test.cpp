@@ -1,0 +1,238 @@
+// End-to-end tests of resumable runs (issue 18 point 7): `captive --resume`
+// and `run --resume` after a SIGKILL at random points give the record an
+// uninterrupted run gives; records that cannot be resumed are refused with
+// exit code 2 and a message naming the reason.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <hdf5.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "storesep/core/record.hpp"
+
+#include "support/child_process.hpp"
+#include "support/cli.hpp"
+#include "support/scratch_dir.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using storesep::core::ReadTrajectoryRecord;
+using storesep::core::TrajectoryRecord;
+using Result = storesep::testing::CliResult;
+using storesep::testing::Child;
+using storesep::testing::Storesep;
+
+std::string Data(const std::string& rel) { return std::string(STORESEP_DATA_DIR) + "/" + rel; }
+
+/// The /rig event of a resume's move back to the last good point (docs/rig.md).
+constexpr double kResumeEvent = 10.0;
+
+/// Points in the record at `path` as a reader sees it now (0 while the file
+/// is not yet a readable record).
+std::size_t PointsNow(const std::string& path) {
+  if (!fs::exists(path)) return 0;
+  try {
+    return ReadTrajectoryRecord(path).size();
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
+/// Same length, bit for bit.
+::testing::AssertionResult SameBits(const std::vector<double>& a, const std::vector<double>& b) {
+  if (a.size() != b.size()) {
+    return ::testing::AssertionFailure() << a.size() << " values against " << b.size();
+  }
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (std::memcmp(&a[i], &b[i], sizeof(double)) != 0) {
+      return ::testing::AssertionFailure()
+             << "value " << i << ": " << a[i] << " against " << b[i];
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+/// A resumed record against the uninterrupted one: every /points column and
+/// label bit for bit, the same end, and (for a captive run) every /rig row
+/// but the resume's own rows, except the rig-time columns (the move back
+/// takes rig time the uninterrupted run did not spend).
+void ExpectSameRecord(const TrajectoryRecord& resumed, const TrajectoryRecord& full,
+                      const std::string& what) {
+  SCOPED_TRACE(what);
+  ASSERT_TRUE(resumed.finished);
+  EXPECT_EQ(resumed.termination.reason, full.termination.reason);
+  ASSERT_EQ(resumed.size(), full.size());
+  EXPECT_EQ(resumed.sources, full.sources);
+  for (const std::string& name : full.column_names) {
+    EXPECT_TRUE(SameBits(resumed.column(name), full.column(name))) << "/points/" << name;
+  }
+  const auto rig = full.aux.find("rig");
+  if (rig == full.aux.end()) return;
+  const storesep::core::AuxTable& a = resumed.aux.at("rig");
+  const storesep::core::AuxTable& b = rig->second;
+  std::vector<std::size_t> kept;
+  for (std::size_t r = 0; r < a.rows; ++r) {
+    if (a.column("event")[r] != kResumeEvent) kept.push_back(r);
+  }
+  ASSERT_EQ(kept.size(), b.rows);
+  for (const std::string& name : b.column_names) {
+    if (name == "rig_time_s" || name == "move_s") continue;
+    std::vector<double> x;
+    for (std::size_t r : kept) x.push_back(a.column(name)[r]);
+    EXPECT_TRUE(SameBits(x, b.column(name))) << "/rig/" << name;
+  }
+}
+
+class ResumeCli : public storesep::testing::ScratchDirTest {
+ protected:
+  static std::string Deck() { return Data("decks/finned_store_2000lb.toml"); }
+
+  /// Starts `args` (argv after the program), waits until its record holds at
+  /// least `points` points, and kills it with SIGKILL. True if it was still
+  /// running when killed.
+  static bool KillAfter(const std::vector<std::string>& args, const std::string& record,
+                        std::size_t points) {
+    std::vector<std::string> argv = {STORESEP_EXE};
+    argv.insert(argv.end(), args.begin(), args.end());
+    Child child(argv);
+    while (PointsNow(record) < points && !child.Exited()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return child.Stop(SIGKILL) == -SIGKILL;
+  }
+};
+
+// The acceptance test of issue 18 point 7: a captive run on the virtual
+// tunnel killed with SIGKILL at 20 random points, each resumed, gives the
+// uninterrupted run's record. The kill points are drawn with a fixed seed
+// (reproducible); where within a point's HDF5 writes the kill lands is not.
+TEST_F(ResumeCli, ACaptiveRunKilledAtTwentyRandomPointsResumesToTheUninterruptedRecord) {
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  const Result full = Storesep("captive " + Deck() + " --rig sim:" + vt + " -o " + Path("full.h5"));
+  ASSERT_EQ(full.exit_code, 0) << full.output;
+  const TrajectoryRecord reference = ReadTrajectoryRecord(Path("full.h5"));
+  ASSERT_GT(reference.size(), 50u);
+
+  std::mt19937 rng(18);
+  std::uniform_int_distribution<std::size_t> at(1, reference.size() - 5);
+  int killed_mid_run = 0;
+  for (int k = 0; k < 20; ++k) {
+    const std::string rec = Path("killed" + std::to_string(k) + ".h5");
+    const std::size_t points = at(rng);
+    if (KillAfter({"captive", Deck(), "--rig", "sim:" + vt, "-o", rec}, rec, points)) {
+      ++killed_mid_run;
+    }
+    const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " --resume " + rec);
+    ASSERT_EQ(r.exit_code, 0) << "kill " << k << " after " << points << " points: " << r.output;
+    ExpectSameRecord(ReadTrajectoryRecord(rec), reference,
+                     "kill " + std::to_string(k) + " after " + std::to_string(points) + " points");
+  }
+  // A run that ended before its kill resumes to "nothing to resume": most must not.
+  EXPECT_GE(killed_mid_run, 15);
+}
+
+TEST_F(ResumeCli, ARunKilledAtRandomPointsResumesToTheUninterruptedRecord) {
+  // Every pass recorded over 2 s: long enough to be killed mid-way.
+  const std::string longer =
+      Write("longer.toml", "[integration]\nrecord_every_step = true\n[termination]\nt_final_s = 2.0\n");
+  const Result full = Storesep("run " + Deck() + " " + longer + " -o " + Path("full.h5"));
+  ASSERT_EQ(full.exit_code, 0) << full.output;
+  const TrajectoryRecord reference = ReadTrajectoryRecord(Path("full.h5"));
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::size_t> at(1, reference.size() / 2);
+  for (int k = 0; k < 5; ++k) {
+    const std::string rec = Path("killed" + std::to_string(k) + ".h5");
+    const std::size_t points = at(rng);
+    KillAfter({"run", Deck(), longer, "-o", rec}, rec, points);
+    const Result r = Storesep("run " + Deck() + " " + longer + " --resume " + rec);
+    ASSERT_EQ(r.exit_code, 0) << "kill " << k << " after " << points << " points: " << r.output;
+    ExpectSameRecord(ReadTrajectoryRecord(rec), reference,
+                     "kill " + std::to_string(k) + " after " + std::to_string(points) + " points");
+  }
+}
+
+TEST_F(ResumeCli, AFinishedRecordHasNothingToResume) {
+  const Result full = Storesep("run " + Deck() + " -o " + Path("a.h5"));
+  ASSERT_EQ(full.exit_code, 0) << full.output;
+  const auto before = fs::last_write_time(Path("a.h5"));
+  const Result r = Storesep("run " + Deck() + " --resume " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("nothing to resume"));
+  EXPECT_EQ(fs::last_write_time(Path("a.h5")), before);
+}
+
+TEST_F(ResumeCli, ResumingWithAnotherDeckIsRefusedNamingTheDifference) {
+  const std::string longer = Write("longer.toml", "[termination]\nt_final_s = 4.0\n");
+  const std::string rec = Path("killed.h5");
+  ASSERT_TRUE(KillAfter({"run", Deck(), longer, "-o", rec}, rec, 5));
+  const Result r = Storesep("run " + Deck() + " --resume " + rec);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("was written by another run"));
+  EXPECT_THAT(r.output, HasSubstr("t_final_s = 4.0"));
+  // Nothing was written: the record still resumes with the right decks.
+  const Result ok = Storesep("run " + Deck() + " " + longer + " --resume " + rec);
+  EXPECT_EQ(ok.exit_code, 0) << ok.output;
+}
+
+TEST_F(ResumeCli, ARecordWithoutSnapshotsIsRefused) {
+  const std::string rec = Path("old.h5");
+  {
+    const auto writer = storesep::core::MakeHdf5RecordWriter(rec);
+    writer->Begin(storesep::core::RecordHeader{});
+    storesep::core::TrajectoryPoint point;
+    point.source = "model";
+    writer->Append(point);
+  }  // not finished, as if killed
+  {
+    // As storesep wrote a record before resumable runs: no /snapshots.
+    const hid_t file = H5Fopen(rec.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(file, 0);
+    ASSERT_GE(H5Ldelete(file, "snapshots", H5P_DEFAULT), 0);
+    H5Fclose(file);
+  }
+  Result r = Storesep("run " + Deck() + " --resume " + rec);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("has no per-point snapshots"));
+  // Killed before its first point reached the file: nothing to resume from.
+  const std::string early = Path("early.h5");
+  {
+    const auto writer = storesep::core::MakeHdf5RecordWriter(early);
+    writer->Begin(storesep::core::RecordHeader{});
+  }
+  r = Storesep("run " + Deck() + " --resume " + early);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("no complete snapshot"));
+}
+
+TEST_F(ResumeCli, ResumeAndOutputTogetherAreAUsageError) {
+  const Result r = Storesep("run " + Deck() + " -o " + Path("a.h5") + " --resume " + Deck());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_FALSE(fs::exists(Path("a.h5")));
+  const Result neither = Storesep("run " + Deck());
+  EXPECT_EQ(neither.exit_code, 2) << neither.output;
+  EXPECT_THAT(neither.output, HasSubstr("--resume"));
+}
+
+TEST_F(ResumeCli, AnAdaptiveCaptiveRunIsRefusedBeforeTheRecordIsTouched) {
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  const std::string rec = Path("a.h5");
+  ASSERT_TRUE(KillAfter({"captive", Deck(), "--rig", "sim:" + vt, "-o", rec}, rec, 5));
+  const auto before = fs::last_write_time(rec);
+  const Result r =
+      Storesep("captive " + Deck() + " --rig sim:" + vt + " --prediction adaptive --resume " + rec);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("fixed data cycle"));
+  EXPECT_EQ(fs::last_write_time(rec), before);
+}
+
+}  // namespace
