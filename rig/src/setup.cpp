@@ -548,6 +548,13 @@ VirtualTunnelConfig LoadVirtualTunnel(const std::string& path) {
   v.String("name", &vt.name);
   v.Number("time_scale", &vt.time_scale);
   v.Unsigned64("seed", &vt.seed);
+  std::string noise = "keyed";
+  v.String("noise", &noise);
+  if (noise != "keyed" && noise != "sequential") {
+    problems.Add(v.line(), "virtual_tunnel.noise",
+                 fmt::format("must be \"keyed\" or \"sequential\" (got \"{}\")", noise));
+  }
+  vt.sequential_noise = noise == "sequential";
   v.Numbers("true_carriage_offset_in", &vt.true_carriage_offset_in);
   v.Loads("scatter_sigma", &vt.scatter_sigma);
   {

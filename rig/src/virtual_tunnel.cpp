@@ -38,6 +38,15 @@ RigSetup Unzeroed(RigSetup s) {
   return s;
 }
 
+/// Standard normal deviate from the generator's raw output (Box-Muller), so
+/// that the sequence is the same with any standard library.
+double Normal(std::mt19937_64& rng) {
+  constexpr double kScale = 1.0 / 9007199254740992.0;  // 2^-53
+  const double u1 = (static_cast<double>(rng() >> 11) + 0.5) * kScale;
+  const double u2 = (static_cast<double>(rng() >> 11) + 0.5) * kScale;
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+}
+
 double Uniform(std::mt19937_64& rng) {  // in (-1, 1)
   constexpr double kScale = 1.0 / 9007199254740992.0;
   return 2.0 * ((static_cast<double>(rng() >> 11) + 0.5) * kScale) - 1.0;
@@ -341,7 +350,8 @@ std::string VirtualTunnel::DoMove(const RigCoordinates& target, bool straight) {
   for (int i = 0; i < 6; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (dc.positioning_error) {
-      rep[k] = tgt[k] + dc.threshold * FullScale(i) * (2.0 * Unit(key, k) - 1.0);
+      const double u = config_.sequential_noise ? Uniform(rng_) : 2.0 * Unit(key, k) - 1.0;
+      rep[k] = tgt[k] + dc.threshold * FullScale(i) * u;
       act[k] = rep[k] - ReadoutError(i, rep[k]);
     }
   }
@@ -378,7 +388,9 @@ std::string VirtualTunnel::DoRead() {
   const std::uint64_t key =
       NoiseKey(config_.seed, 2, commanded_, (same_command_moves_ << 32) + reads_since_move_++);
   for (std::size_t i = 0; i < 6; ++i) {
-    if (sigma[i] > 0.0) a[i] += sigma[i] * KeyedNormal(key, i);
+    if (sigma[i] > 0.0) {
+      a[i] += sigma[i] * (config_.sequential_noise ? Normal(rng_) : KeyedNormal(key, i));
+    }
   }
   const FaultConfig& f = config_.faults;
   if (f.spike_at_read > 0 && stats_.reads == f.spike_at_read) {

@@ -235,4 +235,18 @@ TEST_F(ResumeCli, AnAdaptiveCaptiveRunIsRefusedBeforeTheRecordIsTouched) {
   EXPECT_EQ(fs::last_write_time(rec), before);
 }
 
+TEST_F(ResumeCli, ATunnelNoiseOtherThanKeyedOrSequentialIsRefusedNamingTheKey) {
+  std::ifstream in(Data("rig/vt_finned_store.toml"));
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  text.replace(text.find("seed = 1"), 8, "seed = 1\nnoise = \"loud\"");
+  const std::string rel = "config = \"../flowfield/virtual_tunnel.toml\"";
+  text.replace(text.find(rel), rel.size(),
+               "config = \"" + Data("flowfield/virtual_tunnel.toml") + "\"");
+  const std::string vt = Write("vt.toml", text);
+  const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " -o " + Path("a.h5"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("virtual_tunnel.noise"));
+  EXPECT_FALSE(fs::exists(Path("a.h5")));
+}
+
 }  // namespace

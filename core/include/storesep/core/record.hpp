@@ -34,7 +34,7 @@ struct AuxColumn {
 /// run, written as it happens). Declared in the header because no HDF5
 /// object can be created once the file is in SWMR write mode.
 struct AuxTableSpec {
-  std::string name;         ///< root group name; not points, deck, integrator or snapshot
+  std::string name;         ///< root group name; not points, deck, integrator, snapshot(s)
   std::string description;  ///< the group's `aux_table` attribute
   std::vector<AuxColumn> columns;
 };

@@ -292,6 +292,12 @@ struct VirtualTunnelConfig {
   /// Balance scatter: standard deviation of each gross load, lb and in.-lb.
   Loads6 scatter_sigma;
   std::uint64_t seed = 1;
+  /// How the move and reading noise is drawn (docs/rig.md, "noise keys"):
+  /// keyed on (seed, command, repeat), so that a resumed run meets the
+  /// uninterrupted run's noise (`noise = "keyed"`, the default), or in
+  /// sequence from one generator as before issue 18 (`"sequential"`: the
+  /// realizations the figures measured before then came from).
+  bool sequential_noise = false;
   double time_scale = 0.0;  ///< real seconds slept per rig second (0: none)
   /// The true carriage is this far from where the touch point puts it (what
   /// the box inputs correct), rig axes, in.
