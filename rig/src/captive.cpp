@@ -157,6 +157,12 @@ void CaptiveRun::Finish(const core::Termination& t, const core::StateSnapshot& s
   early.Finish(t, snapshot);
 }
 
+void CaptiveRun::LeaveUnfinished(const core::Termination& t) {
+  result.termination = t;
+  result.points = early.points();
+  Fill(&result, session);
+}
+
 void CaptiveRun::FinishBeforeFirstPoint(const core::SourceFault& fault, double t0_s,
                                         const char* where) {
   Finish(Aborted(fmt::format("{} ({}; no trajectory point)", fault.what(), where), t0_s), {});
@@ -331,8 +337,8 @@ bool OpenLoop(CaptiveRun& run, const core::TrajectoryModel& model, const core::A
 
 /// A resumed run reconnected: the tunnel's conditions checked and the
 /// carriage attitude set as at the start, the session's state restored (no
-/// Reset CTS or Set CTS to IP: the trajectory is under way). False (the run
-/// finished with the fault) if the rig failed.
+/// Reset CTS or Set CTS to IP: the trajectory is under way). False (the
+/// record left unfinished, resumable) if the rig failed.
 bool ReopenLoop(CaptiveRun& run, const core::TrajectoryModel& model,
                 const core::StateSnapshot& resume) {
   run.session.Restore(resume);
@@ -341,28 +347,23 @@ bool ReopenLoop(CaptiveRun& run, const core::TrajectoryModel& model,
     run.session.CheckConditions(run.cfg.flight.mach, run.cfg.flight.aircraft_alpha_deg);
     run.session.SetCarriageAttitude(model.R_BI0());
   } catch (const core::SourceFault& fault) {
-    run.Finish(internal::Aborted(fmt::format("{} (while resuming; the record is as it was)",
-                                             fault.what()),
-                                 resume.reals.at("am.t0_s").at(0)),
-               resume);
+    run.LeaveUnfinished(internal::Aborted(
+        fmt::format("{} (while resuming; the record is as it was)", fault.what()), model.t0()));
     return false;
   }
   return true;
 }
 
 /// Before a resumed run goes on: the rig back at the last good point. False
-/// (the run finished with the fault) if it could not get there.
+/// (the record left unfinished, resumable) if it could not get there.
 bool ReturnToLastPoint(CaptiveRun& run, const core::Simulation& sim) {
   try {
     run.session.ReturnToLastPoint(run.session.TargetPose(internal::QueryNow(sim)), sim.t());
   } catch (const core::SourceFault& fault) {
-    core::StateSnapshot snapshot;
-    sim.Save(&snapshot);
-    run.Finish(internal::Aborted(fmt::format("{} (while resuming at t = {:.4f} s; the record is as "
-                                             "it was)",
-                                             fault.what(), sim.t()),
-                                 sim.t()),
-               snapshot);
+    run.LeaveUnfinished(internal::Aborted(
+        fmt::format("{} (while resuming at t = {:.4f} s; the record is as it was)", fault.what(),
+                    sim.t()),
+        sim.t()));
     return false;
   }
   return true;

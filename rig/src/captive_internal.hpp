@@ -74,6 +74,10 @@ struct CaptiveRun {
 
   /// Ends the run: result, counts, the record's termination and snapshot.
   void Finish(const core::Termination& t, const core::StateSnapshot& snapshot);
+  /// Ends a resumed run that could not go on (the rig failed while
+  /// resuming): the result says why, the record is left unfinished, as it
+  /// was, so that it can be resumed again.
+  void LeaveUnfinished(const core::Termination& t);
   /// A fault before the first trajectory point.
   void FinishBeforeFirstPoint(const core::SourceFault& fault, double t0_s, const char* where);
 };

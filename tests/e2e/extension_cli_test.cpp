@@ -114,8 +114,12 @@ TEST_P(ExtensionCli, ACutShortCaptiveRunExtendedWithTheFittedModelFollowsTheTrue
   if (!readout_error) Replace(&setup, "positioning_error = true", "positioning_error = false");
   const std::string vt = Write("vt.toml", setup);
   // Free-air and grid tests (pylon axes, to 8 ft below carriage).
-  Run("grid " + Data("rig/free_air_demo.toml") + " --rig sim:" + Data("rig/vt_demo_free_air.toml") +
-      " -o " + Path("fs.h5"));
+  std::string free_air = ReadFile(Data("rig/vt_demo_free_air.toml"));
+  Replace(&free_air, "seed = 1", "seed = 1\nnoise = \"sequential\"");
+  Replace(&free_air, "config = \"../flowfield/virtual_tunnel.toml\"",
+          "config = \"" + field_config + "\"");
+  Run("grid " + Data("rig/free_air_demo.toml") + " --rig sim:" +
+      Write("vt_free_air.toml", free_air) + " -o " + Path("fs.h5"));
   const std::string schedule = Write(
       "grid.toml",
       "title = \"extension test grid\"\naxes = \"pylon\"\n[[sweep]]\nrun = 1\n"
