@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -72,35 +73,58 @@ void ExpansionBasis::Validate() const {
 
 namespace {
 
-using Lanes4 = double __attribute__((vector_size(32)));
+using Lanes8 = double __attribute__((vector_size(64)));
 
-[[gnu::always_inline]] inline Lanes4 Load4(const double* p) {
-  Lanes4 v;
+[[gnu::always_inline]] inline Lanes8 Load8(const double* p) {
+  Lanes8 v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
 
-/// v_c = sum_i f_i rows[c stride + i], c = 0..5: the six coefficients in one
-/// pass over the basis values, four basis functions a lane and two sums a
-/// coefficient (twelve independent chains: one sum's additions wait on each
-/// other). `stride` is a multiple of 8, f and rows zero beyond the basis.
-/// Compiled twice and chosen at load time (GCC target_clones): AVX2 and FMA
-/// where the processor has them (results then differ from the generic
-/// build's in the last bits), else generic x86-64.
-__attribute__((target_clones("arch=x86-64-v3", "default")))
-void WeightedSums(const double* f, const double* rows, std::size_t stride, double* v) {
-  Lanes4 a[6][2] = {};
-  for (std::size_t i = 0; i < stride; i += 8) {
-    const Lanes4 f0 = Load4(f + i), f1 = Load4(f + i + 4);
-    for (std::size_t c = 0; c < 6; ++c) {
-      a[c][0] += f0 * Load4(rows + c * stride + i);
-      a[c][1] += f1 * Load4(rows + c * stride + i + 4);
-    }
+/// Entries of a block column for `lateral` lateral products: the six
+/// coefficients' `lateral` each, padded to whole eight-lane vectors.
+constexpr std::size_t ColumnEntries(int lateral) {
+  return (6 * static_cast<std::size_t>(lateral) + 7) / 8 * 8;
+}
+
+/// v_c = sum_t y_t sum_q w_q columns[q][c kLateral + t]: the block columns
+/// weighted and summed in ColumnEntries / 8 independent eight-lane chains
+/// (the loop then waits on throughput, not on one sum's latency), then each
+/// coefficient's entries times the lateral products. Compiled for each
+/// lateral count, so that the chains stay in registers, and three times for
+/// each (GCC target_clones, chosen at load time): AVX-512, AVX2 (a chain two
+/// registers) or generic x86-64. The order of the sums is the same in all
+/// three; the generic build rounds the products before adding them, the
+/// others fuse them, so its results differ in the last bits.
+template <int kLateral>
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+void SumBlocks(const double* w, int blocks, const double* y, const double* columns, double* v) {
+  constexpr std::size_t kEntries = ColumnEntries(kLateral), kChains = kEntries / 8;
+  Lanes8 a[kChains] = {};
+  for (int q = 0; q < blocks; ++q, columns += kEntries) {
+    const double wq = w[q];
+    for (std::size_t j = 0; j < kChains; ++j) a[j] += wq * Load8(columns + 8 * j);
   }
-  for (std::size_t c = 0; c < 6; ++c) {
-    const Lanes4 s = a[c][0] + a[c][1];
-    v[c] = (s[0] + s[1]) + (s[2] + s[3]);
+  double acc[kEntries];
+  std::memcpy(acc, a, sizeof a);
+  for (int c = 0; c < 6; ++c) {
+    double sum = 0.0;
+    for (int t = 0; t < kLateral; ++t) sum += acc[c * kLateral + t] * y[t];
+    v[c] = sum;
   }
+}
+
+void SumBlocks(int lateral, const double* w, int blocks, const double* y, const double* columns,
+               double* v) {
+  switch (lateral) {  // x_terms y_terms, each 1..3
+    case 1: return SumBlocks<1>(w, blocks, y, columns, v);
+    case 2: return SumBlocks<2>(w, blocks, y, columns, v);
+    case 3: return SumBlocks<3>(w, blocks, y, columns, v);
+    case 4: return SumBlocks<4>(w, blocks, y, columns, v);
+    case 6: return SumBlocks<6>(w, blocks, y, columns, v);
+    case 9: return SumBlocks<9>(w, blocks, y, columns, v);
+  }
+  assert(false && "the lateral products number x_terms y_terms, 1..3 each");
 }
 
 // Powers 0..n-1 of the squashed coordinate t / sqrt(1 + t^2).
@@ -132,39 +156,45 @@ int AttitudeTerms(const flowfield::StorePose& pose, const std::array<bool, 3>& s
 
 }  // namespace
 
-void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const {
+int ExpansionBasis::NumBlocks() const {
+  int n = 0;
+  for (bool sw : attitude_swept) n += sw ? 1 : 0;
+  return (NumAttitudeTerms() + (wave ? 1 + n : 0)) * z_terms +
+         static_cast<int>(bump_centres_ft.size());
+}
+
+void ExpansionBasis::Blocks(const flowfield::StorePose& pose, double* w, double* y) const {
   double X[3], Y[3], Z[8], A[10];
   Powers((pose.p_cg_P_ft.x() - x_centre_ft) / x_scale_ft, x_terms, X);
   Powers((pose.p_cg_P_ft.y() - y_centre_ft) / y_scale_ft, y_terms, Y);
+  std::fill(y, y + kMaxLateral, 0.0);
+  for (int j = 0; j < y_terms; ++j)
+    for (int i = 0; i < x_terms; ++i) y[j * x_terms + i] = Y[j] * X[i];
   const double s = pose.p_cg_P_ft.z() - z_origin_ft;
   double L = decay_length_ft;
   for (int k = 0; k < z_terms; ++k, L *= decay_ratio) Z[k] = 1.0 / (1.0 + (s / L) * (s / L));
   int n = 0;  // swept attitude axes
   const int na = AttitudeTerms(pose, attitude_swept, attitude_scale_rad, quadratic_attitude, A, &n);
-  // The lateral products Y_j X_i once (at most 9), then one product a term.
-  double YX[9];
-  int nyx = 0;
-  for (int j = 0; j < y_terms; ++j)
-    for (int i = 0; i < x_terms; ++i) YX[nyx++] = Y[j] * X[i];
-  int m = 0;
+  int q = 0;
   for (int l = 0; l < na; ++l)
-    for (int k = 0; k < z_terms; ++k) {
-      const double az = A[l] * Z[k];
-      for (int t = 0; t < nyx; ++t) f[m++] = az * YX[t];
-    }
+    for (int k = 0; k < z_terms; ++k) w[q++] = A[l] * Z[k];
   const double z = pose.p_cg_P_ft.z();
   for (std::size_t b = 0; b < bump_centres_ft.size(); ++b) {
     const double t = (z - bump_centres_ft[b]) / bump_widths_ft[b];
-    const double B = std::exp(-t * t);
-    for (int u = 0; u < nyx; ++u) f[m++] = B * YX[u];
+    w[q++] = std::exp(-t * t);
   }
   if (wave) {
     const double xi = (pose.p_cg_P_ft.x() - wave_x_ft - wave_slope * z) / wave_width_ft;
     const double W = 0.5 * (1.0 - std::tanh(xi));
     for (int l = 0; l <= n; ++l)  // the constant and the linear attitude terms
-      for (int k = 0; k < z_terms; ++k)
-        for (int j = 0; j < y_terms; ++j) f[m++] = W * A[l] * Z[k] * Y[j];
+      for (int k = 0; k < z_terms; ++k) w[q++] = W * A[l] * Z[k];
   }
+}
+
+void ExpansionBasis::Features(const flowfield::StorePose& pose, double* f) const {
+  double w[kMaxBlocks], y[kMaxLateral];
+  Blocks(pose, w, y);
+  ForEachFeature([&](int m, int q, int t) { f[m] = w[q] * y[t]; });
 }
 
 int ExpansionBasis::NumPoseFactors() const {
@@ -288,19 +318,23 @@ ExpansionInterference::ExpansionInterference(ExpansionBasis basis,
       throw std::invalid_argument(fmt::format("expansion model: covariance of {} is not {}x{}",
                                               core::kCoefficientNames[c], p, p));
   }
-  stride_ = (static_cast<std::size_t>(p) + 7) / 8 * 8;
-  rows_.assign(6 * stride_, 0.0);
-  for (int c = 0; c < 6; ++c)
-    for (int i = 0; i < p; ++i) rows_[c * stride_ + static_cast<std::size_t>(i)] = parameters_[c][i];
+  blocks_ = basis_.NumBlocks();
+  lateral_ = basis_.x_terms * basis_.y_terms;
+  const std::size_t entries = ColumnEntries(lateral_);
+  columns_.assign(static_cast<std::size_t>(blocks_) * entries, 0.0);
+  basis_.ForEachFeature([&](int m, int q, int t) {
+    for (int c = 0; c < 6; ++c)
+      columns_[static_cast<std::size_t>(q) * entries + static_cast<std::size_t>(c * lateral_ + t)] =
+          parameters_[c][m];
+  });
 }
 
 flowfield::InterferenceSample ExpansionInterference::Evaluate(const flowfield::StorePose& pose,
                                                               double mach) const {
-  alignas(32) std::array<double, kMaxFeatures> f;
-  basis_.Features(pose, f.data());
-  std::fill(f.begin() + basis_.NumFeatures(), f.begin() + static_cast<std::ptrdiff_t>(stride_), 0.0);
+  double w[ExpansionBasis::kMaxBlocks], y[ExpansionBasis::kMaxLateral];
+  basis_.Blocks(pose, w, y);
   double v[6];
-  WeightedSums(f.data(), rows_.data(), stride_, v);
+  SumBlocks(lateral_, w, blocks_, y, columns_.data(), v);
   flowfield::InterferenceSample s;
   s.coefficients = core::Coefficients{v[0], v[1], v[2], v[3], v[4], v[5]};
   s.extrapolated = !coverage_.Contains(pose) || std::abs(mach - mach_) > 0.005;

@@ -80,6 +80,20 @@ struct ExpansionBasis {
   int NumFeatures() const;
   /// Writes the NumFeatures() basis values at `pose` into f. Does not allocate.
   void Features(const flowfield::StorePose& pose, double* f) const;
+  /// The features factored for evaluation, f_m = w_q y_t: the NumBlocks()
+  /// block weights w (A_l Z_k for the main tensor, B_b for the local z
+  /// functions, W A_l Z_k for the wave) times the lateral products
+  /// y_t = Y_j X_i (t = j x_terms + i; kMaxLateral values, zero beyond
+  /// x_terms y_terms; the wave's features take i = 0, where X_0 = 1). Each
+  /// block is one w times every lateral product but the wave's, one times the
+  /// Y_j; Features writes exactly these products. Does not allocate.
+  static constexpr int kMaxLateral = 9;   ///< 3 x 3 lateral products
+  static constexpr int kMaxBlocks = 128;  ///< 10 x 8 + 16 + 4 x 8
+  int NumBlocks() const;
+  void Blocks(const flowfield::StorePose& pose, double* w, double* y) const;
+  /// Calls emit(m, q, t) for every feature m in Features order: f_m = w_q y_t.
+  template <typename Emit>
+  void ForEachFeature(Emit&& emit) const;
   /// The features factored as f_m(pose) = s_m(z) h_{u_m}(pose): s_m
   /// (ZFactors) the feature's function of z alone (Z_k(z) for the main
   /// tensor's and the wave's features, B_b(z) for the local z functions'),
@@ -100,6 +114,17 @@ struct ExpansionBasis {
   void Validate() const;
   bool operator==(const ExpansionBasis&) const = default;
 };
+
+template <typename Emit>
+void ExpansionBasis::ForEachFeature(Emit&& emit) const {
+  const int lateral = x_terms * y_terms;
+  int m = 0, q = 0;
+  const int main_blocks = NumAttitudeTerms() * z_terms + static_cast<int>(bump_centres_ft.size());
+  for (; q < main_blocks; ++q)
+    for (int t = 0; t < lateral; ++t) emit(m++, q, t);
+  for (const int blocks = NumBlocks(); q < blocks; ++q)
+    for (int j = 0; j < y_terms; ++j) emit(m++, q, j * x_terms);
+}
 
 /// The fitted model: implements flowfield::InterferenceModel, so it goes
 /// into flowfield::FlowFieldAeroSource with a free-stream model and
@@ -146,11 +171,14 @@ class ExpansionInterference final : public flowfield::InterferenceModel {
  private:
   ExpansionBasis basis_;
   std::array<Eigen::VectorXd, 6> parameters_;
-  /// The same parameters a row per coefficient, each row zero-padded to
-  /// stride_ (a multiple of 8): Evaluate forms all six in one pass over the
-  /// basis values.
-  std::vector<double> rows_;
-  std::size_t stride_ = 0;
+  /// The same parameters a column per block (ExpansionBasis::Blocks):
+  /// column q holds theta_c of the feature (q, t) in entry c lateral_ + t,
+  /// zero elsewhere, 6 lateral_ entries padded to a multiple of 4. Evaluate
+  /// sums w_q times the columns, then each coefficient's entries times the
+  /// lateral products: six coefficients from one pass over the parameters,
+  /// without forming the features.
+  std::vector<double> columns_;
+  int blocks_ = 0, lateral_ = 0;
   std::array<Eigen::MatrixXd, 6> covariance_;
   PoseBox coverage_;
   double mach_ = 0.0;
