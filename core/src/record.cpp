@@ -698,7 +698,8 @@ class Hdf5RecordWriter final : public RecordSink {
           H5Gcreate2(file_.get(), spec.name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), path_,
           "creating " + where);
       WriteStringAttribute(group.get(), "aux_table", spec.description, path_, where);
-      const auto [space, dcpl] = MakeExtendibleColumns(path_, where);
+      const ExtendibleColumns columns = MakeExtendibleColumns(path_, where);
+      const Handle &space = columns.space, &dcpl = columns.dcpl;  // clang 14 captures no bindings
       AuxWriter aux;
       aux.name = spec.name;
       auto create = [&](const std::string& name, const std::string& unit,
@@ -748,7 +749,8 @@ class Hdf5RecordWriter final : public RecordSink {
                          "the resumable state at each point (docs/file-formats.md); row i: "
                          "data[offset, offset + ceil(bytes / 8)) holds its encoding",
                          path_, where);
-    const auto [space, dcpl] = MakeExtendibleColumns(path_, where);
+    const ExtendibleColumns columns = MakeExtendibleColumns(path_, where);
+    const Handle &space = columns.space, &dcpl = columns.dcpl;  // clang 14 captures no bindings
     auto create = [&](const char* name, const char* description) {
       const std::string op = fmt::format("creating /snapshots/{}", name);
       Handle dataset = MakeDataset(H5Dcreate2(group.get(), name, H5T_STD_I64LE, space.get(),

@@ -191,7 +191,9 @@ void RequireSameRun(const std::string& path, const RecordHeader& record, const R
         "began with",
         path, FirstDifference(record.deck_text, run.deck_text)));
   }
-  for (const auto& [key, value] : run.integrator) {
+  for (const auto& setting : run.integrator) {
+    const std::string& key = setting.first;
+    const std::string& value = setting.second;
     const auto it = std::find_if(record.integrator.begin(), record.integrator.end(),
                                  [&](const auto& kv) { return kv.first == key; });
     const std::string had = it == record.integrator.end() ? "(none)" : "'" + it->second + "'";
