@@ -103,9 +103,10 @@ LoadHistoryTable ReadCsv(const std::string& path) {
   return t;
 }
 
-hdf5::Checker ReadChecker(const std::string& path) {
-  return hdf5::Checker(path, "reading", [path](const std::string& message) {
-    throw TableError(kKind, path, 0, 0, "", message);
+/// Errors reading `path` (the column `column`, if any) as TableErrors.
+hdf5::Checker ReadChecker(const std::string& path, const std::string& column = {}) {
+  return hdf5::Checker(path, "reading", [path, column](const std::string& message) {
+    throw TableError(kKind, path, 0, 0, column, message);
   });
 }
 
@@ -127,22 +128,11 @@ std::vector<std::string> DatasetNames(hid_t group) {
 }
 
 std::vector<double> ReadColumn(hid_t group, const std::string& name, const std::string& path) {
-  const hdf5::Checker c = ReadChecker(path);
-  const std::string op = "opening /load_history/" + name;
-  const hdf5::Handle dataset = hdf5::Dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), c, op);
-  const hdf5::Handle space = hdf5::Space(H5Dget_space(dataset.get()), c, op);
-  if (H5Sget_simple_extent_ndims(space.get()) != 1) {
-    throw TableError(kKind, path, 0, 0, name, "expected a 1-D dataset");
-  }
-  hsize_t n = 0;
-  c(H5Sget_simple_extent_dims(space.get(), &n, nullptr), op);
-  if (n > kMaxRows) throw TableError(kKind, path, 0, 0, name, fmt::format("{} rows: more than {}", n, kMaxRows));
-  const hdf5::Handle type = hdf5::Type(H5Dget_type(dataset.get()), c, op);
-  if (H5Tget_class(type.get()) != H5T_FLOAT && H5Tget_class(type.get()) != H5T_INTEGER) {
-    throw TableError(kKind, path, 0, 0, name, "expected a dataset of numbers");
-  }
-  std::vector<double> v(n);
-  if (n > 0) c(H5Dread(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), op);
+  const hdf5::Checker c = ReadChecker(path, name);
+  std::vector<hsize_t> dims;
+  const std::vector<double> v = hdf5::ReadNumericDataset<double>(group, name, c, 1, &dims);
+  if (dims.size() != 1) c.Refuse("expected a 1-D dataset");
+  if (v.size() > kMaxRows) c.Refuse(fmt::format("{} rows: more than {}", v.size(), kMaxRows));
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (std::isnan(v[i])) throw TableError(kKind, path, i + 1, 0, name, "value is NaN");
     if (!std::isfinite(v[i])) throw TableError(kKind, path, i + 1, 0, name, "value is infinite");
@@ -207,7 +197,8 @@ void WriteHdf5(const LoadHistoryTable& t, const std::string& path,
   const hdf5::Checker c(path, "writing", [path](const std::string& message) {
     throw std::runtime_error(fmt::format("load history '{}': {}", path, message));
   });
-  hdf5::Handle file = hdf5::File(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), c, "creating");
+  const hdf5::Handle fapl = hdf5::ChecksummedFormatAccess(c);
+  hdf5::Handle file = hdf5::File(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), c, "creating");
   hdf5::Handle group = hdf5::Group(
       H5Gcreate2(file.get(), "load_history", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), c, "creating /load_history");
   hdf5::WriteStringAttribute(group.get(), "description", fmt::format("{}", fmt::join(comment, "\n")), c);

@@ -87,22 +87,20 @@ Handle MakePlist(hid_t id, const std::string& path, std::string_view op) {
   return {Check(id, path, op), H5Pclose};
 }
 
-/// File access properties for writing: the latest file format, which SWMR
-/// requires (checksummed metadata, extensible-array chunk indexes).
-Handle LatestFormatAccess(const std::string& path) {
-  Handle fapl = MakePlist(H5Pcreate(H5P_FILE_ACCESS), path, "creating file access properties");
-  Check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_LATEST, H5F_LIBVER_LATEST), path,
-        "requesting the latest file format");
-  return fapl;
+/// Errors about the object `where` of a record (writing or reading): messages
+/// name the file and the object.
+hdf5::Checker RecordChecker(const std::string& path, std::string_view where) {
+  return hdf5::Checker(path, "trajectory record",
+                       [path, where = std::string(where)](const std::string& message) {
+                         throw std::runtime_error(
+                             fmt::format("trajectory record '{}': {}: {}", path, where, message));
+                       });
 }
 
-/// Variable-length UTF-8 string type: what string attributes and /deck use, so
-/// that h5py and h5dump show them as text of any length.
-Handle VariableStringType(const std::string& path) {
-  Handle type = MakeType(H5Tcopy(H5T_C_S1), path, "creating a string type");
-  Check(H5Tset_size(type.get(), H5T_VARIABLE), path, "creating a string type");
-  Check(H5Tset_cset(type.get(), H5T_CSET_UTF8), path, "creating a string type");
-  return type;
+/// File access properties for writing: the 1.10 file format, which SWMR
+/// requires (checksummed metadata, extensible-array chunk indexes).
+Handle LatestFormatAccess(const std::string& path) {
+  return hdf5::ChecksummedFormatAccess(RecordChecker(path, "/"));
 }
 
 /// The /points/source element type: kSourceLabelBytes bytes, NUL-padded.
@@ -127,15 +125,7 @@ void RequireNoNul(const std::string& value, const std::string& path, std::string
 void WriteStringAttribute(hid_t object, const std::string& name, const std::string& value,
                           const std::string& path, std::string_view where) {
   RequireNoNul(value, path, fmt::format("attribute '{}' of {}", name, where));
-  const std::string op = fmt::format("writing string attribute '{}' of {}", name, where);
-  Handle type = VariableStringType(path);
-  Handle space = MakeSpace(H5Screate(H5S_SCALAR), path, op);
-  Handle attr = MakeAttribute(
-      H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), path,
-      op);
-  const char* text = value.c_str();
-  Check(H5Awrite(attr.get(), type.get(), &text), path, op);
-  Close(attr, path, op);
+  hdf5::WriteStringAttribute(object, name, value, RecordChecker(path, where));
 }
 
 void WriteInt64Attribute(hid_t object, const std::string& name, std::int64_t value,
@@ -160,6 +150,10 @@ void WriteDoubleAttribute(hid_t object, const std::string& name, double value,
   Close(attr, path, op);
 }
 
+bool HasAttribute(hid_t object, const char* name, const std::string& path) {
+  return Check(H5Aexists(object, name), path, fmt::format("looking for attribute '{}'", name)) > 0;
+}
+
 /// Group creation properties that keep links and attributes in creation order,
 /// so that /points lists columns in kColumns order and /integrator keeps the
 /// order of RecordHeader::integrator.
@@ -182,62 +176,43 @@ void RequirePlainName(const std::string& name, const std::string& path, std::str
 }
 
 // --------------------------------------------------------------------------
-// Reading helpers.
+// Reading helpers: every attribute and dataset goes through the checked layer
+// of core/hdf5_util.hpp (the file's type, shape and size checked first).
 
-/// The checked readers' error handling for a record: messages name the file.
-hdf5::Checker RecordChecker(const std::string& path) {
-  return hdf5::Checker(path, "trajectory record", [path](const std::string& message) {
-    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, message));
-  });
+/// Reads attribute `name` of the object `where` (std::string, double or
+/// std::int64_t), refusing a missing one.
+template <typename T>
+T ReadAttribute(hid_t object, const std::string& name, const std::string& path,
+                std::string_view where) {
+  return hdf5::ReadAttribute<T>(object, name, RecordChecker(path, where));
 }
 
-/// Reads a scalar string (fixed or variable length) through `read`, which is
-/// H5Aread or H5Dread bound to the object.
-template <typename ReadFn>
-std::string ReadScalarString(hid_t file_type, hid_t space, ReadFn read, const std::string& path,
-                             std::string_view op) {
-  const hdf5::Checker c = RecordChecker(path);
-  std::vector<std::string> v = hdf5::ReadStringElements(file_type, space, read, c, op);
-  if (v.size() != 1) c.Refuse(fmt::format("{}: not a single string", op));
-  return std::move(v.front());
+/// The `units` attribute of a column, empty if it has none.
+std::string ReadUnits(hid_t group, const std::string& name, const std::string& path,
+                      std::string_view where) {
+  const hdf5::Checker c = RecordChecker(path, where);
+  Handle dataset = hdf5::Dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), c, "opening");
+  return hdf5::HasAttribute(dataset.get(), "units", c)
+             ? hdf5::ReadStringAttribute(dataset.get(), "units", c)
+             : std::string();
 }
 
-bool HasAttribute(hid_t object, const char* name, const std::string& path) {
-  return Check(H5Aexists(object, name), path, fmt::format("looking for attribute '{}'", name)) > 0;
-}
-
-std::string ReadStringAttribute(hid_t object, const std::string& name, const std::string& path,
+/// A one-dimensional (or scalar) dataset of numbers, whole.
+std::vector<double> ReadDoubles(hid_t group, const std::string& name, const std::string& path,
                                 std::string_view where) {
-  const std::string op = fmt::format("reading string attribute '{}' of {}", name, where);
-  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
-  Handle type = MakeType(H5Aget_type(attr.get()), path, op);
-  Handle space = MakeSpace(H5Aget_space(attr.get()), path, op);
-  return ReadScalarString(
-      type.get(), space.get(),
-      [&](hid_t mem_type, void* buffer) { return H5Aread(attr.get(), mem_type, buffer); }, path,
-      op);
+  return hdf5::ReadNumericDataset<double>(group, name, RecordChecker(path, where));
 }
 
-std::int64_t ReadInt64Attribute(hid_t object, const std::string& name, const std::string& path,
-                                std::string_view where) {
-  const std::string op = fmt::format("reading integer attribute '{}' of {}", name, where);
-  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
-  Handle type = MakeType(H5Aget_type(attr.get()), path, op);
-  if (H5Tget_class(type.get()) != H5T_INTEGER) {
-    throw std::runtime_error(fmt::format("trajectory record '{}': {}: not an integer", path, op));
+/// /points/source: fixed-length strings, as the writer makes them.
+std::vector<std::string> ReadSourceLabels(hid_t group, const std::string& path) {
+  const hdf5::Checker c = RecordChecker(path, "/points/source");
+  {
+    Handle dataset = hdf5::Dataset(H5Dopen2(group, "source", H5P_DEFAULT), c, "opening");
+    Handle type = hdf5::Type(H5Dget_type(dataset.get()), c, "reading its type");
+    if (H5Tget_class(type.get()) != H5T_STRING || H5Tis_variable_str(type.get()) != 0)
+      c.Refuse("not a fixed-length string dataset");
   }
-  std::int64_t value = 0;
-  Check(H5Aread(attr.get(), H5T_NATIVE_INT64, &value), path, op);
-  return value;
-}
-
-double ReadDoubleAttribute(hid_t object, const std::string& name, const std::string& path,
-                           std::string_view where) {
-  const std::string op = fmt::format("reading real attribute '{}' of {}", name, where);
-  Handle attr = MakeAttribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), path, op);
-  double value = 0.0;
-  Check(H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value), path, op);
-  return value;
+  return hdf5::ReadStringDataset(group, "source", c);
 }
 
 /// Names of an object's attributes or a group's links, in creation order where
@@ -295,57 +270,6 @@ std::vector<std::string> LinkNames(hid_t group, const std::string& path, std::st
     H5Eclear2(H5E_DEFAULT);
   }
   ThrowHdf5(path, fmt::format("listing the members of {}", where));
-}
-
-/// Reads a 1-D (or scalar) floating-point dataset whole.
-std::vector<double> ReadDoubles(hid_t dataset, const std::string& path, std::string_view what) {
-  const std::string op = fmt::format("reading {}", what);
-  Handle type = MakeType(H5Dget_type(dataset), path, op);
-  if (H5Tget_class(type.get()) != H5T_FLOAT) {
-    throw std::runtime_error(
-        fmt::format("trajectory record '{}': {} is not a floating-point dataset", path, what));
-  }
-  Handle space = MakeSpace(H5Dget_space(dataset), path, op);
-  if (Check(H5Sget_simple_extent_ndims(space.get()), path, op) > 1) {
-    throw std::runtime_error(
-        fmt::format("trajectory record '{}': {} is not one-dimensional", path, what));
-  }
-  const hssize_t n = Check(H5Sget_simple_extent_npoints(space.get()), path, op);
-  std::vector<double> values(static_cast<std::size_t>(n));
-  if (n > 0) {
-    Check(H5Dread(dataset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()), path,
-          op);
-  }
-  return values;
-}
-
-std::vector<std::string> ReadSourceLabels(hid_t dataset, const std::string& path) {
-  const std::string op = "reading /points/source";
-  Handle type = MakeType(H5Dget_type(dataset), path, op);
-  if (H5Tget_class(type.get()) != H5T_STRING || H5Tis_variable_str(type.get()) != 0) {
-    throw std::runtime_error(fmt::format(
-        "trajectory record '{}': /points/source is not a fixed-length string dataset", path));
-  }
-  const std::size_t size = H5Tget_size(type.get());
-  Handle space = MakeSpace(H5Dget_space(dataset), path, op);
-  const hssize_t n = Check(H5Sget_simple_extent_npoints(space.get()), path, op);
-  std::vector<char> buffer(static_cast<std::size_t>(n) * size);
-  if (n > 0) {
-    Handle mem_type = MakeType(H5Tcopy(type.get()), path, op);
-    Check(H5Dread(dataset, mem_type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()), path, op);
-  }
-  std::vector<std::string> labels;
-  labels.reserve(static_cast<std::size_t>(n));
-  for (hssize_t i = 0; i < n; ++i) {
-    const char* begin = buffer.data() + static_cast<std::size_t>(i) * size;
-    labels.emplace_back(begin, strnlen(begin, size));
-  }
-  return labels;
-}
-
-bool HasLink(hid_t group, const char* name, const std::string& path) {
-  return Check(H5Lexists(group, name, H5P_DEFAULT), path, fmt::format("looking for '{}'", name)) >
-         0;
 }
 
 TerminationKind TerminationKindFromName(const std::string& name, const std::string& path) {
@@ -524,15 +448,8 @@ class Hdf5RecordWriter final : public RecordSink {
 
   void WriteDeck(const std::string& deck_text) {
     RequireNoNul(deck_text, path_, "the deck text");
-    const std::string op = "writing /deck";
-    Handle type = VariableStringType(path_);
-    Handle space = MakeSpace(H5Screate(H5S_SCALAR), path_, op);
-    Handle dataset = MakeDataset(H5Dcreate2(file_.get(), "deck", type.get(), space.get(),
-                                            H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-                                 path_, op);
-    const char* text = deck_text.c_str();
-    Check(H5Dwrite(dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &text), path_, op);
-    Close(dataset, path_, op);
+    hdf5::WriteStringDataset(file_.get(), "deck", {deck_text}, true, H5P_DEFAULT,
+                             RecordChecker(path_, "/deck"));
   }
 
   void WriteIntegrator(const std::vector<std::pair<std::string, std::string>>& settings) {
@@ -913,7 +830,12 @@ const std::vector<double>& TrajectoryRecord::column(const std::string& name) con
   return it->second;
 }
 
-TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
+namespace {
+
+/// Refuses what is not a regular HDF5 file, then opens it read-only. A file
+/// whose writer was killed is still marked "open for SWMR writing"; HDF5
+/// refuses an ordinary open of it but allows a SWMR read.
+Handle OpenRecordForReading(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
   const fs::file_status status = fs::status(path, ec);
@@ -925,7 +847,6 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
   }
   if (const auto problem = InputFileProblem(path))
     throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, *problem));
-  QuietHdf5Errors quiet;
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
   if (is_hdf5 <= 0) {
     const std::string detail = TakeHdf5ErrorDetail();
@@ -933,200 +854,198 @@ TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
         fmt::format("trajectory record '{}': not an HDF5 file{}{}", path,
                     detail.empty() ? "" : " (HDF5 says: ", detail.empty() ? "" : detail + ")"));
   }
-
-  // A file whose writer was killed is still marked "open for SWMR writing";
-  // HDF5 refuses an ordinary open of it but allows a SWMR read.
   hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (file_id < 0) {
     const std::string first_detail = TakeHdf5ErrorDetail();
     file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, H5P_DEFAULT);
     if (file_id < 0) {
       H5Eclear2(H5E_DEFAULT);
-      throw std::runtime_error(
-          fmt::format("trajectory record '{}': opening for reading failed: "
-                      "HDF5 says {}",
-                      path, first_detail));
+      throw std::runtime_error(fmt::format(
+          "trajectory record '{}': opening for reading failed: HDF5 says {}", path, first_detail));
     }
   }
-  Handle file(file_id, H5Fclose);
-  const hid_t root = file.get();
+  return Handle(file_id, H5Fclose);
+}
 
-  if (!HasAttribute(root, "format", path)) {
+/// The root's format attributes, the header attributes, /deck and /integrator.
+RecordHeader ReadHeader(hid_t root, const std::string& path) {
+  const hdf5::Checker c = RecordChecker(path, "/");
+  if (!hdf5::HasAttribute(root, "format", c)) {
     throw std::runtime_error(fmt::format(
         "trajectory record '{}': an HDF5 file but not a storesep trajectory record (no root "
         "attribute 'format')",
         path));
   }
-  const std::string format = ReadStringAttribute(root, "format", path, "/");
+  const std::string format = ReadAttribute<std::string>(root, "format", path, "/");
   if (format != kFormatName) {
     throw std::runtime_error(
         fmt::format("trajectory record '{}': not a storesep trajectory record (format = '{}', "
                     "expected '{}')",
                     path, format, kFormatName));
   }
-  const std::int64_t version = ReadInt64Attribute(root, "format_version", path, "/");
+  const auto version = ReadAttribute<std::int64_t>(root, "format_version", path, "/");
   if (version != kFormatVersion) {
     throw std::runtime_error(fmt::format(
         "trajectory record '{}': format_version {}, but this build of storesep reads version {}",
         path, version, kFormatVersion));
   }
-
-  TrajectoryRecord record;
-  record.header.title = ReadStringAttribute(root, "title", path, "/");
-  record.header.build_version = ReadStringAttribute(root, "build_version", path, "/");
-  record.header.aero_source = ReadStringAttribute(root, "aero_source", path, "/");
-  {
-    const std::string op = "reading /deck";
-    Handle deck = MakeDataset(H5Dopen2(root, "deck", H5P_DEFAULT), path, op);
-    Handle type = MakeType(H5Dget_type(deck.get()), path, op);
-    Handle space = MakeSpace(H5Dget_space(deck.get()), path, op);
-    record.header.deck_text = ReadScalarString(
-        type.get(), space.get(),
-        [&](hid_t mem_type, void* buffer) {
-          return H5Dread(deck.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer);
-        },
-        path, op);
+  RecordHeader header;
+  header.title = ReadAttribute<std::string>(root, "title", path, "/");
+  header.build_version = ReadAttribute<std::string>(root, "build_version", path, "/");
+  header.aero_source = ReadAttribute<std::string>(root, "aero_source", path, "/");
+  header.deck_text = hdf5::ReadTextDataset(root, "deck", RecordChecker(path, "/deck"));
+  const hdf5::Checker ci = RecordChecker(path, "/integrator");
+  Handle group = hdf5::Group(H5Gopen2(root, "integrator", H5P_DEFAULT), ci, "opening");
+  for (const std::string& key : AttributeNames(group.get(), path, "/integrator")) {
+    header.integrator.emplace_back(key, ReadAttribute<std::string>(group.get(), key, path,
+                                                                   "/integrator"));
   }
-  {
-    Handle group =
-        MakeGroup(H5Gopen2(root, "integrator", H5P_DEFAULT), path, "opening /integrator");
-    for (const std::string& key : AttributeNames(group.get(), path, "/integrator")) {
-      record.header.integrator.emplace_back(
-          key, ReadStringAttribute(group.get(), key, path, "/integrator"));
+  return header;
+}
+
+/// /points. A killed run can leave the datasets with different lengths (each
+/// is extended in turn); only the points present in all of them count, and a
+/// trailing point whose label never reached the file is dropped.
+void ReadPoints(hid_t root, const std::string& path, TrajectoryRecord* record) {
+  Handle group =
+      hdf5::Group(H5Gopen2(root, "points", H5P_DEFAULT), RecordChecker(path, "/points"), "opening");
+  bool have_source = false;
+  for (const std::string& name : LinkNames(group.get(), path, "/points")) {
+    if (name == "source") {
+      record->sources = ReadSourceLabels(group.get(), path);
+      have_source = true;
+      continue;
+    }
+    const std::string where = fmt::format("/points/{}", name);
+    record->columns[name] = ReadDoubles(group.get(), name, path, where);
+    record->units[name] = ReadUnits(group.get(), name, path, where);
+    record->column_names.push_back(name);
+  }
+  if (!have_source) {
+    throw std::runtime_error(
+        fmt::format("trajectory record '{}': /points/source is missing", path));
+  }
+  // Every column the format has (docs/file-formats.md): show, compare,
+  // plot and extend read them by name, and took a missing one as NaN.
+  for (const ColumnInfo& column : kColumns) {
+    if (!record->columns.contains(std::string(column.name))) {
+      throw std::runtime_error(fmt::format(
+          "trajectory record '{}': /points/{} is missing (a record holds every column)", path,
+          column.name));
     }
   }
+  std::size_t n = record->sources.size();
+  for (const auto& [name, values] : record->columns) n = std::min(n, values.size());
+  while (n > 0 && record->sources[n - 1].empty()) --n;
+  record->sources.resize(n);
+  for (auto& [name, values] : record->columns) values.resize(n);
+}
 
-  // Points. A killed run can leave the datasets with different lengths (each
-  // is extended in turn); only the points present in all of them count, and a
-  // trailing point whose label never reached the file is dropped.
-  {
-    Handle group = MakeGroup(H5Gopen2(root, "points", H5P_DEFAULT), path, "opening /points");
-    bool have_source = false;
-    for (const std::string& name : LinkNames(group.get(), path, "/points")) {
-      const std::string where = fmt::format("/points/{}", name);
-      Handle dataset =
-          MakeDataset(H5Dopen2(group.get(), name.c_str(), H5P_DEFAULT), path, "opening " + where);
-      if (name == "source") {
-        record.sources = ReadSourceLabels(dataset.get(), path);
-        have_source = true;
-        continue;
-      }
-      record.columns[name] = ReadDoubles(dataset.get(), path, where);
-      record.units[name] = HasAttribute(dataset.get(), "units", path)
-                               ? ReadStringAttribute(dataset.get(), "units", path, where)
-                               : std::string();
-      record.column_names.push_back(name);
-    }
-    if (!have_source) {
-      throw std::runtime_error(
-          fmt::format("trajectory record '{}': /points/source is missing", path));
-    }
-    // Every column the format has (docs/file-formats.md): show, compare,
-    // plot and extend read them by name, and took a missing one as NaN.
-    for (const ColumnInfo& column : kColumns) {
-      if (!record.columns.contains(std::string(column.name))) {
-        throw std::runtime_error(fmt::format(
-            "trajectory record '{}': /points/{} is missing (a record holds every column)", path,
-            column.name));
-      }
-    }
-    std::size_t n = record.sources.size();
-    for (const auto& [name, values] : record.columns) n = std::min(n, values.size());
-    while (n > 0 && record.sources[n - 1].empty()) --n;
-    record.sources.resize(n);
-    for (auto& [name, values] : record.columns) values.resize(n);
-  }
+/// True if the root member `name` is a group.
+bool IsGroup(hid_t root, const std::string& name, const std::string& path) {
+  const hdf5::Checker c = RecordChecker(path, "/" + name);
+  const Handle object(c(H5Oopen(root, name.c_str(), H5P_DEFAULT), "inspecting"), H5Oclose);
+  return H5Iget_type(object.get()) == H5I_GROUP;
+}
 
-  // Auxiliary tables: root groups carrying an `aux_table` attribute. As for
-  // /points, only rows present in every column and whose `row` number (written
-  // last) reached the file count.
+/// Auxiliary tables: root groups carrying an `aux_table` attribute. As for
+/// /points, only rows present in every column and whose `row` number (written
+/// last) reached the file count.
+void ReadAuxTables(hid_t root, const std::string& path, TrajectoryRecord* record) {
   for (const std::string& name : LinkNames(root, path, "/")) {
-    {
-      const hid_t object = H5Oopen(root, name.c_str(), H5P_DEFAULT);
-      if (object < 0) ThrowHdf5(path, "inspecting /" + name);
-      const H5I_type_t type = H5Iget_type(object);
-      H5Oclose(object);
-      if (type != H5I_GROUP) continue;
-    }
+    if (!IsGroup(root, name, path)) continue;
     const std::string where = "/" + name;
-    Handle group = MakeGroup(H5Gopen2(root, name.c_str(), H5P_DEFAULT), path, "opening " + where);
-    if (!HasAttribute(group.get(), "aux_table", path)) continue;
+    const hdf5::Checker c = RecordChecker(path, where);
+    Handle group = hdf5::Group(H5Gopen2(root, name.c_str(), H5P_DEFAULT), c, "opening");
+    if (!hdf5::HasAttribute(group.get(), "aux_table", c)) continue;
     AuxTable table;
-    table.description = ReadStringAttribute(group.get(), "aux_table", path, where);
+    table.description = ReadAttribute<std::string>(group.get(), "aux_table", path, where);
     std::vector<double> rows;
     bool have_row = false;
     for (const std::string& col : LinkNames(group.get(), path, where)) {
       const std::string at = where + "/" + col;
-      Handle dataset =
-          MakeDataset(H5Dopen2(group.get(), col.c_str(), H5P_DEFAULT), path, "opening " + at);
       if (col == "row") {
-        rows = ReadDoubles(dataset.get(), path, at);
+        rows = ReadDoubles(group.get(), col, path, at);
         have_row = true;
         continue;
       }
-      table.columns[col] = ReadDoubles(dataset.get(), path, at);
-      table.units[col] = HasAttribute(dataset.get(), "units", path)
-                             ? ReadStringAttribute(dataset.get(), "units", path, at)
-                             : std::string();
+      table.columns[col] = ReadDoubles(group.get(), col, path, at);
+      table.units[col] = ReadUnits(group.get(), col, path, at);
       table.column_names.push_back(col);
     }
     if (!have_row) {
-      throw std::runtime_error(
-          fmt::format("trajectory record '{}': auxiliary table {} has no 'row' dataset", path, where));
+      throw std::runtime_error(fmt::format(
+          "trajectory record '{}': auxiliary table {} has no 'row' dataset", path, where));
     }
     std::size_t n = rows.size();
     for (const auto& [col, values] : table.columns) n = std::min(n, values.size());
     while (n > 0 && rows[n - 1] == 0.0) --n;
     for (auto& [col, values] : table.columns) values.resize(n);
     table.rows = n;
-    record.aux[name] = std::move(table);
+    record->aux[name] = std::move(table);
   }
+}
 
-  record.finished =
-      HasAttribute(root, "finished", path) && ReadInt64Attribute(root, "finished", path, "/") == 1;
-  if (record.finished) {
-    record.termination.kind =
-        TerminationKindFromName(ReadStringAttribute(root, "termination_kind", path, "/"), path);
-    record.termination.reason = ReadStringAttribute(root, "termination_reason", path, "/");
-    record.termination.t_s = ReadDoubleAttribute(root, "t_end_s", path, "/");
-  } else {
-    // No Finish: the run was killed or crashed. Say so rather than leave the
-    // default (a normal end) in place.
-    const auto t = record.columns.find("t_s");
-    record.termination.kind = TerminationKind::kAborted;
-    record.termination.t_s =
-        t != record.columns.end() && !t->second.empty() ? t->second.back() : 0.0;
-    record.termination.reason = fmt::format(
-        "record not finished: the run stopped before writing its end (killed or crashed); "
-        "{} points survive, the last at t = {} s",
-        record.size(), record.termination.t_s);
+/// `finished` and the termination attributes; a record without them was
+/// killed or crashed.
+void ReadTermination(hid_t root, const std::string& path, TrajectoryRecord* record) {
+  record->finished = hdf5::HasAttribute(root, "finished", RecordChecker(path, "/")) &&
+                     ReadAttribute<std::int64_t>(root, "finished", path, "/") == 1;
+  if (record->finished) {
+    record->termination.kind = TerminationKindFromName(
+        ReadAttribute<std::string>(root, "termination_kind", path, "/"), path);
+    record->termination.reason = ReadAttribute<std::string>(root, "termination_reason", path, "/");
+    record->termination.t_s = ReadAttribute<double>(root, "t_end_s", path, "/");
+    return;
   }
+  // Say so rather than leave the default (a normal end) in place.
+  const auto t = record->columns.find("t_s");
+  record->termination.kind = TerminationKind::kAborted;
+  record->termination.t_s =
+      t != record->columns.end() && !t->second.empty() ? t->second.back() : 0.0;
+  record->termination.reason = fmt::format(
+      "record not finished: the run stopped before writing its end (killed or crashed); "
+      "{} points survive, the last at t = {} s",
+      record->size(), record->termination.t_s);
+}
 
+/// /snapshot: arrays of reals as datasets, integers and strings as attributes.
+void ReadSnapshot(hid_t root, const std::string& path, StateSnapshot* snapshot) {
+  const hdf5::Checker c = RecordChecker(path, "/snapshot");
+  Handle group = hdf5::Group(H5Gopen2(root, "snapshot", H5P_DEFAULT), c, "opening");
+  for (const std::string& name : LinkNames(group.get(), path, "/snapshot")) {
+    snapshot->reals[name] = ReadDoubles(group.get(), name, path, "/snapshot/" + name);
+  }
+  for (const std::string& name : AttributeNames(group.get(), path, "/snapshot")) {
+    const std::string op = fmt::format("reading the type of attribute '{}'", name);
+    Handle attr = hdf5::Attribute(H5Aopen(group.get(), name.c_str(), H5P_DEFAULT), c, op);
+    Handle type = hdf5::Type(H5Aget_type(attr.get()), c, op);
+    const H5T_class_t type_class = H5Tget_class(type.get());
+    if (type_class == H5T_INTEGER) {
+      snapshot->integers[name] = ReadAttribute<std::int64_t>(group.get(), name, path, "/snapshot");
+    } else if (type_class == H5T_STRING) {
+      snapshot->strings[name] = ReadAttribute<std::string>(group.get(), name, path, "/snapshot");
+    } else {
+      c.Refuse(fmt::format("attribute '{}' is neither an integer nor a string", name));
+    }
+  }
+}
+
+}  // namespace
+
+TrajectoryRecord ReadTrajectoryRecord(const std::string& path) {
+  QuietHdf5Errors quiet;
+  Handle file = OpenRecordForReading(path);
+  const hid_t root = file.get();
+  TrajectoryRecord record;
+  record.header = ReadHeader(root, path);
+  ReadPoints(root, path, &record);
+  ReadAuxTables(root, path, &record);
+  ReadTermination(root, path, &record);
   // A snapshot is only complete, and safe to resume from, in a finished record
   // (Finish writes `finished` after it).
-  if (record.finished && HasLink(root, "snapshot", path)) {
-    Handle group = MakeGroup(H5Gopen2(root, "snapshot", H5P_DEFAULT), path, "opening /snapshot");
-    for (const std::string& name : LinkNames(group.get(), path, "/snapshot")) {
-      const std::string where = fmt::format("/snapshot/{}", name);
-      Handle dataset =
-          MakeDataset(H5Dopen2(group.get(), name.c_str(), H5P_DEFAULT), path, "opening " + where);
-      record.snapshot.reals[name] = ReadDoubles(dataset.get(), path, where);
-    }
-    for (const std::string& name : AttributeNames(group.get(), path, "/snapshot")) {
-      Handle attr = MakeAttribute(H5Aopen(group.get(), name.c_str(), H5P_DEFAULT), path,
-                                  "opening /snapshot attribute " + name);
-      Handle type = MakeType(H5Aget_type(attr.get()), path, "reading /snapshot attribute " + name);
-      const H5T_class_t type_class = H5Tget_class(type.get());
-      if (type_class == H5T_INTEGER) {
-        record.snapshot.integers[name] = ReadInt64Attribute(group.get(), name, path, "/snapshot");
-      } else if (type_class == H5T_STRING) {
-        record.snapshot.strings[name] = ReadStringAttribute(group.get(), name, path, "/snapshot");
-      } else {
-        throw std::runtime_error(fmt::format(
-            "trajectory record '{}': /snapshot attribute '{}' is neither an integer nor a string",
-            path, name));
-      }
-    }
+  if (record.finished && hdf5::HasLink(root, "snapshot", RecordChecker(path, "/"))) {
+    ReadSnapshot(root, path, &record.snapshot);
   }
   Close(file, path, "closing the file");
   return record;

@@ -21,20 +21,29 @@ constexpr const char* kFamily = "direct-expansion";
 
 namespace h5 = core::hdf5;
 
+/// The largest magnitude a model file's basis, coverage, parameters and
+/// covariance may hold: a NaN or 1e300 loaded before (issue 18).
+constexpr double kMaxModelMagnitude = 1e100;
+/// The largest count a model file's reals may hold (exact in a double).
+constexpr double kMaxCount = 9007199254740991.0;  // 2^53 - 1
+/// The largest int, for options stored among reals and cast to int.
+constexpr double kMaxInt = 2147483647.0;
+
 /// A model file open for writing or reading: double datasets (one or two
 /// dimensions, groups created on the way) and string attributes, every
 /// HDF5 call checked through core::hdf5 (errors name the file and carry
 /// HDF5's own detail), HDF5's error printing off while it is open.
 class File {
  public:
-  /// `open` is H5Fcreate or H5Fopen of `path`, called with the printing off.
+  /// `open(check)` is H5Fcreate or H5Fopen of `path`, called with the printing
+  /// off.
   template <typename Open>
   File(const std::string& path, Open open)
       : check_(path, "model file",
                [path](const std::string& message) {
                  throw std::runtime_error(fmt::format("model file '{}': {}", path, message));
                }),
-        file_(h5::File(open(), check_, "opening")) {}
+        file_(h5::File(open(check_), check_, "opening")) {}
   [[noreturn]] void Fail(const std::string& what) const { check_.Fail(what); }
 
   void Write(const std::string& name, const double* data, hsize_t rows, hsize_t cols = 0) {
@@ -61,20 +70,21 @@ class File {
   std::vector<double> Read(const std::string& name, hsize_t* rows = nullptr,
                            hsize_t* cols = nullptr) const {
     if (!Has(name)) Fail("finding dataset " + name);
-    const std::string op = "reading " + name;
-    h5::Handle ds = h5::Dataset(H5Dopen2(file_.get(), name.c_str(), H5P_DEFAULT), check_, op);
-    h5::Handle space = h5::Space(H5Dget_space(ds.get()), check_, op);
-    const int rank = check_(H5Sget_simple_extent_ndims(space.get()), op);
-    if (rank < 1 || rank > 2) Fail(op + " (not 1 or 2 dimensions)");
-    hsize_t dims[2] = {0, 0};
-    check_(H5Sget_simple_extent_dims(space.get(), dims, nullptr), op);
-    const hsize_t n = rank == 2 ? dims[0] * dims[1] : dims[0];
-    std::vector<double> v(n);
-    if (n > 0) {
-      check_(H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), op);
-    }
+    std::vector<hsize_t> dims;
+    std::vector<double> v = h5::ReadNumericDataset<double>(file_.get(), name, check_, 2, &dims);
+    if (dims.empty()) Fail("reading " + name + " (not 1 or 2 dimensions)");
     if (rows) *rows = dims[0];
-    if (cols) *cols = rank == 2 ? dims[1] : 0;
+    if (cols) *cols = dims.size() == 2 ? dims[1] : 0;
+    return v;
+  }
+  /// Element `i` of `v` (read from `name`) as a whole number in [lo, hi].
+  double Whole(const std::vector<double>& v, std::size_t i, const std::string& name, double lo,
+               double hi) const {
+    return h5::RequireWhole(v[i], fmt::format("{}[{}]", name, i), lo, hi, check_);
+  }
+  /// `v`, read from `name`, if every value is finite and of a model's scale.
+  const std::vector<double>& Sane(const std::string& name, const std::vector<double>& v) const {
+    h5::RequireWithin(v, name, kMaxModelMagnitude, check_);
     return v;
   }
   double Scalar(const std::string& name) const {
@@ -157,7 +167,9 @@ flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
     p.alpha_deg = r[6], p.beta_deg = r[7];
     p.coefficients = {r[8], r[9], r[10], r[11], r[12], r[13]};
     p.mach = r[14], p.q_psf = r[15];
-    p.run = static_cast<std::int64_t>(r[16]), p.ndx = static_cast<std::int64_t>(r[17]);
+    const std::size_t at = static_cast<std::size_t>(i) * kColumns;
+    p.run = static_cast<std::int64_t>(f.Whole(v, at + 16, "free_air/points", -kMaxCount, kMaxCount));
+    p.ndx = static_cast<std::int64_t>(f.Whole(v, at + 17, "free_air/points", -kMaxCount, kMaxCount));
     set.points.push_back(p);
   }
   const auto meta = f.Read("free_air/metadata");
@@ -180,7 +192,7 @@ flowfield::GridSet ReadFreeAir(const File& f, const std::string& path,
     if (t[7] != 0.0 && t[7] != 1.0 && t[7] != 2.0)
       f.Fail(fmt::format("reading free_air/table_options (smoothing symmetry {:g})", t[7]));
     o->smoothing = t[5] != 0.0;
-    o->smoothing_max_degree = static_cast<int>(t[6]);
+    o->smoothing_max_degree = static_cast<int>(f.Whole(t, 6, "free_air/table_options", 0, kMaxInt));
     o->smoothing_symmetry = static_cast<flowfield::FreeStreamSymmetry>(static_cast<int>(t[7]));
   }
   flowfield::ValidateGridSet(&set, path + " (free_air)");
@@ -285,7 +297,10 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
                                "the free-stream data to embed is not a free-air set");
   // A set the reader could not turn into a table is refused before writing.
   flowfield::FreeStreamTable::FromFreeAir(free_air, free_stream_options, "free-air set");
-  File f(path, [&] { return H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT); });
+  File f(path, [&](const h5::Checker& c) {
+    return H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT,
+                     h5::ChecksummedFormatAccess(c).get());
+  });
   f.SetAttribute("format", kFormat);
   f.SetAttribute("format_version", kFormatVersion);
   f.SetAttribute("family", kFamily);
@@ -335,14 +350,11 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
   WriteFreeAir(f, free_air, free_stream_options);
 }
 
-/// The largest magnitude a model file's basis, coverage, parameters and
-/// covariance may hold.
-constexpr double kMaxModelMagnitude = 1e100;
-
 ModelFile ReadModelFile(const std::string& path) {
   if (const auto problem = core::InputFileProblem(path))
     throw std::runtime_error(fmt::format("model file '{}': {}", path, *problem));
-  const File f(path, [&] { return H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT); });
+  const File f(path,
+               [&](const h5::Checker&) { return H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT); });
   if (f.Attribute("format") != kFormat) f.Fail("checking format (not \"storesep-model\")");
   const std::string version = f.Attribute("format_version");
   if (version != kFormatVersion)
@@ -351,15 +363,10 @@ ModelFile ReadModelFile(const std::string& path) {
                        version == "1" ? ": version 1 holds no free-stream data, fit again" : ""));
   if (f.Attribute("family") != kFamily) f.Fail("checking family (not \"direct-expansion\")");
   ModelFile file;
-  // What the model is made of must be numbers of a model's scale: a NaN or
-  // 1e300 loaded before (issue 18), and a NaN basis size cast to int is
-  // undefined behaviour.
+  // What the model is made of must be numbers of a model's scale, and a
+  // NaN basis size cast to int is undefined behaviour.
   const auto sane = [&](const std::string& name, const std::vector<double>& v) {
-    for (double x : v)
-      if (!(std::abs(x) <= kMaxModelMagnitude))
-        f.Fail(fmt::format("checking {} (value {:.6g}: finite and within +/-{:.0e} expected)", name,
-                           x, kMaxModelMagnitude));
-    return v;
+    return f.Sane(name, v);
   };
   ExpansionBasis b;
   auto lat = sane("basis/lateral", f.Read("basis/lateral"));
@@ -395,15 +402,20 @@ ModelFile ReadModelFile(const std::string& path) {
   // 15 values in files written before the basis selection, 20 since.
   if (h.size() != 15 && h.size() != 20) f.Fail("reading hyper/options (wrong size)");
   FitOptions& o = file.options;
-  o.decay_length_ft = h[0], o.decay_ratio = h[1], o.z_terms = int(h[2]);
-  o.max_xy_terms = int(h[3]), o.quadratic_attitude = h[4] != 0, o.z_bumps = h[5] != 0;
-  o.regularisation = h[6], o.loss = static_cast<Loss>(int(h[7])), o.huber_delta = h[8];
-  o.outlier_threshold_sigma = h[9], o.cv_folds = int(h[10]);
-  o.cv_seed = static_cast<std::uint64_t>(h[11]);
-  o.compute_covariance = h[12] != 0, o.max_iterations = int(h[13]);
+  const auto count = [&](std::size_t i) {
+    return static_cast<int>(f.Whole(h, i, "hyper/options", 0, kMaxInt));
+  };
+  o.decay_length_ft = h[0], o.decay_ratio = h[1], o.z_terms = count(2);
+  o.max_xy_terms = count(3), o.quadratic_attitude = h[4] != 0, o.z_bumps = h[5] != 0;
+  o.regularisation = h[6], o.huber_delta = h[8];
+  o.loss = static_cast<Loss>(f.Whole(h, 7, "hyper/options", 0, static_cast<int>(Loss::kCauchy)));
+  o.outlier_threshold_sigma = h[9], o.cv_folds = count(10);
+  // The largest double below 2^64: a seed cast from it is defined.
+  o.cv_seed = static_cast<std::uint64_t>(f.Whole(h, 11, "hyper/options", 0, 18446744073709549568.0));
+  o.compute_covariance = h[12] != 0, o.max_iterations = count(13);
   o.oblique_wave = h[14] != 0;
   if (h.size() == 20) {
-    o.select_basis = h[15] != 0, o.selection_folds = int(h[16]);
+    o.select_basis = h[15] != 0, o.selection_folds = count(16);
     o.selection_time_budget_s = h[17], o.station_tolerance_ft = h[18];
     o.station_tolerance_deg = h[19];
   } else {
@@ -415,7 +427,7 @@ ModelFile ReadModelFile(const std::string& path) {
   if (mn.size() != 6 || mx.size() != 6) f.Fail("reading coverage (wrong sizes)");
   for (int d = 0; d < 6; ++d) box.min[d] = mn[d], box.max[d] = mx[d];
   FitResult& r = file.fit;
-  r.points = static_cast<std::size_t>(f.Scalar("coverage/points"));
+  r.points = static_cast<std::size_t>(f.Whole({f.Scalar("coverage/points")}, 0, "coverage/points", 0, kMaxCount));
   std::array<Eigen::VectorXd, 6> params;
   std::array<Eigen::MatrixXd, 6> covs;
   std::array<double, 6> model_error{};
@@ -437,8 +449,13 @@ ModelFile ReadModelFile(const std::string& path) {
     if (s.size() != 5 && s.size() != 7) f.Fail("reading statistics/" + name);
     CoefficientStats& st = r.stats[c];
     st.rms_residual = s[0], st.cv_rms = s[1], st.noise_sigma = s[2];
-    st.outliers = static_cast<std::size_t>(s[3]), st.model_error = s[4];
-    if (s.size() == 7) st.misfit_kept = static_cast<std::size_t>(s[5]), st.misfit_max = s[6];
+    const std::string where = "statistics/" + name;
+    st.outliers = static_cast<std::size_t>(f.Whole(s, 3, where, 0, kMaxCount));
+    st.model_error = s[4];
+    if (s.size() == 7) {
+      st.misfit_kept = static_cast<std::size_t>(f.Whole(s, 5, where, 0, kMaxCount));
+      st.misfit_max = s[6];
+    }
     model_error[c] = sane("statistics/" + name + " (model error)", {s[4]}).front();
   }
   const double mach = f.Scalar("mach");
@@ -447,7 +464,8 @@ ModelFile ReadModelFile(const std::string& path) {
   hsize_t rows = 0, cols = 0;
   const auto out = f.Read("outliers", &rows, &cols);
   for (hsize_t i = 0; i < rows && cols == 4; ++i)
-    r.outliers.push_back({static_cast<std::size_t>(out[4 * i]), int(out[4 * i + 1]),
+    r.outliers.push_back({static_cast<std::size_t>(f.Whole(out, 4 * i, "outliers", 0, kMaxCount)),
+                          static_cast<int>(f.Whole(out, 4 * i + 1, "outliers", 0, 5)),
                           out[4 * i + 2], out[4 * i + 3]});
   try {
     r.model = std::make_shared<ExpansionInterference>(b, std::move(params), std::move(covs), box,
@@ -463,7 +481,7 @@ ModelFile ReadModelFile(const std::string& path) {
     r.regularisation = ch[0];
     r.selection.done = ch[1] != 0;
     r.selection.score = ch[2];
-    r.selection.candidates = int(ch[3]);
+    r.selection.candidates = static_cast<int>(f.Whole(ch, 3, "hyper/chosen", 0, kMaxInt));
     r.selection.seconds = ch[4];
   }
   r.model_form = ReadModelForm(f);

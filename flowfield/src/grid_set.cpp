@@ -529,8 +529,9 @@ void WriteGridHdf5(const GridSet& set, const std::string& path) {
   internal::Handle fcpl =
       internal::Plist(H5Pcreate(H5P_FILE_CREATE), c, "creating file creation properties");
   c(H5Pset_obj_track_times(fcpl.get(), 0), "switching timestamps off");
+  const internal::Handle fapl = internal::ChecksummedFormatAccess(c);
   internal::Handle file = internal::File(
-      H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), c, "creating the file");
+      H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), c, "creating the file");
   const hid_t root = file.get();
   const GridMetadata& m = set.metadata;
   internal::WriteStringAttribute(root, "format", std::string(kFormatName), c);
@@ -667,60 +668,23 @@ GridSet ReadGridHdf5(const std::string& path) {
       throw GridError(path, 0, 0, name,
                       fmt::format("required column missing (no dataset /points/{})", name));
     }
-    const std::string op = fmt::format("reading /points/{}", name);
-    internal::Handle dataset =
-        internal::Dataset(H5Dopen2(group.get(), name.c_str(), H5P_DEFAULT), cc, op);
-    internal::Handle type = internal::Type(H5Dget_type(dataset.get()), cc, op);
-    const H5T_class_t cls = H5Tget_class(type.get());
-    const bool integer = kGridColumns[col].integer;
-    if (!(cls == H5T_FLOAT || (integer && cls == H5T_INTEGER))) {
-      throw GridError(path, 0, 0, name,
-                      fmt::format("not numeric: /points/{} holds {} data, expected {}", name,
-                                  cls == H5T_STRING    ? "string"
-                                  : cls == H5T_INTEGER ? "integer"
-                                                       : "non-numeric",
-                                  integer ? "integers" : "floating-point numbers"));
-    }
-    internal::Handle space = internal::Space(H5Dget_space(dataset.get()), cc, op);
-    if (cc(H5Sget_simple_extent_ndims(space.get()), op) != 1) {
-      throw GridError(path, 0, 0, name, fmt::format("/points/{} is not one-dimensional", name));
-    }
-    const std::size_t size =
-        static_cast<std::size_t>(cc(H5Sget_simple_extent_npoints(space.get()), op));
+    // Integer columns as reals: exact up to 2^53, and written as reals by
+    // other tools; each value checked to be whole.
+    const std::vector<double> v = internal::ReadNumericDataset<double>(group.get(), name, cc);
     if (!have_n) {
-      n = size;
+      n = v.size();
       have_n = true;
       n_column = name;
-    } else if (size != n) {
-      throw GridError(path, std::min(size, n) + 1, 0, name,
-                      fmt::format("column has {} values but '{}' has {}", size, n_column, n));
+    } else if (v.size() != n) {
+      throw GridError(path, std::min(v.size(), n) + 1, 0, name,
+                      fmt::format("column has {} values but '{}' has {}", v.size(), n_column, n));
     }
-    if (integer) {
-      if (cls == H5T_INTEGER) {
-        ints[col].resize(size);
-        if (size > 0)
-          cc(H5Dread(dataset.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                     ints[col].data()),
-             op);
-      } else {
-        std::vector<double> v(size);
-        if (size > 0)
-          cc(H5Dread(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()),
-             op);
-        ints[col].resize(size);
-        for (std::size_t i = 0; i < size; ++i) {
-          if (!(std::isfinite(v[i]) && v[i] == std::trunc(v[i]) && std::abs(v[i]) < 9e15)) {
-            throw GridError(path, i + 1, 0, name, fmt::format("{:.17g} is not an integer", v[i]));
-          }
-          ints[col][i] = static_cast<std::int64_t>(v[i]);
-        }
-      }
+    if (kGridColumns[col].integer) {
+      constexpr double kExact = 9007199254740991.0;  // 2^53 - 1
+      for (const double x : v)
+        ints[col].push_back(static_cast<std::int64_t>(internal::RequireWhole(x, name, -kExact, kExact, cc)));
     } else {
-      reals[col].resize(size);
-      if (size > 0)
-        cc(H5Dread(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                   reals[col].data()),
-           op);
+      reals[col] = v;
     }
   }
   {

@@ -52,11 +52,15 @@ void Check(herr_t status, const std::string& path, std::string_view what) {
 
 class FileWriter {
  public:
-  explicit FileWriter(std::string path) : path_(std::move(path)) {
+  explicit FileWriter(std::string path)
+      : path_(std::move(path)), check_(path_, "sweep file", [p = path_](const std::string& m) {
+          throw std::runtime_error(fmt::format("sweep file '{}': {}", p, m));
+        }) {
     // No object modification times: a file depends on its content only, so a
     // resumed sweep writes the same bytes as an uninterrupted one.
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, path_, "creating file properties");
-    file_ = H5Fcreate(path_.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT);
+    const hdf5::Handle fapl = hdf5::ChecksummedFormatAccess(check_);
+    file_ = H5Fcreate(path_.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get());
     if (file_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': cannot create", path_));
     gcpl_ = H5Pcreate(H5P_GROUP_CREATE);
     dcpl_ = H5Pcreate(H5P_DATASET_CREATE);
@@ -113,35 +117,16 @@ class FileWriter {
   }
   void Strings(hid_t parent, const std::string& name, const std::vector<std::string>& v,
                const std::string& description = "") {
-    Id type(StringType(), H5Tclose, path_, "string type");
-    const hsize_t n = v.size();
-    Id space(H5Screate_simple(1, &n, nullptr), H5Sclose, path_, name);
-    const hid_t d = H5Dcreate2(parent, name.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl_,
-                               H5P_DEFAULT);
-    if (d < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating {} failed", path_, name));
-    std::vector<const char*> ptrs;
-    for (const std::string& s : v) ptrs.push_back(s.c_str());
-    Check(H5Dwrite(d, type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), path_, name);
-    if (!description.empty()) StringAttribute(d, "description", description);
-    H5Dclose(d);
+    hdf5::WriteStringDataset(parent, name, v, false, dcpl_, check_);
+    if (description.empty()) return;
+    const Id d(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, path_, "opening " + name);
+    StringAttribute(d.get(), "description", description);
   }
   void Text(hid_t parent, const std::string& name, const std::string& text) {
-    Id type(StringType(), H5Tclose, path_, "string type");
-    Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
-    const hid_t d = H5Dcreate2(parent, name.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl_,
-                               H5P_DEFAULT);
-    if (d < 0) throw std::runtime_error(fmt::format("sweep file '{}': creating {} failed", path_, name));
-    const char* p = text.c_str();
-    Check(H5Dwrite(d, type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p), path_, name);
-    H5Dclose(d);
+    hdf5::WriteStringDataset(parent, name, {text}, true, dcpl_, check_);
   }
   void StringAttribute(hid_t object, const std::string& name, const std::string& value) {
-    Id type(StringType(), H5Tclose, path_, "string type");
-    Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
-    Id a(H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT),
-         H5Aclose, path_, "attribute " + name);
-    const char* p = value.c_str();
-    Check(H5Awrite(a.get(), type.get(), &p), path_, "attribute " + name);
+    hdf5::WriteStringAttribute(object, name, value, check_);
   }
   void IntegerAttribute(hid_t object, const std::string& name, std::int64_t value) {
     Id space(H5Screate(H5S_SCALAR), H5Sclose, path_, name);
@@ -151,12 +136,6 @@ class FileWriter {
   }
 
  private:
-  static hid_t StringType() {
-    const hid_t t = H5Tcopy(H5T_C_S1);
-    H5Tset_size(t, H5T_VARIABLE);
-    H5Tset_cset(t, H5T_CSET_UTF8);
-    return t;
-  }
   hid_t Dataset(hid_t parent, const std::string& name, hid_t type, std::size_t n) {
     const hsize_t dims = n;
     Id space(H5Screate_simple(1, &dims, nullptr), H5Sclose, path_, name);
@@ -167,6 +146,7 @@ class FileWriter {
   }
 
   std::string path_;
+  hdf5::Checker check_;
   hid_t file_ = -1;
   hid_t gcpl_ = -1, dcpl_ = -1;
   std::vector<std::unique_ptr<Id>> groups_;

@@ -6,6 +6,8 @@
 #include <fmt/format.h>
 #include <hdf5.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <functional>
@@ -143,7 +145,8 @@ inline Handle Plist(hid_t id, const Checker& c, std::string_view op) {
   return {c(id, op), H5Pclose};
 }
 
-/// Variable-length UTF-8 string type (what h5py and h5dump show as text).
+/// Variable-length UTF-8 string type (what h5py and h5dump show as text): for
+/// reading files written before storesep wrote fixed-length strings.
 inline Handle VariableStringType(const Checker& c) {
   Handle type = Type(H5Tcopy(H5T_C_S1), c, "creating a string type");
   c(H5Tset_size(type.get(), H5T_VARIABLE), "creating a string type");
@@ -151,21 +154,79 @@ inline Handle VariableStringType(const Checker& c) {
   return type;
 }
 
+/// File access properties of every storesep writer: the HDF5 1.10 file format,
+/// whose metadata (superblock, object headers, group heaps and B-trees, chunk
+/// indexes) carries checksums, so that a damaged byte there is an HDF5 error
+/// rather than garbage the library follows (docs/hardening.md). Read by HDF5
+/// 1.10 and later.
+inline Handle ChecksummedFormatAccess(const Checker& c) {
+  Handle fapl = Plist(H5Pcreate(H5P_FILE_ACCESS), c, "creating file access properties");
+  c(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V110, H5F_LIBVER_V110),
+    "requesting the HDF5 1.10 file format");
+  return fapl;
+}
+
+/// A NUL-terminated UTF-8 string type of `bytes` bytes (at least 1). storesep
+/// writes fixed-length strings only: variable-length ones live in the global
+/// heap, which has no checksum, and a damaged reference into it crashes
+/// libhdf5 (H5HG_read) instead of failing.
+inline Handle FixedStringType(std::size_t bytes, const Checker& c) {
+  Handle type = Type(H5Tcopy(H5T_C_S1), c, "creating a string type");
+  c(H5Tset_size(type.get(), std::max<std::size_t>(bytes, 1)), "creating a string type");
+  c(H5Tset_strpad(type.get(), H5T_STR_NULLTERM), "creating a string type");
+  c(H5Tset_cset(type.get(), H5T_CSET_UTF8), "creating a string type");
+  return type;
+}
+
+/// Strings packed for a FixedStringType as wide as the longest plus its NUL;
+/// refuses a string holding NUL, which would come back shorter.
+struct PackedStrings {
+  std::size_t width = 1;
+  std::string bytes;
+};
+inline PackedStrings PackStrings(const std::vector<std::string>& values, const Checker& c,
+                                 std::string_view what) {
+  PackedStrings packed;
+  for (const std::string& v : values) {
+    if (v.find('\0') != std::string::npos)
+      c.Refuse(fmt::format("{} contains a NUL character, which HDF5 strings cannot hold", what));
+    packed.width = std::max(packed.width, v.size() + 1);
+  }
+  packed.bytes.assign(values.size() * packed.width, '\0');
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    std::copy(values[i].begin(), values[i].end(), packed.bytes.begin() + i * packed.width);
+  }
+  return packed;
+}
+
 inline void WriteStringAttribute(hid_t object, const std::string& name, const std::string& value,
                                  const Checker& c) {
-  if (value.find('\0') != std::string::npos) {
-    throw std::invalid_argument(fmt::format(
-        "grid file '{}': attribute '{}' contains a NUL character, which HDF5 strings cannot hold",
-        c.path(), name));
-  }
   const std::string op = fmt::format("writing string attribute '{}'", name);
-  Handle type = VariableStringType(c);
+  const PackedStrings packed = PackStrings({value}, c, fmt::format("attribute '{}'", name));
+  Handle type = FixedStringType(packed.width, c);
   Handle space = Space(H5Screate(H5S_SCALAR), c, op);
   Handle attr = Attribute(
       H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), c, op);
-  const char* text = value.c_str();
-  c(H5Awrite(attr.get(), type.get(), &text), op);
+  c(H5Awrite(attr.get(), type.get(), packed.bytes.data()), op);
   attr.Close(c, op);
+}
+
+/// Writes `values` as a fixed-length string dataset: one-dimensional, or a
+/// scalar holding values[0] when `scalar`; `dcpl` its creation properties.
+inline void WriteStringDataset(hid_t parent, const std::string& name,
+                               const std::vector<std::string>& values, bool scalar, hid_t dcpl,
+                               const Checker& c) {
+  const std::string op = fmt::format("writing string dataset '{}'", name);
+  if (scalar && values.size() != 1) throw std::logic_error(op + ": a scalar holds one string");
+  const PackedStrings packed = PackStrings(values, c, fmt::format("dataset '{}'", name));
+  Handle type = FixedStringType(packed.width, c);
+  const hsize_t n = values.size();
+  Handle space = Space(scalar ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), c, op);
+  Handle d = Dataset(
+      H5Dcreate2(parent, name.c_str(), type.get(), space.get(), H5P_DEFAULT, dcpl, H5P_DEFAULT), c,
+      op);
+  if (n > 0) c(H5Dwrite(d.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, packed.bytes.data()), op);
+  d.Close(c, op);
 }
 
 inline void WriteInt64Attribute(hid_t object, const std::string& name, std::int64_t value,
@@ -289,6 +350,22 @@ inline std::string ReadTextDataset(hid_t parent, const std::string& name, const 
   return std::move(v.front());
 }
 
+/// What a datatype class holds, for messages.
+inline const char* ClassName(H5T_class_t cls) {
+  switch (cls) {
+    case H5T_INTEGER:
+      return "integer";
+    case H5T_FLOAT:
+      return "floating-point";
+    case H5T_STRING:
+      return "string";
+    case H5T_COMPOUND:
+      return "compound";
+    default:
+      return "non-numeric";
+  }
+}
+
 /// Reads a numeric dataset whole as `T` (double or std::int64_t: a real
 /// dataset read as integers is refused, not truncated), its extent in *dims
 /// if given. Checks the class, the rank (at most `max_rank`) and the size.
@@ -301,7 +378,8 @@ std::vector<T> ReadNumericDataset(hid_t parent, const std::string& name, const C
   Handle type = Type(H5Dget_type(d.get()), c, op);
   const H5T_class_t cls = H5Tget_class(type.get());
   if (std::is_same_v<T, double> ? (cls != H5T_FLOAT && cls != H5T_INTEGER) : cls != H5T_INTEGER)
-    c.Refuse(fmt::format("{}: not {}", op, std::is_same_v<T, double> ? "numbers" : "integers"));
+    c.Refuse(fmt::format("{}: not numeric ({} data, {} expected)", op, ClassName(cls),
+                         std::is_same_v<T, double> ? "numbers" : "integers"));
   Handle space = Space(H5Dget_space(d.get()), c, op);
   const int rank = c(H5Sget_simple_extent_ndims(space.get()), op);
   if (rank > max_rank) c.Refuse(fmt::format("{}: rank {}, at most {} expected", op, rank, max_rank));
@@ -315,25 +393,69 @@ std::vector<T> ReadNumericDataset(hid_t parent, const std::string& name, const C
   return v;
 }
 
-inline std::int64_t ReadInt64Attribute(hid_t object, const std::string& name, const Checker& c) {
-  const std::string op = fmt::format("reading integer attribute '{}'", name);
-  Handle attr = Attribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), c, op);
-  Handle type = Type(H5Aget_type(attr.get()), c, op);
-  if (H5Tget_class(type.get()) != H5T_INTEGER) c.Refuse(op + ": not an integer");
-  std::int64_t value = 0;
-  c(H5Aread(attr.get(), H5T_NATIVE_INT64, &value), op);
-  return value;
-}
-
-inline double ReadDoubleAttribute(hid_t object, const std::string& name, const Checker& c) {
-  const std::string op = fmt::format("reading real attribute '{}'", name);
+/// Reads a numeric attribute holding one value as `T` (double or
+/// std::int64_t: a real read as an integer is refused, not truncated). One
+/// value: H5Aread writes as many elements as the attribute holds.
+template <typename T>
+T ReadNumericAttribute(hid_t object, const std::string& name, const Checker& c) {
+  static_assert(std::is_same_v<T, double> || std::is_same_v<T, std::int64_t>);
+  constexpr bool kReal = std::is_same_v<T, double>;
+  const std::string op = fmt::format("reading {} attribute '{}'", kReal ? "real" : "integer", name);
   Handle attr = Attribute(H5Aopen(object, name.c_str(), H5P_DEFAULT), c, op);
   Handle type = Type(H5Aget_type(attr.get()), c, op);
   const H5T_class_t cls = H5Tget_class(type.get());
-  if (cls != H5T_FLOAT && cls != H5T_INTEGER) c.Refuse(op + ": not a number");
-  double value = 0.0;
-  c(H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value), op);
+  if (kReal ? (cls != H5T_FLOAT && cls != H5T_INTEGER) : cls != H5T_INTEGER)
+    c.Refuse(fmt::format("{}: not {}", op, kReal ? "a number" : "an integer"));
+  Handle space = Space(H5Aget_space(attr.get()), c, op);
+  if (CheckedElements(space.get(), sizeof(T), c, op) != 1) c.Refuse(op + ": not a single value");
+  T value{};
+  c(H5Aread(attr.get(), kReal ? H5T_NATIVE_DOUBLE : H5T_NATIVE_INT64, &value), op);
   return value;
+}
+
+inline std::int64_t ReadInt64Attribute(hid_t object, const std::string& name, const Checker& c) {
+  return ReadNumericAttribute<std::int64_t>(object, name, c);
+}
+
+inline double ReadDoubleAttribute(hid_t object, const std::string& name, const Checker& c) {
+  return ReadNumericAttribute<double>(object, name, c);
+}
+
+/// Refuses a value of `values` (read from `name`) that is not finite or
+/// beyond +/-`limit`, naming the element: NaN or 1e300 in a file is damage,
+/// and a NaN cast to an integer is undefined behaviour.
+inline void RequireWithin(const std::vector<double>& values, std::string_view name, double limit,
+                          const Checker& c) {
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (!(std::abs(values[i]) <= limit)) {
+      c.Refuse(fmt::format("'{}' element {}: {:.6g}, finite and within +/-{:.6g} expected", name, i,
+                           values[i], limit));
+    }
+  }
+}
+
+/// A whole number in [lo, hi] read as a double (a count or an enumeration
+/// stored among reals), refused otherwise: casting a NaN or an out-of-range
+/// double to an integer is undefined behaviour.
+inline double RequireWhole(double value, std::string_view name, double lo, double hi,
+                           const Checker& c) {
+  if (!(value >= lo && value <= hi && value == std::floor(value))) {
+    c.Refuse(fmt::format("'{}': {:.6g}, a whole number in [{:.6g}, {:.6g}] expected", name, value,
+                         lo, hi));
+  }
+  return value;
+}
+
+/// Reads attribute `name` as `T` (std::string, double or std::int64_t),
+/// refusing a missing one by name.
+template <typename T>
+T ReadAttribute(hid_t object, const std::string& name, const Checker& c) {
+  if (!HasAttribute(object, name.c_str(), c)) c.Refuse(fmt::format("attribute '{}' is missing", name));
+  if constexpr (std::is_same_v<T, std::string>) {
+    return ReadStringAttribute(object, name, c);
+  } else {
+    return ReadNumericAttribute<T>(object, name, c);
+  }
 }
 
 }  // namespace storesep::core::hdf5
