@@ -99,21 +99,49 @@ gtest_discover_tests(storesep_extension_tests DISCOVERY_TIMEOUT 60 PROPERTIES TI
 # Fuzz harnesses (issue 18; docs/hardening.md): `make test` replays each
 # corpus with the harness built as a plain program; `make fuzz` builds them
 # with clang's libFuzzer, ASan and UBSan (STORESEP_FUZZ) and runs each.
-set(STORESEP_FUZZ_TARGETS deck study protocol grid_csv)
+set(STORESEP_FUZZ_TARGETS deck study protocol grid_csv record_h5 grid_h5 model_h5 sweep_h5 h5_edit)
 set(STORESEP_FUZZ_LIBS_deck storesep::core)
 set(STORESEP_FUZZ_LIBS_study storesep::sweep storesep::core)
 set(STORESEP_FUZZ_LIBS_protocol storesep::rig storesep::core)
 set(STORESEP_FUZZ_LIBS_grid_csv storesep::flowfield storesep::core)
+# The HDF5 readers: one source, its reader chosen at compile time; h5_edit
+# edits the seeds in fuzz/seeds through HDF5 and reads them with all four.
+set(STORESEP_FUZZ_HDF5_LIBS storesep::sweep storesep::fitting storesep::flowfield storesep::core HDF5::HDF5)
+foreach(name record_h5 grid_h5 model_h5 sweep_h5 h5_edit)
+  set(STORESEP_FUZZ_LIBS_${name} ${STORESEP_FUZZ_HDF5_LIBS})
+endforeach()
+set(STORESEP_FUZZ_READER_record_h5 ReadRecord)
+set(STORESEP_FUZZ_READER_grid_h5 ReadGrid)
+set(STORESEP_FUZZ_READER_model_h5 ReadModel)
+set(STORESEP_FUZZ_READER_sweep_h5 ReadSweepResult)
 foreach(name IN LISTS STORESEP_FUZZ_TARGETS)
+  if(DEFINED STORESEP_FUZZ_READER_${name})
+    set(source fuzz/fuzz_hdf5_bytes.cpp)
+  else()
+    set(source fuzz/fuzz_${name}.cpp)
+  endif()
   if(STORESEP_FUZZ)
-    add_executable(storesep_fuzz_${name} fuzz/fuzz_${name}.cpp)
+    add_executable(storesep_fuzz_${name} ${source})
     target_link_options(storesep_fuzz_${name} PRIVATE -fsanitize=fuzzer)
   else()
-    add_executable(storesep_fuzz_${name} fuzz/fuzz_${name}.cpp fuzz/replay_main.cpp)
+    add_executable(storesep_fuzz_${name} ${source} fuzz/replay_main.cpp)
+    if(DEFINED STORESEP_FUZZ_READER_${name})
+      # The bit-flip measurement of docs/hardening.md (not a test).
+      add_executable(storesep_bitflip_${name} ${source} fuzz/bitflip_main.cpp)
+      target_link_libraries(storesep_bitflip_${name} PRIVATE ${STORESEP_FUZZ_LIBS_${name}})
+      target_compile_definitions(storesep_bitflip_${name} PRIVATE
+        STORESEP_FUZZ_READER=${STORESEP_FUZZ_READER_${name}})
+    endif()
     add_test(NAME FuzzCorpus.${name}
              COMMAND storesep_fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}
              WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/data/studies)
     set_tests_properties(FuzzCorpus.${name} PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
   endif()
   target_link_libraries(storesep_fuzz_${name} PRIVATE ${STORESEP_FUZZ_LIBS_${name}})
+  if(DEFINED STORESEP_FUZZ_READER_${name})
+    target_compile_definitions(storesep_fuzz_${name} PRIVATE
+      STORESEP_FUZZ_READER=${STORESEP_FUZZ_READER_${name}})
+  endif()
 endforeach()
+target_compile_definitions(storesep_fuzz_h5_edit PRIVATE
+  STORESEP_FUZZ_SEED_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fuzz/seeds")

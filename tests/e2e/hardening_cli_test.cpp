@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
 #include "support/scratch_dir.hpp"
 
@@ -67,15 +68,15 @@ TEST_F(HardeningCli, PlotRefusesAFixedLengthFormatStringWithNothingBehindIt) {
   }
 }
 
-// Still exit 139 (issue 18, open): a bit flipped in a file's metadata can
-// crash libhdf5 itself. Flips of bit 4 at every 5th byte of the first 6 KB of
-// a 4-case result file: 20 of 1200 crash, each in H5HG_read under H5Aread
-// (a variable-length string whose global-heap reference is damaged; the
-// global heap has no checksum in the HDF5 format), reached through the
-// record reader that `plot` tries first. Disabled until the readers verify
-// a file before handing it to HDF5; run it with
-// --gtest_also_run_disabled_tests (about 90 s).
-TEST_F(HardeningCli, DISABLED_PlotNeverCrashesOnABitFlippedSweepResult) {
+// Was exit 139: a bit flipped in a file's metadata crashed libhdf5 itself.
+// Flips of bit 4 at every 5th byte of the first 6 KB of a 4-case result
+// file: 20 of 1200 crashed, each in H5HG_read under H5Aread (a
+// variable-length string whose global-heap reference was damaged; the global
+// heap has no checksum), reached through the record reader that `plot` tries
+// first. storesep now writes fixed-length strings in the checksummed 1.10
+// format (docs/hardening.md). A sample of 300 flips, every 20th byte of the
+// first 6 KB, a different bit each time.
+TEST_F(HardeningCli, PlotNeverCrashesOnABitFlippedSweepResult) {
   const std::string study = Path("study.toml");
   std::ofstream(study) << "[study]\nname = \"flip\"\ndecks = [\"" STORESEP_DATA_DIR
                           "/decks/finned_store_2000lb.toml\"]\nseed = 3\nsamples = 4\n"
@@ -91,9 +92,9 @@ TEST_F(HardeningCli, DISABLED_PlotNeverCrashesOnABitFlippedSweepResult) {
   const std::string original = bytes.str();
   ASSERT_GT(original.size(), 6000u);
   int refused = 0, read = 0, crashed = 0;
-  for (std::size_t at = 0; at < 6000; at += 5) {
+  for (std::size_t at = 0; at < 6000; at += 20) {
     std::string damaged = original;
-    damaged[at] = static_cast<char>(damaged[at] ^ 0x10);
+    damaged[at] = static_cast<char>(damaged[at] ^ (1 << (at / 20 % 8)));
     std::ofstream(Path("flipped.h5"), std::ios::binary) << damaged;
     const std::string svg = Path("flipped.svg");
     fs::remove(svg);
@@ -109,6 +110,88 @@ TEST_F(HardeningCli, DISABLED_PlotNeverCrashesOnABitFlippedSweepResult) {
     }
   }
   std::printf("bit flips: %d refused, %d still read, %d crashed\n", refused, read, crashed);
+}
+
+/// Every attribute and dataset of `path` in checksummed form: the 1.10
+/// format (superblock version 3) and no variable-length string, whose global
+/// heap has no checksum.
+void ExpectChecksummedWithoutVariableStrings(const std::string& path) {
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(file, 0) << path;
+  H5F_info2_t info;
+  ASSERT_GE(H5Fget_info2(file, &info), 0);
+  EXPECT_EQ(info.super.version, 3u) << path;
+  struct Found {
+    std::vector<std::string> variable;
+    int strings = 0;
+  } found;
+  auto check_type = [](hid_t type, const std::string& where, Found* f) {
+    if (H5Tget_class(type) != H5T_STRING) return;
+    ++f->strings;
+    if (H5Tis_variable_str(type) > 0) f->variable.push_back(where);
+  };
+  auto attributes = [&](hid_t object, const std::string& where) {
+    H5O_info_t oinfo;
+    H5Oget_info2(object, &oinfo, H5O_INFO_NUM_ATTRS);
+    for (hsize_t i = 0; i < oinfo.num_attrs; ++i) {
+      const hid_t a = H5Aopen_by_idx(object, ".", H5_INDEX_NAME, H5_ITER_INC, i, H5P_DEFAULT,
+                                     H5P_DEFAULT);
+      const hid_t t = H5Aget_type(a);
+      check_type(t, where + " attribute " + std::to_string(i), &found);
+      H5Tclose(t);
+      H5Aclose(a);
+    }
+  };
+  attributes(file, "/");
+  std::vector<std::string> names;
+  H5Lvisit(
+      file, H5_INDEX_NAME, H5_ITER_INC,
+      [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+        static_cast<std::vector<std::string>*>(data)->emplace_back(name);
+        return 0;
+      },
+      &names);
+  for (const std::string& name : names) {
+    const hid_t o = H5Oopen(file, name.c_str(), H5P_DEFAULT);
+    attributes(o, name);
+    if (H5Iget_type(o) == H5I_DATASET) {
+      const hid_t t = H5Dget_type(o);
+      check_type(t, name, &found);
+      H5Tclose(t);
+    }
+    H5Oclose(o);
+  }
+  H5Fclose(file);
+  EXPECT_GT(found.strings, 0) << path;
+  EXPECT_TRUE(found.variable.empty())
+      << path << ": " << found.variable.size() << " variable-length, the first "
+      << found.variable.front();
+}
+
+// The cause of the crash above, for every kind of file storesep writes: a
+// record, a sweep result, a grid set and a model file.
+TEST_F(HardeningCli, EveryWriterMakesChecksummedFilesWithoutVariableLengthStrings) {
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  ASSERT_EQ(Storesep("run " + deck + " -o " + Path("run.h5")).exit_code, 0);
+  ExpectChecksummedWithoutVariableStrings(Path("run.h5"));
+  std::ofstream(Path("study.toml"))
+      << "[study]\ndecks = [\"" << deck << "\"]\n[[parameter]]\nkey = \"flight.mach\"\n"
+      << "values = [0.6, 0.8]\n[safety]\nclearance_ft = 2.5\nclearance_time_s = 0.3\n";
+  const CliResult sweep = Storesep("sweep " + Path("study.toml") + " -o " + Path("sweep.h5"));
+  ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+  ExpectChecksummedWithoutVariableStrings(Path("sweep.h5"));
+  storesep::flowfield::GridSet grid =
+      storesep::flowfield::ReadGridSet(STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5");
+  std::erase_if(grid.points, [](const storesep::flowfield::GridPoint& p) {
+    return p.dpsi_deg != 0.0 || p.dphi_deg != 0.0 || p.z_ft > 4.0;
+  });
+  storesep::flowfield::WriteGridSet(grid, Path("grid.h5"));
+  ExpectChecksummedWithoutVariableStrings(Path("grid.h5"));
+  const CliResult fit = Storesep("fit " + Path("grid.h5") + " --freestream " STORESEP_DATA_DIR
+                                 "/grids/finned_store_free_air.h5 --folds 0 -o " +
+                                 Path("model.h5"));
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  ExpectChecksummedWithoutVariableStrings(Path("model.h5"));
 }
 
 // Were unbounded: runs until killed (t_final 1e308, 1e6; dt 1e-9), or
