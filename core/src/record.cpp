@@ -857,7 +857,13 @@ Handle OpenRecordForReading(const std::string& path) {
   hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (file_id < 0) {
     const std::string first_detail = TakeHdf5ErrorDetail();
-    file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, H5P_DEFAULT);
+    // One read of each piece of metadata: a SWMR reader retries a checksum
+    // failure (100 times by default, backing off), so a damaged file held
+    // `plot` for minutes. A killed writer's file needs no retry.
+    const Handle fapl = hdf5::Plist(H5Pcreate(H5P_FILE_ACCESS), RecordChecker(path, "/"),
+                                    "creating file access properties");
+    if (H5Pset_metadata_read_attempts(fapl.get(), 1) < 0) ThrowHdf5(path, "limiting read attempts");
+    file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl.get());
     if (file_id < 0) {
       H5Eclear2(H5E_DEFAULT);
       throw std::runtime_error(fmt::format(

@@ -74,10 +74,10 @@ namespace {
 
 using Lanes4 = double __attribute__((vector_size(32)));
 
-[[gnu::always_inline]] inline Lanes4 Load4(const double* p) {
-  Lanes4 v;
+/// Four doubles from `p` into `v` (written, not returned: clang refuses a
+/// 32-byte vector return in the generic clone, which has no AVX).
+[[gnu::always_inline]] inline void Load4(const double* p, Lanes4& v) {
   std::memcpy(&v, p, sizeof v);
-  return v;
 }
 
 /// v_c = sum_i f_i rows[c stride + i], c = 0..5: the six coefficients in one
@@ -91,10 +91,14 @@ __attribute__((target_clones("arch=x86-64-v3", "default")))
 void WeightedSums(const double* f, const double* rows, std::size_t stride, double* v) {
   Lanes4 a[6][2] = {};
   for (std::size_t i = 0; i < stride; i += 8) {
-    const Lanes4 f0 = Load4(f + i), f1 = Load4(f + i + 4);
+    Lanes4 f0, f1, r0, r1;
+    Load4(f + i, f0);
+    Load4(f + i + 4, f1);
     for (std::size_t c = 0; c < 6; ++c) {
-      a[c][0] += f0 * Load4(rows + c * stride + i);
-      a[c][1] += f1 * Load4(rows + c * stride + i + 4);
+      Load4(rows + c * stride + i, r0);
+      Load4(rows + c * stride + i + 4, r1);
+      a[c][0] += f0 * r0;
+      a[c][1] += f1 * r1;
     }
   }
   for (std::size_t c = 0; c < 6; ++c) {
