@@ -165,15 +165,15 @@ TEST(GridSetTest, Hdf5CarriesUnitsAndMetadataAttributes) {
   ASSERT_GE(file, 0);
   auto string_attr = [](hid_t obj, const char* name) {
     const hid_t attr = H5Aopen(obj, name, H5P_DEFAULT);
+    // The writer's strings are fixed-length, NUL-terminated UTF-8 (no global
+    // heap, docs/hardening.md): read with the file's own type.
     const hid_t type = H5Aget_type(attr);
-    char* text = nullptr;
-    const hid_t mem = H5Tcopy(H5T_C_S1);
-    H5Tset_size(mem, H5T_VARIABLE);
-    H5Tset_cset(mem, H5T_CSET_UTF8);  // the writer's strings are UTF-8
-    H5Aread(attr, mem, &text);
-    std::string value = text ? text : "";
-    H5free_memory(text);
-    H5Tclose(mem);
+    EXPECT_EQ(H5Tget_class(type), H5T_STRING);
+    EXPECT_EQ(H5Tis_variable_str(type), 0);
+    EXPECT_EQ(H5Tget_cset(type), H5T_CSET_UTF8);
+    std::string buffer(H5Tget_size(type), '\0');
+    H5Aread(attr, type, buffer.data());
+    std::string value = buffer.c_str();
     H5Tclose(type);
     H5Aclose(attr);
     return value;
