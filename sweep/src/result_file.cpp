@@ -58,7 +58,9 @@ class FileWriter {
         }) {
     // No object modification times: a file depends on its content only, so a
     // resumed sweep writes the same bytes as an uninterrupted one.
+    // (The root group's too: the 1.10 format's object headers carry times.)
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, path_, "creating file properties");
+    Check(H5Pset_obj_track_times(fcpl.get(), false), path_, "file properties");
     const hdf5::Handle fapl = hdf5::ChecksummedFormatAccess(check_);
     file_ = H5Fcreate(path_.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get());
     if (file_ < 0) throw std::runtime_error(fmt::format("sweep file '{}': cannot create", path_));
