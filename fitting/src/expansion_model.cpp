@@ -75,10 +75,10 @@ namespace {
 
 using Lanes8 = double __attribute__((vector_size(64)));
 
-[[gnu::always_inline]] inline Lanes8 Load8(const double* p) {
-  Lanes8 v;
+/// Eight doubles from `p` into `v` (written, not returned: clang refuses a
+/// 64-byte vector return in the generic clone, which has no AVX-512).
+[[gnu::always_inline]] inline void Load8(const double* p, Lanes8& v) {
   std::memcpy(&v, p, sizeof v);
-  return v;
 }
 
 /// Entries of a block column for `lateral` lateral products: the six
@@ -103,7 +103,11 @@ void SumBlocks(const double* w, int blocks, const double* y, const double* colum
   Lanes8 a[kChains] = {};
   for (int q = 0; q < blocks; ++q, columns += kEntries) {
     const double wq = w[q];
-    for (std::size_t j = 0; j < kChains; ++j) a[j] += wq * Load8(columns + 8 * j);
+    for (std::size_t j = 0; j < kChains; ++j) {
+      Lanes8 column;
+      Load8(columns + 8 * j, column);
+      a[j] += wq * column;
+    }
   }
   double acc[kEntries];
   std::memcpy(acc, a, sizeof a);
