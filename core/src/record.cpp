@@ -103,7 +103,14 @@ hdf5::Checker RecordChecker(const std::string& path, std::string_view where) {
 /// File access properties for writing: the 1.10 file format, which SWMR
 /// requires (checksummed metadata, extensible-array chunk indexes).
 Handle LatestFormatAccess(const std::string& path) {
-  return hdf5::ChecksummedFormatAccess(RecordChecker(path, "/"));
+  const hdf5::Checker c = RecordChecker(path, "/");
+  Handle fapl = hdf5::ChecksummedFormatAccess(c);
+  // No file lock: a record is read while it is written (SWMR: `show`, a
+  // watcher polling its points), and the reader's lock made the writer's
+  // switch to SWMR and its reopen in Finish fail (errno 11) whenever the two
+  // met.
+  c(H5Pset_file_locking(fapl.get(), false, true), "switching file locking off");
+  return fapl;
 }
 
 /// The /points/source element type: kSourceLabelBytes bytes, NUL-padded.

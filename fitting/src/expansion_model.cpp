@@ -90,15 +90,12 @@ constexpr std::size_t ColumnEntries(int lateral) {
 /// v_c = sum_t y_t sum_q w_q columns[q][c kLateral + t]: the block columns
 /// weighted and summed in ColumnEntries / 8 independent eight-lane chains
 /// (the loop then waits on throughput, not on one sum's latency), then each
-/// coefficient's entries times the lateral products. Compiled for each
-/// lateral count, so that the chains stay in registers, and three times for
-/// each (GCC target_clones, chosen at load time): AVX-512, AVX2 (a chain two
-/// registers) or generic x86-64. The order of the sums is the same in all
-/// three; the generic build rounds the products before adding them, the
-/// others fuse them, so its results differ in the last bits.
+/// coefficient's entries times the lateral products. Instantiated for each
+/// lateral count, so that the chains stay in registers, and inlined into
+/// SumBlocks's clones.
 template <int kLateral>
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-void SumBlocks(const double* w, int blocks, const double* y, const double* columns, double* v) {
+[[gnu::always_inline]] inline void SumBlocksOf(const double* w, int blocks, const double* y,
+                                               const double* columns, double* v) {
   constexpr std::size_t kEntries = ColumnEntries(kLateral), kChains = kEntries / 8;
   Lanes8 a[kChains] = {};
   for (int q = 0; q < blocks; ++q, columns += kEntries) {
@@ -118,15 +115,21 @@ void SumBlocks(const double* w, int blocks, const double* y, const double* colum
   }
 }
 
+/// SumBlocksOf for `lateral` lateral products, compiled three times (GCC and
+/// clang target_clones, chosen at load time): AVX-512, AVX2 (a chain two
+/// registers) or generic x86-64. The order of the sums is the same in all
+/// three; the generic build rounds the products before adding them, the
+/// others fuse them, so its results differ in the last bits.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 void SumBlocks(int lateral, const double* w, int blocks, const double* y, const double* columns,
                double* v) {
   switch (lateral) {  // x_terms y_terms, each 1..3
-    case 1: return SumBlocks<1>(w, blocks, y, columns, v);
-    case 2: return SumBlocks<2>(w, blocks, y, columns, v);
-    case 3: return SumBlocks<3>(w, blocks, y, columns, v);
-    case 4: return SumBlocks<4>(w, blocks, y, columns, v);
-    case 6: return SumBlocks<6>(w, blocks, y, columns, v);
-    case 9: return SumBlocks<9>(w, blocks, y, columns, v);
+    case 1: return SumBlocksOf<1>(w, blocks, y, columns, v);
+    case 2: return SumBlocksOf<2>(w, blocks, y, columns, v);
+    case 3: return SumBlocksOf<3>(w, blocks, y, columns, v);
+    case 4: return SumBlocksOf<4>(w, blocks, y, columns, v);
+    case 6: return SumBlocksOf<6>(w, blocks, y, columns, v);
+    case 9: return SumBlocksOf<9>(w, blocks, y, columns, v);
   }
   assert(false && "the lateral products number x_terms y_terms, 1..3 each");
 }

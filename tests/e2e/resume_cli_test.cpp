@@ -172,13 +172,13 @@ TEST_F(ResumeCli, AFinishedRecordHasNothingToResume) {
 }
 
 TEST_F(ResumeCli, ResumingWithAnotherDeckIsRefusedNamingTheDifference) {
-  const std::string longer = Write("longer.toml", "[termination]\nt_final_s = 4.0\n");
+  const std::string longer = Write("longer.toml", "[termination]\nt_final_s = 40.0\n");
   const std::string rec = Path("killed.h5");
   ASSERT_TRUE(KillAfter({"run", Deck(), longer, "-o", rec}, rec, 5));
   const Result r = Storesep("run " + Deck() + " --resume " + rec);
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_THAT(r.output, HasSubstr("was written by another run"));
-  EXPECT_THAT(r.output, HasSubstr("t_final_s = 4.0"));
+  EXPECT_THAT(r.output, HasSubstr("t_final_s = 40.0"));
   // Nothing was written: the record still resumes with the right decks.
   const Result ok = Storesep("run " + Deck() + " " + longer + " --resume " + rec);
   EXPECT_EQ(ok.exit_code, 0) << ok.output;
