@@ -134,6 +134,10 @@ Coefficients AdamsMoultonIntegrator::StageCoefficients(double t, const StateVect
   return Extrapolate(extrapolator_, t);
 }
 
+Coefficients AdamsMoultonIntegrator::EventCoefficients(double t, const StateVector& P) {
+  return system_->EventsUseCoefficients() ? StageCoefficients(t, P) : Coefficients{};
+}
+
 StepStatus AdamsMoultonIntegrator::Step() {
   // Passes 1-4: RK half steps; pass 5: RK full step; then Adams-Moulton (Fig. 11).
   if (npass_ < 4) return RungeKutta(step_ticks_ / 2);
@@ -245,7 +249,7 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
   for (;; ++splits) {
     system_->HoldSwitches(true, ta);
     Pb = RungeKuttaPart(ta, Pa, fa, t_end - ta);
-    system_->Events(t_end, Pb, StageCoefficients(t_end, Pb), gb.data());
+    system_->Events(t_end, Pb, EventCoefficients(t_end, Pb), gb.data());
     system_->HoldSwitches(false, ta);
     int which = -1;
     double first = 2.0;  // fraction of the part at which the first sign change lies (linear)
@@ -271,7 +275,7 @@ bool AdamsMoultonIntegrator::SplitAtEvent(double h, StateVector* next, const dou
       double s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
       if (!(s > lo && s < hi)) s = 0.5 * (lo + hi);
       const StateVector Ps = RungeKuttaPart(ta, Pa, fa, s * hr);
-      system_->Events(ta + s * hr, Ps, StageCoefficients(ta + s * hr, Ps), g.data());
+      system_->Events(ta + s * hr, Ps, EventCoefficients(ta + s * hr, Ps), g.data());
       if ((g[which] < 0.0) == crossed_negative) {
         hi = s, g_hi = g[which], P_hi = Ps;
         if (kept == 1) g_lo *= 0.5;

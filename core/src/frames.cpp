@@ -25,12 +25,25 @@ Mat3 Tme(double a, double a1, double a2, Sequence seq) {
   return T;
 }
 
+double Atan2(double y, double x) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double big = std::max(ax, ay), small = std::min(ax, ay);
+  // Squares that neither overflow nor lose the smaller one to underflow
+  // (and no zero, infinity or NaN): else the library's.
+  if (!(big < 1e150 && small > 1e-150)) return std::atan2(y, x);
+  const double r = std::sqrt(ax * ax + ay * ay);
+  // asin of the smaller side over r: at most 45 deg, where asin's slope is
+  // at most sqrt(2), so the quotient's rounding costs about an ulp.
+  const double a = ay <= ax ? std::asin(ay / r) : M_PI_2 - std::asin(ax / r);
+  return std::copysign(x < 0.0 ? M_PI - a : a, y);
+}
+
 EulerAngles EulerFromMatrix(const Mat3& T) {
   // App. C, Euler orientation; asin argument clamped against round-off past 1.
   EulerAngles e;
   e.theta = std::asin(std::clamp(-T(0, 2), -1.0, 1.0));
-  e.psi = std::atan2(T(0, 1), T(0, 0));
-  e.phi = std::atan2(T(1, 2), T(2, 2));
+  e.psi = Atan2(T(0, 1), T(0, 0));
+  e.phi = Atan2(T(1, 2), T(2, 2));
   return e;
 }
 

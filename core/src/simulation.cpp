@@ -148,11 +148,14 @@ bool Simulation::ApplyCorrection(const AeroSample& sample) {
   return true;
 }
 
+bool Simulation::EventsUseCoefficients() const {
+  // Only the pivot's reaction criterion (App. I) depends on the loads, hence
+  // on the coefficients.
+  return IsPivot(flags_.motion);
+}
+
 void Simulation::Events(double t, const StateVector& P, double* g) {
-  // The pivot's reaction criterion depends on the loads, hence on the coefficients.
-  const Coefficients C = model_.config().staging.motion == MotionOption::kFree
-                             ? Coefficients{}
-                             : Sample(t, P).coefficients;
+  const Coefficients C = EventsUseCoefficients() ? Sample(t, P).coefficients : Coefficients{};
   model_.Events(t, P, C, flags_, g);
 }
 

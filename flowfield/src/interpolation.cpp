@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 
@@ -22,6 +24,15 @@ HermiteAxis::HermiteAxis(std::vector<double> nodes) : x_(std::move(nodes)) {
     }
   }
   const std::size_t n = x_.size();
+  if (n >= 2) {
+    double h_min = x_[1] - x_[0], h_max = h_min;
+    for (std::size_t i = 2; i < n; ++i) {
+      h_min = std::min(h_min, x_[i] - x_[i - 1]);
+      h_max = std::max(h_max, x_[i] - x_[i - 1]);
+    }
+    near_uniform_ = h_max <= 1.5 * h_min;
+    cells_per_unit_ = static_cast<double>(n - 1) / (x_.back() - x_.front());
+  }
   slope_.assign(n, {0.0, 0.0, 0.0});
   slope_first_.assign(n, 0);
   if (n == 2) {
@@ -53,6 +64,21 @@ HermiteAxis::HermiteAxis(std::vector<double> nodes) : x_(std::move(nodes)) {
   }
 }
 
+std::size_t HermiteAxis::Cell(double x) const {
+  const std::size_t n = x_.size();
+  if (!near_uniform_) {
+    const std::size_t i =
+        static_cast<std::size_t>(std::upper_bound(x_.begin(), x_.end(), x) - x_.begin());
+    return std::min(i == 0 ? 0 : i - 1, n - 2);
+  }
+  // On a near-uniform axis the cell from the spacing is at most a cell or
+  // two off; walking from it finds the one the search would.
+  std::size_t i = std::min(static_cast<std::size_t>((x - x_.front()) * cells_per_unit_), n - 2);
+  while (i > 0 && x_[i] > x) --i;
+  while (i < n - 2 && x_[i + 1] <= x) ++i;
+  return i;
+}
+
 template <bool kSlopes>
 double HermiteAxis::Fill(double x, Stencil* s) const {
   const std::size_t n = x_.size();
@@ -74,10 +100,7 @@ double HermiteAxis::Fill(double x, Stencil* s) const {
     s->dw = {0.0, 0.0, 0.0, 0.0};
     return distance;
   }
-  // Cell i: x_[i] <= x <= x_[i + 1].
-  std::size_t i = static_cast<std::size_t>(std::upper_bound(x_.begin(), x_.end(), x) - x_.begin());
-  i = i == 0 ? 0 : i - 1;
-  if (i > n - 2) i = n - 2;
+  const std::size_t i = Cell(x);
   const double h = x_[i + 1] - x_[i];
   const double t = (x - x_[i]) / h;
   const double t2 = t * t, t3 = t2 * t;
@@ -112,7 +135,20 @@ double HermiteAxis::Fill(double x, Stencil* s) const {
   return distance;
 }
 
-double HermiteAxis::Weights(double x, Stencil* s) const { return Fill<false>(x, s); }
+double HermiteAxis::Weights(double x, Stencil* s) const {
+  const double distance = Fill<false>(x, s);
+  // At a node only its own weight is not zero: the zeros at the stencil's
+  // ends are dropped, so that a table's sums do not visit them.
+  while (s->count > 1 && s->w[s->count - 1] == 0.0) --s->count;
+  int lead = 0;
+  while (lead + 1 < s->count && s->w[lead] == 0.0) ++lead;
+  if (lead > 0) {
+    for (int j = 0; j + lead < s->count; ++j) s->w[j] = s->w[j + lead];
+    s->first += lead;
+    s->count -= lead;
+  }
+  return distance;
+}
 
 double HermiteAxis::WeightsAndSlopes(double x, Stencil* s) const { return Fill<true>(x, s); }
 
@@ -133,42 +169,86 @@ TensorTable::TensorTable(std::vector<HermiteAxis> axes, std::vector<Values> valu
   }
 }
 
-void TensorTable::Accumulate(const HermiteAxis::Stencil* st, int d, double weight,
-                             std::size_t offset, Values* out) const {
-  const HermiteAxis::Stencil& s = st[d];
-  const std::size_t stride = strides_[d];
-  if (d + 1 == dims()) {
-    for (int j = 0; j < s.count; ++j) {
-      const double w = weight * s.w[j];
-      if (w == 0.0) continue;
-      const Values& v = values_[offset + static_cast<std::size_t>(s.first + j) * stride];
-      for (int c = 0; c < 6; ++c) (*out)[c] += w * v[c];
-    }
-    return;
+namespace {
+
+// Six sums as three lane pairs (GCC/Clang vector extension: SSE2 on any
+// x86-64, no fused multiply-add, so each lane rounds as scalar code does).
+typedef double Pair __attribute__((vector_size(16)));
+struct Sums {
+  Pair p[3] = {};
+};
+
+inline void AddScaled(double w, const TensorTable::Values& v, Sums* sums) {
+  for (int k = 0; k < 3; ++k) {
+    Pair x;
+    std::memcpy(&x, v.data() + 2 * k, sizeof x);
+    sums->p[k] += w * x;
   }
+}
+
+// Sum over the stencils of axes D.. of weight * prod_d w_d[j_d] * v[node]:
+// the depth is a template parameter so that the nest compiles to straight
+// loops (a run-time recursion cost 3x the arithmetic, the free-stream table
+// being a third of a fitted-model trajectory's cost). The weights multiply
+// in axis order and the sums run in row-major node order, as the recursion
+// did: the same values to the bit.
+template <int D, int kDims>
+inline void AccumulateFrom(const HermiteAxis::Stencil* st, const std::size_t* strides,
+                           const TensorTable::Values* values, double weight, std::size_t offset,
+                           Sums* sums) {
+  const HermiteAxis::Stencil& s = st[D];
   for (int j = 0; j < s.count; ++j) {
     const double w = weight * s.w[j];
-    if (w == 0.0) continue;
-    Accumulate(st, d + 1, w, offset + static_cast<std::size_t>(s.first + j) * stride, out);
+    if (w == 0.0) continue;  // a node's zero weight: its values (even NaN) play no part
+    const std::size_t at = offset + static_cast<std::size_t>(s.first + j) * strides[D];
+    if constexpr (D + 1 == kDims) {
+      AddScaled(w, values[at], sums);
+    } else {
+      AccumulateFrom<D + 1, kDims>(st, strides, values, w, at, sums);
+    }
   }
+}
+
+template <int kDims>
+TensorTable::Values AccumulateAll(const HermiteAxis::Stencil* st, const std::size_t* strides,
+                                  const TensorTable::Values* values) {
+  Sums sums;
+  AccumulateFrom<0, kDims>(st, strides, values, 1.0, 0, &sums);
+  TensorTable::Values out;
+  std::memcpy(out.data(), sums.p, sizeof sums.p);
+  return out;
+}
+
+}  // namespace
+
+TensorTable::Values TensorTable::Accumulate(const HermiteAxis::Stencil* st) const {
+  static_assert(kMaxDims == 6, "one instantiation per number of axes");
+  const Values* v = values_.data();
+  switch (dims()) {
+    case 1: return AccumulateAll<1>(st, strides_.data(), v);
+    case 2: return AccumulateAll<2>(st, strides_.data(), v);
+    case 3: return AccumulateAll<3>(st, strides_.data(), v);
+    case 4: return AccumulateAll<4>(st, strides_.data(), v);
+    case 5: return AccumulateAll<5>(st, strides_.data(), v);
+    case 6: return AccumulateAll<6>(st, strides_.data(), v);
+  }
+  assert(false && "a table has 1 to kMaxDims axes here");
+  return {};
 }
 
 TensorTable::Values TensorTable::Evaluate(std::span<const double> x,
                                           double* distance_outside) const {
-  Values out{};
   if (axes_.empty()) return values_.front();
   std::array<HermiteAxis::Stencil, kMaxDims> st;
   for (int d = 0; d < dims(); ++d) {
     const double dist = axes_[d].Weights(x[d], &st[d]);
     if (distance_outside) distance_outside[d] = dist;
   }
-  Accumulate(st.data(), 0, 1.0, 0, &out);
-  return out;
+  return Accumulate(st.data());
 }
 
 TensorTable::Values TensorTable::Derivative(std::span<const double> x, int axis) const {
-  Values out{};
-  if (axes_.empty()) return out;
+  if (axes_.empty()) return Values{};
   std::array<HermiteAxis::Stencil, kMaxDims> st;
   for (int d = 0; d < dims(); ++d) {
     if (d == axis) {
@@ -178,8 +258,7 @@ TensorTable::Values TensorTable::Derivative(std::span<const double> x, int axis)
       axes_[d].Weights(x[d], &st[d]);
     }
   }
-  Accumulate(st.data(), 0, 1.0, 0, &out);
-  return out;
+  return Accumulate(st.data());
 }
 
 double SmoothFade(double s) {

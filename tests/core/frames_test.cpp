@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "storesep/core/units.hpp"
@@ -45,6 +47,50 @@ TEST(FramesTest, AngleExtractionInvertsTme) {
     EXPECT_NEAR(e.theta, a1, 1e-9);
     EXPECT_NEAR(e.phi, a2, 1e-9);
   }
+}
+
+// Distance in units in the last place between two finite doubles of one sign.
+double Ulps(double a, double b) {
+  if (a == b) return 0.0;
+  return std::abs(a - b) / std::abs(std::nextafter(a, b) - a);
+}
+
+TEST(FramesTest, Atan2IsTheLibrarysWithinThreeUlps) {
+  std::mt19937_64 rng(20261220);
+  std::uniform_real_distribution<double> angle(-M_PI, M_PI), decade(-140.0, 140.0);
+  double worst = 0.0;
+  auto check = [&](double y, double x) {
+    const double want = std::atan2(y, x), got = Atan2(y, x);
+    ASSERT_EQ(std::signbit(want), std::signbit(got)) << y << " " << x;
+    worst = std::max(worst, Ulps(want, got));
+  };
+  for (int i = 0; i < 200000; ++i) {
+    const double a = angle(rng), r = std::pow(10.0, decade(rng));
+    check(r * std::sin(a), r * std::cos(a));
+  }
+  // Near the axes and the diagonals, where the formula switches.
+  for (double a : {0.0, M_PI_4, M_PI_2, 3 * M_PI_4, M_PI}) {
+    for (int k = -50; k <= 50; ++k) {
+      const double b = a + k * 1e-15;
+      check(std::sin(b), std::cos(b));
+      check(-std::sin(b), std::cos(b));
+    }
+  }
+  check(1.0, 1.0);
+  check(1.0, -1.0);
+  check(1e-300, 1.0);
+  EXPECT_LE(worst, 3.0);  // an ulp from the quotient, its slope sqrt(2), the subtraction
+  // The library's own answers where the formula does not apply.
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double y : {0.0, -0.0, 1.0, -1.0, inf, -inf, 1e300}) {
+    for (double x : {0.0, -0.0, 1.0, -1.0, inf, -inf, 1e300}) {
+      if (std::abs(y) == 1.0 && std::abs(x) == 1.0) continue;
+      EXPECT_EQ(std::atan2(y, x), Atan2(y, x)) << y << " " << x;
+      EXPECT_EQ(std::signbit(std::atan2(y, x)), std::signbit(Atan2(y, x)));
+    }
+  }
+  EXPECT_TRUE(std::isnan(Atan2(std::nan(""), 1.0)));
+  EXPECT_TRUE(std::isnan(Atan2(1.0, std::nan(""))));
 }
 
 TEST(FramesTest, SkewIsCrossProduct) {

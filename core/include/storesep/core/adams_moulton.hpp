@@ -149,6 +149,9 @@ class AdamsMoultonIntegrator final : public TrajectoryIntegrator {
   /// Tick of a dropped history entry: older than any, found by no search.
   static constexpr std::int64_t kDropped = std::numeric_limits<std::int64_t>::min();
   Coefficients StageCoefficients(double t, const StateVector& P);
+  /// The coefficients the event functions at (t, P) need: StageCoefficients,
+  /// or none (nothing sampled) where they depend on none.
+  Coefficients EventCoefficients(double t, const StateVector& P);
   static Coefficients Extrapolate(const CoefficientStack& stack, double t);
   StepStatus RungeKutta(std::int64_t h_ticks);
   StepStatus AdamsMoulton();

@@ -20,6 +20,12 @@ enum class Sequence {
 /// For kPitchYawRoll it is R_x(a2) R_z(a1) R_y(a); for kEuler R_x(a2) R_y(a1) R_z(a).
 Mat3 Tme(double a, double a1, double a2, Sequence seq);
 
+/// atan2(y, x) through asin, within 3 ulp of std::atan2 (tests/core/frames_test.cpp):
+/// the angle extractions run at every aero sample, and Debian 12's glibc
+/// atan2 costs 3 times its asin (23 against 7 ns, measured by hand). Zeros,
+/// infinities, NaN and extreme magnitudes go to std::atan2.
+double Atan2(double y, double x);
+
 /// Euler yaw-pitch-roll angles, rad.
 struct EulerAngles {
   double psi = 0.0;

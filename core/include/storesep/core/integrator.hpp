@@ -56,6 +56,9 @@ class IntegratedSystem {
   virtual void Events(double t, const StateVector& P, const Coefficients& /*Cx*/, double* g) {
     Events(t, P, g);
   }
+  /// False if the event functions do not depend on the coefficients: an
+  /// integrator then passes none and samples nothing for them.
+  virtual bool EventsUseCoefficients() const { return true; }
   /// Latches the module flags at (t, P), as at an accepted point, for an
   /// integrator that stops inside a step where an event function changed
   /// sign (the ejector's stroke cut-off, docs/integration.md). Default:

@@ -57,7 +57,7 @@ struct Kinematics {
   double q_A = 0.0; ///< 0.5 rho_A U_R^2, psf
   /// alpha_s = atan(V_Z / V_X), rad: formed where asked (Query, FillPoint), not
   /// by every conversion, since the trajectory equations do not use it.
-  double alpha() const { return std::atan2(v_air_B.z(), v_air_B.x()); }
+  double alpha() const { return Atan2(v_air_B.z(), v_air_B.x()); }
   /// beta_s = asin(V_Y / U_R), rad.
   double beta() const { return std::asin(v_air_B.y() / U_R); }
   double theta_p = 0.0;  ///< theta_p = q_p t, aircraft pitch since release, rad

@@ -99,6 +99,7 @@ class Simulation final : public IntegratedSystem {
   void Events(double t, const StateVector& P, double* g) override;
   void Events(double t, const StateVector& P, const Coefficients& Cx, double* g) override;
   void Latch(double t, const StateVector& P, const Coefficients& Cx) override;
+  bool EventsUseCoefficients() const override;
   bool EventsPending(double t) const override { return model_.EventsPending(t, flags_); }
   bool EventsAtLastDerivative(double t, const Coefficients& Cx, double* g) override;
   void HoldSwitches(bool hold, double t) override {

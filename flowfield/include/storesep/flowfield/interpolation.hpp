@@ -38,7 +38,7 @@ class HermiteAxis {
   };
 
   /// Weights at x clamped into [front(), back()] (the boundary value is held
-  /// outside), dw left zero. Returns the distance of x outside the axis (0
+  /// outside), dw left zero, zero weights at either end left out. Returns the distance of x outside the axis (0
   /// inside). Does not allocate.
   double Weights(double x, Stencil* stencil) const;
   /// Weights and their derivatives dw (outside the axis: the one-sided
@@ -53,8 +53,15 @@ class HermiteAxis {
  private:
   template <bool kSlopes>
   double Fill(double x, Stencil* stencil) const;
+  /// The cell i of x in [front(), back()]: the last node at or below x, at
+  /// most size() - 2 (size() >= 2).
+  std::size_t Cell(double x) const;
 
   std::vector<double> x_;
+  /// Spacings within a factor 1.5 of one another: Cell starts from the
+  /// spacing (1 / mean spacing in cells_per_unit_) instead of a search.
+  bool near_uniform_ = false;
+  double cells_per_unit_ = 0.0;
   /// Node slope d_i = sum_k slope_[i][k] f[slope_first_[i] + k], k < 3.
   std::vector<std::array<double, 3>> slope_;
   std::vector<int> slope_first_;
@@ -85,8 +92,8 @@ class TensorTable {
   Values Derivative(std::span<const double> x, int axis) const;
 
  private:
-  void Accumulate(const HermiteAxis::Stencil* stencils, int d, double weight, std::size_t offset,
-                  Values* out) const;
+  /// The tensor-product sum over the stencils of every axis (1 or more).
+  Values Accumulate(const HermiteAxis::Stencil* stencils) const;
 
   std::vector<HermiteAxis> axes_;
   std::vector<Values> values_;
