@@ -18,6 +18,7 @@
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/json.hpp"
+#include "storesep/core/summary_json.hpp"
 #include "storesep/core/load_history.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_compare.hpp"
@@ -59,6 +60,7 @@ std::unique_ptr<core::AeroSource> MakeAeroSource(const core::RunConfig& config) 
     spec.field = ff.field;
     spec.free_stream = ff.free_stream;
     spec.interference_grid = ff.interference_grid;
+    spec.grid_limit = {static_cast<std::size_t>(ff.max_grid_points), "aero.flowfield.max_grid_points"};
     spec.free_stream_options.axes = ff.free_stream_axes == "cruciform"
                                         ? flowfield::FreeStreamAxes::kCruciform
                                         : flowfield::FreeStreamAxes::kAlphaBeta;
@@ -144,9 +146,6 @@ RunResult ResumeDeck(const core::Deck& deck, const core::AeroSource& aero,
   return r;
 }
 
-/// JSON number or null for a time that did not happen (NaN).
-std::string JsonTime(double t) { return std::isnan(t) ? "null" : fmt::format("{:.17g}", t); }
-
 std::string SummaryText(const RunResult& r, const std::string& h5) {
   const core::TrajectoryPoint& p = r.last;
   std::string text = fmt::format(
@@ -178,23 +177,21 @@ std::string SummaryText(const RunResult& r, const std::string& h5) {
   return text;
 }
 
+/// docs/cli.md "run": a time that did not happen (NaN) is null.
 std::string SummaryJson(const RunResult& r, const std::string& h5) {
-  const core::TrajectoryPoint& p = r.last;
-  std::string last = "{";
-  for (std::size_t i = 0; i < core::kNumRequiredCsvColumns; ++i) {
-    last += fmt::format("{}\"{}\":{:.17g}", i ? "," : "", core::kColumns[i].name, p.values[i]);
-  }
-  last += "}";
-  return fmt::format(
-      "{{\"termination\":{{\"kind\":{},\"reason\":{},\"t_s\":{:.17g},\"normal\":{}}},"
-      "\"points\":{},\"passes\":{},\"aero_samples\":{},\"record\":{},"
-      "\"initial_release_s\":{},\"release_s\":{},\"left_data_at_s\":{},\"last\":{}}}\n",
-      core::JsonQuoted(core::TerminationKindName(r.summary.termination.kind)),
-      core::JsonQuoted(r.summary.termination.reason), r.summary.termination.t_s,
-      core::IsNormalTermination(r.summary.termination.kind) ? "true" : "false", r.summary.points,
-      r.summary.passes, r.summary.aero_samples, core::JsonQuoted(h5),
-      JsonTime(r.summary.initial_release_s), JsonTime(r.summary.release_s),
-      JsonTime(r.summary.first_extrapolated_t_s), last);
+  const core::RunSummary& s = r.summary;
+  core::Json termination = core::TerminationJson(s.termination);
+  termination["normal"] = core::IsNormalTermination(s.termination.kind);
+  return core::JsonText({{"termination", termination},
+                         {"points", s.points},
+                         {"passes", s.passes},
+                         {"aero_samples", s.aero_samples},
+                         {"record", h5},
+                         {"initial_release_s", s.initial_release_s},
+                         {"release_s", s.release_s},
+                         {"left_data_at_s", s.first_extrapolated_t_s},
+                         {"last", core::PointJson(r.last)}}) +
+         "\n";
 }
 
 int BadInput(const std::exception& e) { return apps::BadInput(std::string(e.what())); }

@@ -17,6 +17,7 @@
 #include "storesep/core/deck.hpp"
 #include "storesep/core/json.hpp"
 #include "storesep/core/record.hpp"
+#include "storesep/core/summary_json.hpp"
 #include "storesep/fitting/extension.hpp"
 #include "storesep/fitting/model_file.hpp"
 #include "storesep/plot/svg.hpp"
@@ -25,10 +26,6 @@
 namespace storesep::apps {
 
 namespace {
-
-core::Json TerminationJson(const core::Termination& t) {
-  return {{"kind", core::TerminationKindName(t.kind)}, {"reason", t.reason}, {"t_s", t.t_s}};
-}
 
 core::Json BiasJson(const fitting::ExtensionResult& r) {
   const auto b = r.bias.bias.ToArray(), s = r.bias.sigma.ToArray(), m = r.bias.mean.ToArray(),
@@ -83,8 +80,8 @@ std::string ExtensionJson(const fitting::ExtensionResult& r, const std::string& 
                          {"coverage", CoverageJson(r)},
                          {"model_form_in_band", r.model_form_in_band},
                          {"handoff_t_s", r.handoff_t_s},
-                         {"captive", TerminationJson(r.captive_termination)},
-                         {"extension", TerminationJson(r.termination)},
+                         {"captive", core::TerminationJson(r.captive_termination)},
+                         {"extension", core::TerminationJson(r.termination)},
                          {"captive_points", r.captive_points},
                          {"extended_points", r.extended_points},
                          {"handoff_bias", BiasJson(r)},

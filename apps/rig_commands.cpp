@@ -16,6 +16,7 @@
 
 #include "storesep/core/deck.hpp"
 #include "storesep/core/json.hpp"
+#include "storesep/core/summary_json.hpp"
 #include "storesep/core/record.hpp"
 #include "storesep/core/record_resume.hpp"
 #include "storesep/flowfield/grid_set.hpp"
@@ -93,6 +94,51 @@ Connection Connect(const std::string& url_text, const std::string& setup_path,
 double MissShare(const rig::CaptiveResult& r) {
   const auto n = r.prediction_hits + r.prediction_misses;
   return n > 0 ? static_cast<double>(r.prediction_misses) / static_cast<double>(n) : 0.0;
+}
+
+/// termination {kind, reason, t_s} with `normal` (docs/cli.md "run").
+core::Json TerminationSummary(const core::Termination& t) {
+  core::Json o = core::TerminationJson(t);
+  o["normal"] = core::IsNormalTermination(t.kind);
+  return o;
+}
+
+/// `captive --json` (docs/rig.md); `last` is {} before the first point.
+std::string CaptiveJson(const rig::CaptiveResult& r, rig::PredictionMode mode,
+                        const std::string& record) {
+  return core::JsonText(
+             {{"termination", TerminationSummary(r.termination)},
+              {"points", r.points},
+              {"passes", r.passes},
+              {"rig", r.rig_name},
+              {"rig_points", r.rig_points},
+              {"moves", r.moves},
+              {"repositions", r.repositions},
+              {"rig_time_s", r.rig_time_s},
+              {"tunnel_minutes", r.rig_time_s / 60.0},
+              {"prediction",
+               {{"mode", rig::PredictionModeName(mode)},
+                {"hits", r.prediction_hits},
+                {"misses", r.prediction_misses},
+                {"miss_share", MissShare(r)}}},
+              {"record", record},
+              {"last", r.has_last ? core::PointJson(r.last) : core::Json::object()}}) +
+         "\n";
+}
+
+/// `grid --json` (docs/rig.md); `output` is "" when nothing was written.
+std::string GridJson(const rig::GridResult& r, const std::string& output,
+                     const std::string& record) {
+  return core::JsonText({{"complete", r.complete},
+                         {"reason", r.reason},
+                         {"points", r.set.points.size()},
+                         {"rig_points", r.rig_points},
+                         {"moves", r.moves},
+                         {"rig_time_s", r.rig_time_s},
+                         {"tunnel_minutes", r.rig_time_s / 60.0},
+                         {"output", r.set.points.empty() ? "" : output},
+                         {"record", record}}) +
+         "\n";
 }
 
 /// A model file as the captive loop's PredictionModel (rig does not depend
@@ -369,11 +415,9 @@ int CaptiveCommand(const CaptiveArgs& args) {
     sinks.Finish(t, {});
     std::fprintf(stderr, "storesep: %s\n", t.reason.c_str());
     if (args.json) {
-      std::printf(
-          "{\"termination\":{\"kind\":\"aborted\",\"reason\":%s,\"t_s\":0,\"normal\":false},"
-          "\"points\":0,"
-          "\"record\":%s}\n",
-          core::JsonQuoted(t.reason).c_str(), core::JsonQuoted(record).c_str());
+      const core::Json summary = {
+          {"termination", TerminationSummary(t)}, {"points", 0}, {"record", record}};
+      std::fputs((core::JsonText(summary) + "\n").c_str(), stdout);
     }
     return kExitAbnormal;
   }
@@ -388,28 +432,7 @@ int CaptiveCommand(const CaptiveArgs& args) {
   }
   const bool normal = core::IsNormalTermination(r.termination.kind);
   if (args.json) {
-    std::string last = "{";
-    if (r.has_last) {
-      for (std::size_t i = 0; i < core::kNumRequiredCsvColumns; ++i) {
-        last +=
-            fmt::format("{}\"{}\":{:.17g}", i ? "," : "", core::kColumns[i].name, r.last.values[i]);
-      }
-    }
-    last += "}";
-    std::printf(
-        "{\"termination\":{\"kind\":%s,\"reason\":%s,\"t_s\":%.17g,\"normal\":%s},\"points\":%zu,"
-        "\"passes\":%lld,\"rig\":%s,\"rig_points\":%lld,\"moves\":%lld,\"repositions\":%lld,"
-        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"prediction\":{\"mode\":%s,\"hits\":%lld,"
-        "\"misses\":%lld,\"miss_share\":%.6g},"
-        "\"record\":%s,\"last\":%s}\n",
-        core::JsonQuoted(core::TerminationKindName(r.termination.kind)).c_str(),
-        core::JsonQuoted(r.termination.reason).c_str(), r.termination.t_s, normal ? "true" : "false",
-        r.points, static_cast<long long>(r.passes), core::JsonQuoted(r.rig_name).c_str(),
-        static_cast<long long>(r.rig_points), static_cast<long long>(r.moves),
-        static_cast<long long>(r.repositions), r.rig_time_s, r.rig_time_s / 60.0,
-        core::JsonQuoted(rig::PredictionModeName(in.setup.loop.prediction.mode)).c_str(),
-        static_cast<long long>(r.prediction_hits), static_cast<long long>(r.prediction_misses),
-        MissShare(r), core::JsonQuoted(record).c_str(), last.c_str());
+    std::fputs(CaptiveJson(r, in.setup.loop.prediction.mode, record).c_str(), stdout);
   } else {
     if (in.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
       std::printf("  prediction %s: %lld hits, %lld misses (%.0f %% of the trajectory's rig points)\n",
@@ -478,13 +501,7 @@ int GridCommand(const GridArgs& args) {
     }
   }
   if (args.json) {
-    std::printf(
-        "{\"complete\":%s,\"reason\":%s,\"points\":%zu,\"rig_points\":%lld,\"moves\":%lld,"
-        "\"rig_time_s\":%.17g,\"tunnel_minutes\":%.6g,\"output\":%s,\"record\":%s}\n",
-        r.complete ? "true" : "false", core::JsonQuoted(r.reason).c_str(), r.set.points.size(),
-        static_cast<long long>(r.rig_points), static_cast<long long>(r.moves), r.rig_time_s,
-        r.rig_time_s / 60.0, core::JsonQuoted(r.set.points.empty() ? "" : args.output).c_str(),
-        core::JsonQuoted(record_path).c_str());
+    std::fputs(GridJson(r, args.output, record_path).c_str(), stdout);
   } else {
     std::printf(
         "%s\n  %zu grid points, %lld rig points, %.1f min of tunnel time -> %s (rig "
