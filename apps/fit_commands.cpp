@@ -177,10 +177,11 @@ int FitBadInput(const std::string& message) { return BadInput("fit: " + message)
 /// the first's (so that runs stay distinct); every set must hold the same
 /// content (total or interference coefficients) at the same Mach (within
 /// 0.005). Throws GridError naming the file.
-flowfield::GridSet ReadGrids(const std::vector<std::string>& paths) {
+flowfield::GridSet ReadGrids(const std::vector<std::string>& paths,
+                              const flowfield::GridPointLimit& limit) {
   flowfield::GridSet out;
   for (const std::string& path : paths) {
-    flowfield::GridSet g = flowfield::ReadGridSet(path);
+    flowfield::GridSet g = flowfield::ReadGridSet(path, limit);
     if (g.metadata.free_air)
       throw flowfield::GridError(path, 0, 0, "free_air",
                                  "is a free-air set: a model is fitted to grid data with the "
@@ -256,13 +257,14 @@ int FitCommand(const FitArgs& a) {
   flowfield::GridSet free_air, grid, interference;
   std::shared_ptr<const flowfield::FreeStreamTable> table;
   try {
-    free_air = flowfield::ReadGridSet(a.free_stream);
+    const flowfield::GridPointLimit limit{a.max_grid_points, "--max-grid-points"};
+    free_air = flowfield::ReadGridSet(a.free_stream, limit);
     if (!free_air.metadata.free_air)
       throw flowfield::GridError(a.free_stream, 0, 0, "free_air",
                                  "is not a free-air set (--freestream needs free-stream data)");
     table = std::make_shared<flowfield::FreeStreamTable>(
         flowfield::FreeStreamTable::FromFreeAir(free_air, table_options, a.free_stream));
-    grid = ReadGrids(a.grids);
+    grid = ReadGrids(a.grids, limit);
     if (grid.metadata.content == flowfield::GridContent::kInterference) {
       interference = std::move(grid);
     } else {

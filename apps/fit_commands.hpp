@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "storesep/core/config.hpp"
 #include "storesep/fitting/fit.hpp"
 
 namespace storesep::apps {
@@ -32,6 +33,8 @@ struct FitArgs {
   double time_budget_s = 0.0;
   /// FitOptions::max_memory_mb: the fit's memory estimate may not exceed it.
   double max_memory_mb = fitting::FitOptions{}.max_memory_mb;
+  /// The points each grid file (and the free-air file) may hold.
+  std::size_t max_grid_points = core::kDefaultMaxGridPoints;
   bool json = false;
 };
 

@@ -133,6 +133,8 @@ int main(int argc, char** argv) {
                       "and regularisation by cross-validation (default: its own, 30 s at most)")->check(CLI::NonNegativeNumber);
   fit_cmd->add_option("--max-memory-mb", fit.max_memory_mb, "bounded work: the memory the fit's estimate "
                       "(design matrix and Grams) may reach, MiB")->capture_default_str();
+  fit_cmd->add_option("--max-grid-points", fit.max_grid_points, "bounded work: the points each grid "
+                      "file may hold")->capture_default_str()->check(CLI::PositiveNumber);
   fit_cmd->add_flag("--json", fit.json, "machine-readable summary on stdout");
 
   ExtendArgs extend;

@@ -220,46 +220,58 @@ void CheckIntegration(const IntegrationConfig& i, Checker& c) {
 }
 
 /// Bounded work (issue 18): a run's steps within termination.max_steps and
-/// its record points within termination.max_points, known before it starts.
-/// With a tolerance the step is chosen by pilot runs down to the finest pilot
-/// step (core/step_choice.hpp), which bounds both (a point at every step).
+/// its record points within termination.max_points, known before it starts
+/// (RunWorkBound).
 void CheckBoundedWork(const RunConfig& config, Checker& c) {
   const TerminationConfig& term = config.termination;
-  const IntegrationConfig& i = config.integration;
   if (term.max_steps < 1)
     c.Add("termination.max_steps", fmt::format("must be >= 1 (got {})", term.max_steps));
   if (term.max_points < 1)
     c.Add("termination.max_points", fmt::format("must be >= 1 (got {})", term.max_points));
   if (term.max_steps < 1 || term.max_points < 1) return;
-  const bool chosen = i.tolerance_ft || i.tolerance_deg;
-  const double dt = chosen ? kCoarsestPilotStep_s / (1 << (kPilotLevels - 1)) : i.dt_s;
-  const double span = term.t_final_s - config.initial.t_s;
-  if (!std::isfinite(span) || !(span > 0.0) || !(dt > 0.0) || i.kint < 1)
-    return;  // reported by their own checks
+  const std::optional<RunWork> work = RunWorkBound(config);
+  if (!work) return;  // reported by their own checks
   const std::string from =
       fmt::format("{:.6g} s from initial.t_s = {:.6g} s at {} = {:.6g} s", term.t_final_s,
-                  config.initial.t_s, chosen ? "the finest pilot step" : "integration.dt_s", dt);
-  const double steps = span / dt;
-  if (steps > term.max_steps) {
+                  config.initial.t_s, work->step_chosen ? "the finest pilot step" : "integration.dt_s",
+                  work->dt_s);
+  if (work->steps > term.max_steps) {
     c.Add("termination.t_final_s",
           fmt::format(
               "{} is {:.6g} steps, more than termination.max_steps = {} (raise it to run this)",
-              from, steps, term.max_steps));
+              from, work->steps, term.max_steps));
     return;
   }
-  const int steps_per_point = chosen || i.record_every_step ? 1 : i.kint;
-  const double points = steps / steps_per_point;
-  if (points > term.max_points) {
+  if (work->points > term.max_points) {
     c.Add("termination.t_final_s",
           fmt::format(
               "{}{} is {:.6g} record points, more than termination.max_points = {} (raise it "
               "to run this)",
-              from, steps_per_point > 1 ? fmt::format(", {} steps a point", steps_per_point) : "",
-              points, term.max_points));
+              from,
+              work->steps_per_point > 1 ? fmt::format(", {} steps a point", work->steps_per_point)
+                                        : "",
+              work->points, term.max_points));
   }
 }
 
 }  // namespace
+
+std::optional<RunWork> RunWorkBound(const RunConfig& config) {
+  const IntegrationConfig& i = config.integration;
+  const bool chosen = i.tolerance_ft || i.tolerance_deg;
+  // With a tolerance the step is chosen by pilot runs down to the finest pilot
+  // step (core/step_choice.hpp), which bounds both (a point at every step).
+  const double dt = chosen ? kCoarsestPilotStep_s / (1 << (kPilotLevels - 1)) : i.dt_s;
+  const double span = config.termination.t_final_s - config.initial.t_s;
+  if (!std::isfinite(span) || !(span > 0.0) || !(dt > 0.0) || i.kint < 1) return std::nullopt;
+  RunWork w;
+  w.step_chosen = chosen;
+  w.dt_s = dt;
+  w.steps = span / dt;
+  w.steps_per_point = chosen || i.record_every_step ? 1 : i.kint;
+  w.points = w.steps / w.steps_per_point;
+  return w;
+}
 
 std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
   std::vector<std::string> problems;
@@ -351,6 +363,8 @@ std::vector<std::string> ValidateRunConfig(const RunConfig& config) {
           fmt::format("must be 'alpha_beta' or 'cruciform' (got '{}')", ff.free_stream_axes));
   }
   c.Positive("aero.flowfield.fade_length_ft", ff.fade_length_ft);
+  if (ff.max_grid_points < 1)
+    c.Add("aero.flowfield.max_grid_points", fmt::format("must be >= 1 (got {})", ff.max_grid_points));
   if (config.aero.source == "flowfield") {
     if (ff.model == "analytic" && ff.field_config.empty()) {
       c.Add("aero.flowfield.field_config", "must name the analytic-field config file (TOML)");

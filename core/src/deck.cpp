@@ -227,6 +227,7 @@ const std::vector<KeySpec>& Schema() {
       STORESEP_KEY("aero.flowfield.free_stream_axes", aero.flowfield.free_stream_axes, kDefault, "free-stream table axes"),
       STORESEP_KEY("aero.flowfield.fade_length_ft", aero.flowfield.fade_length_ft, kDefault, "out-of-grid fade length, ft"),
       STORESEP_KEY("aero.flowfield.model_file", aero.flowfield.model_file, kDefault, "fitted model file (storesep fit)"),
+      STORESEP_KEY("aero.flowfield.max_grid_points", aero.flowfield.max_grid_points, kDefault, "points a grid file may hold"),
       STORESEP_KEY("aero.load_history.file", aero.load_history.file, kDefault, "load-history table (CSV or HDF5)"),
       STORESEP_KEY("aero.load_history.axes", aero.load_history.axes, kDefault, "axes of the table's components: body, flight, pylon or rotated"),
       STORESEP_KEY("aero.load_history.rotation_from_flight_deg", aero.load_history.rotation_from_flight_deg, kOptional, "(nu, eta, omega) of the table's axes from the flight axes, deg"),

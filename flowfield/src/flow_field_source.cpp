@@ -59,12 +59,12 @@ std::unique_ptr<core::AeroSource> MakeFlowFieldAeroSource(const FlowFieldSourceS
     throw std::invalid_argument(
         "flow-field source: a tabulated model needs a free-air file (free_stream)");
   }
-  const GridSet free_air = ReadGridSet(spec.free_stream);
+  const GridSet free_air = ReadGridSet(spec.free_stream, spec.grid_limit);
   auto table = std::make_shared<FreeStreamTable>(
       FreeStreamTable::FromFreeAir(free_air, spec.free_stream_options, spec.free_stream));
   std::shared_ptr<const InterferenceModel> interference;
   if (!spec.interference_grid.empty()) {
-    GridSet grid = ReadGridSet(spec.interference_grid);
+    GridSet grid = ReadGridSet(spec.interference_grid, spec.grid_limit);
     if (grid.metadata.free_air) {
       throw GridError(spec.interference_grid, 0, 0, "free_air",
                       "is a free-air set: an interference model needs grid data with the aircraft");

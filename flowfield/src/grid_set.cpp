@@ -548,7 +548,31 @@ void WriteGridHdf5(const GridSet& set, const std::string& path) {
   file.Close(c, "closing the file");
 }
 
-GridSet ReadGridHdf5(const std::string& path) {
+namespace {
+
+/// A set with more points than `limit` allows: `points` counted so far (a
+/// CSV row, at `line`) or the file's extent (HDF5, `line` 0).
+GridError TooManyPoints(const std::string& path, std::size_t points, std::size_t line,
+                        const GridPointLimit& limit) {
+  return GridError(path, line ? points : 0, line, "",
+                   fmt::format("{} {} points, more than {} = {} (raise it to read this set)",
+                               line ? "at least" : "holds", points, limit.key, limit.max_points));
+}
+
+/// Values of the 1-D dataset `name` (any rank: all its elements), read from its dataspace
+/// before anything is allocated.
+std::size_t ColumnExtent(hid_t group, const std::string& name, const internal::Checker& c) {
+  const internal::Handle dataset =
+      internal::Dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), c, "opening");
+  const internal::Handle space = internal::Space(H5Dget_space(dataset.get()), c, "reading the extent");
+  const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+  if (n < 0) c.Refuse("its extent cannot be read");
+  return static_cast<std::size_t>(n);
+}
+
+}  // namespace
+
+GridSet ReadGridHdf5(const std::string& path, const GridPointLimit& limit) {
   namespace fs = std::filesystem;
   std::error_code ec;
   const fs::file_status status = fs::status(path, ec);
@@ -616,6 +640,8 @@ GridSet ReadGridHdf5(const std::string& path) {
       throw GridError(path, 0, 0, name,
                       fmt::format("required column missing (no dataset /points/{})", name));
     }
+    const std::size_t extent = ColumnExtent(group.get(), name, cc);
+    if (extent > limit.max_points) throw TooManyPoints(path, extent, 0, limit);
     // Integer columns as reals: exact up to 2^53, and written as reals by
     // other tools; each value checked to be whole.
     const std::vector<double> v = internal::ReadNumericDataset<double>(group.get(), name, cc);
@@ -727,17 +753,18 @@ void WriteGridCsv(const GridSet& set, const std::string& path) {
   }
 }
 
-GridSet ReadGridCsv(const std::string& path) {
+GridSet ReadGridCsv(const std::string& path, const GridPointLimit& limit) {
   if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))
     throw GridError(path, 0, 0, "", *problem);
   std::ifstream in(path, std::ios::in | std::ios::binary);
   if (!in) throw GridError(path, 0, 0, "", fmt::format("cannot open: {}", std::strerror(errno)));
   std::ostringstream ss;
   ss << in.rdbuf();
-  return ParseGridCsv(ss.str(), path);
+  return ParseGridCsv(ss.str(), path, limit);
 }
 
-GridSet ParseGridCsv(const std::string& text, const std::string& path) {
+GridSet ParseGridCsv(const std::string& text, const std::string& path,
+                     const GridPointLimit& limit) {
   GridSet set;
   GridMetadata& m = set.metadata;
   // Metadata keys seen, for the notes on defaults.
@@ -862,6 +889,7 @@ GridSet ParseGridCsv(const std::string& text, const std::string& path) {
       continue;
     }
     const std::size_t row = set.points.size() + 1;
+    if (row > limit.max_points) throw TooManyPoints(path, row, line_no, limit);
     if (cells.size() != header_index.size()) {
       const std::size_t k = std::min(cells.size(), header_index.size());
       const std::size_t index = k < header_index.size() ? header_index[k] : kIgnored;
@@ -924,10 +952,10 @@ std::string Extension(const std::string& path) {
 }
 }  // namespace
 
-GridSet ReadGridSet(const std::string& path) {
+GridSet ReadGridSet(const std::string& path, const GridPointLimit& limit) {
   const std::string ext = Extension(path);
-  if (ext == ".h5" || ext == ".hdf5") return ReadGridHdf5(path);
-  if (ext == ".csv") return ReadGridCsv(path);
+  if (ext == ".h5" || ext == ".hdf5") return ReadGridHdf5(path, limit);
+  if (ext == ".csv") return ReadGridCsv(path, limit);
   throw GridError(
       path, 0, 0, "",
       fmt::format("unknown grid file extension '{}' (expected .h5, .hdf5 or .csv)", ext));

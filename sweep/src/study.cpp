@@ -15,6 +15,8 @@
 #include <toml++/toml.h>
 
 #include "storesep/core/input_file.hpp"
+#include "storesep/core/trajectory_point.hpp"
+#include "storesep/sweep/case_result.hpp"
 
 namespace storesep::sweep {
 
@@ -116,6 +118,13 @@ std::string TomlFloat(double v) {
   std::string s = fmt::format("{}", v);
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
   return s;
+}
+
+/// The cases whose trajectories the result file may keep (StudyMemoryEstimate_MiB).
+std::int64_t KeptTrajectories(const Study& study) {
+  if (study.output.keep != KeepTrajectories::kNone) return study.case_count;
+  return std::min<std::int64_t>(static_cast<std::int64_t>(study.output.selected.size()),
+                                study.case_count);
 }
 
 class StudyReader {
@@ -227,7 +236,15 @@ class StudyReader {
   void ReadStudyTable(const toml::table& root) {
     const toml::table* t = Table(root, "study", "study", true);
     if (t == nullptr) return;
-    CheckKeys(*t, "study", {"name", "decks", "seed", "samples", "max_cases"});
+    CheckKeys(*t, "study", {"name", "decks", "seed", "samples", "max_cases", "max_memory_mb"});
+    if (auto mb = Number(*t, "max_memory_mb", "study.max_memory_mb")) {
+      if (!(*mb > 0.0)) {
+        Problem(LineOf(*t->get("max_memory_mb")), "study.max_memory_mb",
+                fmt::format("must be > 0, got {:.6g}", *mb));
+      } else {
+        study_.max_memory_mb = *mb;
+      }
+    }
     if (auto max_cases = Integer(*t, "max_cases", "study.max_cases")) {
       if (*max_cases < 1) {
         Problem(LineOf(*t->get("max_cases")), "study.max_cases",
@@ -688,8 +705,9 @@ class StudyReader {
         std::vector<double> inputs = case0;
         inputs[j] = v;
         try {
-          (void)LoadDeckTexts(study_.parsed_base, {study_.file + " [case overrides]",
-                                                   CaseOverrideToml(study_, inputs)});
+          const Deck deck = LoadDeckTexts(study_.parsed_base, {study_.file + " [case overrides]",
+                                                               CaseOverrideToml(study_, inputs)});
+          NotePoints(deck.config);
         } catch (const DeckError& e) {
           std::string text;
           for (const DeckProblem& dp : e.problems()) {
@@ -701,6 +719,7 @@ class StudyReader {
         }
       }
     }
+    CheckMemory();
     std::uint64_t h = 0xcbf29ce484222325ull;  // FNV-1a, 64 bit
     const auto hash = [&h](const std::string& s) {
       for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
@@ -711,11 +730,46 @@ class StudyReader {
     study_.fingerprint = h;
   }
 
+  /// The most record points a case may write, over the decks probed.
+  void NotePoints(const core::RunConfig& config) {
+    if (const auto work = core::RunWorkBound(config))
+      points_per_case_ = std::max(points_per_case_, work->points + 1.0);
+  }
+
+  void CheckMemory() {
+    NotePoints(study_.base.config);
+    const double mib = StudyMemoryEstimate_MiB(study_, points_per_case_);
+    if (mib > study_.max_memory_mb) {
+      Problem(0, "study.max_memory_mb",
+              fmt::format("the result arrays need an estimated {:.6g} MiB ({} cases, {} kept "
+                          "trajectories of up to {:.6g} points), more than study.max_memory_mb = "
+                          "{:.6g} (raise it to run this)",
+                          mib, study_.case_count, KeptTrajectories(study_), points_per_case_,
+                          study_.max_memory_mb));
+    }
+  }
+
   Study study_;
   std::vector<DeckProblem> problems_;
+  double points_per_case_ = 1.0;
 };
 
 }  // namespace
+
+double StudyMemoryEstimate_MiB(const Study& study, double points_per_case) {
+  // A case's row: CaseResult with its inputs, the writer's per-column copies
+  // (case, safe, failed, points, seven figures, the inputs) and three
+  // strings (status, reason, termination) of kStringBytes each, a generous
+  // length for a reason naming every failed criterion.
+  constexpr double kStringBytes = 256.0;
+  const double parameters = static_cast<double>(study.parameters.size());
+  const double row = sizeof(CaseResult) + 8.0 * parameters + 8.0 * (11.0 + parameters) +
+                     3.0 * kStringBytes;
+  const double trajectory = points_per_case * static_cast<double>(core::kNumColumns) * 8.0;
+  const double bytes = static_cast<double>(study.case_count) * row +
+                       static_cast<double>(KeptTrajectories(study)) * trajectory;
+  return bytes / (1024.0 * 1024.0);
+}
 
 Study LoadStudy(const std::string& path) {
   if (const auto problem = core::InputFileProblem(path, core::kMaxTextInputBytes))

@@ -273,6 +273,87 @@ TEST_F(HardeningCli, AFitBeyondItsMemoryLimitIsRefusedBeforeItAllocates) {
   EXPECT_FALSE(fs::exists(Path("model.h5")));
 }
 
+// A grid reader allocated whatever a file held: a CSV grid grew with its
+// file, an HDF5 grid up to the checked layer's 1 GiB a dataset (issue 18
+// point 2). Each file's points are bounded by a named limit, checked before
+// they are stored: `fit --max-grid-points`, the deck key
+// aero.flowfield.max_grid_points for a tabulated aero source.
+TEST_F(HardeningCli, AGridFileBeyondItsPointLimitIsRefusedBeforeItIsStored) {
+  const std::string h5 = STORESEP_DATA_DIR "/grids/wing_pylon_interference.h5";
+  const std::string free_air = STORESEP_DATA_DIR "/grids/finned_store_free_air.h5";
+  const std::size_t grid_points = storesep::flowfield::ReadGridSet(h5).points.size();
+  const std::size_t free_air_points = storesep::flowfield::ReadGridSet(free_air).points.size();
+  ASSERT_GT(grid_points, free_air_points + 1);
+  const std::string csv = Path("grid.csv");
+  storesep::flowfield::WriteGridCsv(storesep::flowfield::ReadGridSet(h5), csv);
+  const std::string limit = std::to_string(free_air_points + 1);
+  const std::string model = Path("model.h5");
+  // Above the free-air set's points, below the grid's: the grid is refused, by its extent (HDF5)
+  // or at the first row past the limit (CSV).
+  const CliResult r = Storesep("fit " + h5 + " --freestream " + free_air + " -o " + model +
+                               " --max-grid-points " + limit);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr(h5));
+  EXPECT_THAT(r.output, HasSubstr("holds " + std::to_string(grid_points) +
+                                  " points, more than --max-grid-points = " + limit));
+  const CliResult c = Storesep("fit " + csv + " --freestream " + free_air + " -o " + model +
+                               " --max-grid-points " + limit);
+  EXPECT_EQ(c.exit_code, 2) << c.output;
+  EXPECT_THAT(c.output, HasSubstr(csv));
+  EXPECT_THAT(c.output, HasSubstr("at least " + std::to_string(free_air_points + 2) +
+                                  " points, more than --max-grid-points = " + limit));
+  // The free-air file is bounded too.
+  const CliResult f = Storesep("fit " + h5 + " --freestream " + free_air + " -o " + model +
+                               " --max-grid-points 10");
+  EXPECT_EQ(f.exit_code, 2) << f.output;
+  EXPECT_THAT(f.output, HasSubstr(free_air));
+  EXPECT_THAT(f.output, HasSubstr("more than --max-grid-points = 10"));
+  EXPECT_FALSE(fs::exists(model));
+  // A deck's tabulated source: the deck key named; at the grid's own size it runs.
+  const std::string base = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml ";
+  const std::string tabulated = STORESEP_DATA_DIR "/decks/wing_pylon_tabulated.toml";
+  std::ofstream(Path("extra.toml")) << "[aero.flowfield]\nmax_grid_points = " << limit << "\n";
+  ExpectRefusedBeforeItRuns("run", base + tabulated,
+                            "more than aero.flowfield.max_grid_points = " + limit);
+  ExpectRefusedBeforeItRuns("deck", base + tabulated, "aero.flowfield.max_grid_points");
+  std::ofstream(Path("extra.toml")) << "[aero.flowfield]\nmax_grid_points = " << grid_points
+                                    << "\n";
+  const CliResult d = Storesep("deck " + base + tabulated + " " + Path("extra.toml"));
+  EXPECT_EQ(d.exit_code, 0) << d.output;
+  std::ofstream(Path("extra.toml")) << "[aero.flowfield]\nmax_grid_points = 0\n";
+  ExpectRefusedBeforeItRuns("run", base + tabulated, "aero.flowfield.max_grid_points");
+}
+
+// A study's result arrays were bounded through study.max_cases only (issue
+// 18 point 2): their memory is estimated from the cases, the kept
+// trajectories and the points a case can record, and checked against
+// study.max_memory_mb while the study is read.
+TEST_F(HardeningCli, AStudyBeyondItsMemoryEstimateIsRefusedBeforeAnythingIsWritten) {
+  // 200 cases of the 2000-lb store's 1-s run (dt 0.001 s, a point every 10
+  // steps: 101 points), every trajectory kept: at least 200 x 101 points of
+  // 8-byte values, more than 1 MiB whatever a point's columns.
+  const std::string rest = "decks = [\"" STORESEP_DATA_DIR
+                           "/decks/finned_store_2000lb.toml\"]\n"
+                           "[[parameter]]\nkey = \"flight.mach\"\n"
+                           "range = { from = 0.6, to = 0.9, count = 200 }\n"
+                           "[output]\ntrajectories = \"all\"\n";
+  std::ofstream(Path("study.toml")) << "[study]\nmax_memory_mb = 1\n" << rest;
+  const std::string out = Path("result.h5");
+  const CliResult r = Storesep("sweep " + Path("study.toml") + " -o " + out);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_THAT(r.output, HasSubstr("study.max_memory_mb"));
+  EXPECT_THAT(r.output, HasSubstr("200 cases, 200 kept trajectories of up to 101 points"));
+  EXPECT_THAT(r.output, HasSubstr("more than study.max_memory_mb = 1 (raise it"));
+  EXPECT_FALSE(fs::exists(out));
+  for (const auto& entry : fs::directory_iterator(dir_))
+    EXPECT_EQ(entry.path().filename().string().find("journal"), std::string::npos) << entry.path();
+  std::ofstream(Path("study.toml")) << "[study]\nmax_memory_mb = -1\n" << rest;
+  const CliResult negative = Storesep("sweep " + Path("study.toml") + " -o " + out);
+  EXPECT_EQ(negative.exit_code, 2) << negative.output;
+  EXPECT_THAT(negative.output, HasSubstr("study.max_memory_mb: must be > 0, got -1"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
 // Was exit 1 with a partial record: a title holding a NUL character.
 TEST_F(HardeningCli, ATitleWithANulCharacterIsRefusedWithNothingWritten) {
   std::ofstream(Path("title.toml")) << "title = \"a\\u0000b\"\n";

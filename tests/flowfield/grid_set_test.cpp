@@ -4,6 +4,7 @@
 #include "storesep/flowfield/grid_set.hpp"
 
 #include <fmt/format.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
@@ -113,6 +114,32 @@ TEST(GridSetTest, Hdf5RoundTripIsLossless) {
   const GridSet back = ReadGridHdf5((dir / "g.h5").string());
   EXPECT_TRUE(Identical(set, back));
   EXPECT_TRUE(back.notes.empty());
+}
+
+// Bounded work (issue 18): a set of more points than the limit is refused
+// before its points are stored, naming the key that raises it; at the limit
+// it reads whole.
+TEST(GridSetTest, ASetBeyondItsPointLimitIsRefusedNamingTheKey) {
+  const fs::path dir = TestDir();
+  const GridSet set = SampleSet();
+  const std::size_t n = set.points.size();
+  WriteGridHdf5(set, (dir / "g.h5").string());
+  WriteGridCsv(set, (dir / "g.csv").string());
+  const GridPointLimit below{n - 1, "the.key"}, at{n, "the.key"};
+  for (const char* name : {"g.h5", "g.csv"}) {
+    const std::string path = (dir / name).string();
+    try {
+      (void)ReadGridSet(path, below);
+      ADD_FAILURE() << name << " read with " << n << " points, limit " << n - 1;
+    } catch (const GridError& e) {
+      const std::string what = e.what();
+      EXPECT_THAT(what, ::testing::HasSubstr(path));
+      EXPECT_THAT(what, ::testing::HasSubstr(fmt::format(
+                            "{} {} points, more than the.key = {}",
+                            std::string(name) == "g.h5" ? "holds" : "at least", n, n - 1)));
+    }
+    EXPECT_TRUE(Identical(set, ReadGridSet(path, at))) << name;
+  }
 }
 
 TEST(GridSetTest, CsvRoundTripIsLosslessAndStable) {

@@ -268,6 +268,10 @@ struct ClosedFormAeroConfig {
   double decay_length_ft = 1.0;  ///< L
 };
 
+/// The points a grid file may hold unless raised (aero.flowfield.max_grid_points,
+/// `fit --max-grid-points`): 1,000,000 points are about 150 MB read.
+inline constexpr int kDefaultMaxGridPoints = 1'000'000;
+
 /// A flow-field model (storesep::flowfield): file paths and names only, so
 /// that the core stays free of grid files. Relative paths in a deck are
 /// resolved against the folder of the deck file that sets them.
@@ -280,6 +284,10 @@ struct FlowFieldAeroConfig {
   std::string free_stream_axes = "alpha_beta";  ///< tabulated: or "cruciform"
   double fade_length_ft = 5.0;     ///< tabulated: out-of-grid fade of the position axes
   std::string model_file;          ///< fitted: a model file of `storesep fit` (docs/fitting.md)
+  /// Bounded work (issue 18): the points a grid file named here may hold
+  /// (each of free_stream and interference_grid); a larger one is refused
+  /// as it is read, before its points are allocated.
+  int max_grid_points = kDefaultMaxGridPoints;
 };
 
 /// A load history: forces and moments (or coefficients) against time, from
@@ -352,6 +360,21 @@ struct RunConfig {
 
 /// Checks physical possibility and consistency. Returns one message per
 /// problem, each naming the deck key (e.g. "store.weight_lb must be > 0 (got -5)").
+/// A run's work known before it starts (issue 18, bounded work): its steps
+/// from initial.t_s to t_final_s at dt_s (with a tolerance, at the finest
+/// pilot step, which bounds the step chosen) and its record points (a point
+/// every kint steps; every step with record_every_step or a tolerance).
+struct RunWork {
+  bool step_chosen = false;  ///< a tolerance: dt_s is the finest pilot step
+  double dt_s = 0.0;
+  double steps = 0.0;
+  int steps_per_point = 1;
+  double points = 0.0;  ///< after the first point
+};
+/// nullopt when t_final_s, initial.t_s, dt_s or kint cannot give one
+/// (ValidateRunConfig says why).
+std::optional<RunWork> RunWorkBound(const RunConfig& config);
+
 std::vector<std::string> ValidateRunConfig(const RunConfig& config);
 
 }  // namespace storesep::core

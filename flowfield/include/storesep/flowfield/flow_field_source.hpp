@@ -71,6 +71,7 @@ struct FlowFieldSourceSpec {
   std::string free_stream;  ///< a free-air grid set (.h5 or .csv)
   FreeStreamTableOptions free_stream_options;
   TabulatedInterferenceOptions interference_options;
+  GridPointLimit grid_limit;  ///< each of the two files
 };
 
 /// Builds the source a spec names. Throws GridError for a grid file that is

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "storesep/core/coefficients.hpp"
+#include "storesep/core/config.hpp"
 
 namespace storesep::flowfield {
 
@@ -134,13 +135,22 @@ class GridError : public std::runtime_error {
 // ---------------------------------------------------------------------------
 // Files.
 
+/// Bounded work (issue 18, docs/hardening.md): the points a grid reader may
+/// allocate. Checked before a point is stored: an HDF5 set's extent before
+/// its columns are read, a CSV set's rows as they are read. `key` is what a
+/// user raises it with, for the message (a `fit` flag, a deck key).
+struct GridPointLimit {
+  std::size_t max_points = core::kDefaultMaxGridPoints;
+  std::string key = "max_grid_points";
+};
+
 /// Writes the HDF5 form (format "storesep-grid", format_version 1): root
 /// attributes for the metadata, /points/<column> 1-D datasets with `units` and
 /// `description` attributes. Values are written as given (no validation), bit
 /// for bit. Throws std::runtime_error naming the file on any HDF5 failure.
 void WriteGridHdf5(const GridSet& set, const std::string& path);
 /// Reads and validates an HDF5 grid set (ValidateGridSet). Throws GridError.
-GridSet ReadGridHdf5(const std::string& path);
+GridSet ReadGridHdf5(const std::string& path, const GridPointLimit& limit = {});
 
 /// Writes the CSV form: `# key = value` metadata lines, one header line with
 /// the column names, one line per point, reals with 17 significant digits (so
@@ -148,12 +158,13 @@ GridSet ReadGridHdf5(const std::string& path);
 void WriteGridCsv(const GridSet& set, const std::string& path);
 /// Reads and validates a CSV grid set. Columns may come in any order; unknown
 /// columns and metadata keys are ignored with a note. Throws GridError.
-GridSet ReadGridCsv(const std::string& path);
+GridSet ReadGridCsv(const std::string& path, const GridPointLimit& limit = {});
 /// The same for CSV text held in memory, `path` naming it in errors.
-GridSet ParseGridCsv(const std::string& text, const std::string& path);
+GridSet ParseGridCsv(const std::string& text, const std::string& path,
+                     const GridPointLimit& limit = {});
 
 /// By extension: ".h5"/".hdf5" HDF5, ".csv" CSV; anything else is a GridError.
-GridSet ReadGridSet(const std::string& path);
+GridSet ReadGridSet(const std::string& path, const GridPointLimit& limit = {});
 void WriteGridSet(const GridSet& set, const std::string& path);
 
 /// The checks every reader applies, for sets built in code: every value finite

@@ -112,6 +112,9 @@ struct Study {
   /// Bounded work (issue 18): the cases a study may have, study.max_cases;
   /// the study file raises it.
   std::int64_t max_cases = 1'000'000;
+  /// Bounded work: the memory the result arrays may take, MiB,
+  /// study.max_memory_mb; StudyMemoryEstimate_MiB checks it as the study is read.
+  double max_memory_mb = 4096.0;
   std::int64_t grid_points = 1;  ///< product of the grid sizes
   std::int64_t case_count = 1;   ///< grid_points * samples
   SafetyCriteria safety;
@@ -132,6 +135,13 @@ Study LoadStudy(const std::string& path);
 /// LoadStudy for a study held in memory; `name` stands for its path (the
 /// deck paths are relative to its folder).
 Study ParseStudyString(const std::string& text, const std::string& name);
+
+/// An upper estimate of the memory the study's result arrays take when its
+/// result file is written (every case's row of inputs and figures, and the
+/// kept trajectories: every case's with output.trajectories "all" or
+/// "failing", since any may fail; the selected ones with "none"), MiB, at
+/// `points_per_case` record points a case (docs/sweep.md, "Cases").
+double StudyMemoryEstimate_MiB(const Study& study, double points_per_case);
 
 /// The value of each parameter for a case (grid point case / samples, row
 /// major over the grid parameters in study order; draw case % samples from a
