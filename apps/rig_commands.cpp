@@ -280,6 +280,11 @@ CaptiveInputs ReadCaptiveInputs(const CaptiveArgs& args) {
   in.setup = rig::ApplyDeckRigChoices(in.setup, in.deck.config.rig, args.decks.back());
   rig::CheckDeckAgainstSetup(in.deck.config, args.decks.back(), in.setup);
   if (in.setup.loop.prediction.mode == rig::PredictionMode::kModel) {
+    if (!args.resume.empty()) {  // refused before the model file is read
+      throw std::invalid_argument(
+          "--resume needs the fixed data cycle or the 1968 prediction (adaptive); "
+          "rig.prediction.mode = \"model\" runs cannot be resumed by this build");
+    }
     const std::string& model_file = in.deck.config.rig.prediction.model_file;
     if (model_file.empty())
       throw std::invalid_argument(
@@ -299,18 +304,11 @@ CaptiveInputs ReadCaptiveInputs(const CaptiveArgs& args) {
 
 /// The writer that continues a killed captive run's record (captive
 /// --resume), after checking that the decks and rig choices given are the
-/// record's. Throws core::ResumeError (NothingToResume for a finished record)
-/// and std::invalid_argument for a run that cannot resume.
+/// record's. Throws core::ResumeError (NothingToResume for a finished record).
 static std::unique_ptr<core::RecordSink> ResumeCaptiveRecord(const CaptiveArgs& args,
                                                       const CaptiveInputs& in,
                                                       const rig::CaptiveOptions& options,
                                                       core::ResumableRecord* resumable) {
-  if (in.setup.loop.prediction.mode != rig::PredictionMode::kFixed) {
-    throw std::invalid_argument(fmt::format(
-        "--resume needs the fixed data cycle; rig.prediction.mode = \"{}\" runs cannot be "
-        "resumed by this build",
-        rig::PredictionModeName(in.setup.loop.prediction.mode)));
-  }
   *resumable = core::ReadForResume(args.resume);
   const core::RecordHeader header =
       rig::CaptiveRecordHeader(in.deck.config, in.deck.merged_toml, in.setup, options);

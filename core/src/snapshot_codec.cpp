@@ -144,6 +144,24 @@ StateSnapshot DecodeSnapshot(std::span<const std::uint8_t> bytes) {
   return s;
 }
 
+const std::vector<double>& SnapshotReals(const StateSnapshot& s, const std::string& key,
+                                         std::size_t size, std::string_view owner) {
+  const auto it = s.reals.find(key);
+  if (it == s.reals.end() || (size > 0 && it->second.size() != size)) {
+    throw std::runtime_error(fmt::format("snapshot lacks {} '{}' ({} values): not its snapshot",
+                                         owner, key, size));
+  }
+  return it->second;
+}
+
+std::int64_t SnapshotInteger(const StateSnapshot& s, const std::string& key,
+                             std::string_view owner) {
+  const auto it = s.integers.find(key);
+  if (it == s.integers.end())
+    throw std::runtime_error(fmt::format("snapshot lacks {} '{}': not its snapshot", owner, key));
+  return it->second;
+}
+
 std::uint64_t SnapshotChecksum(std::span<const std::uint8_t> bytes) {
   std::uint64_t h = 0xcbf29ce484222325ull;
   for (std::uint8_t b : bytes) {

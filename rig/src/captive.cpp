@@ -7,11 +7,17 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <string_view>
+#include <vector>
 #include <stdexcept>
 
 #include "storesep/core/model.hpp"
+#include "storesep/core/snapshot_codec.hpp"
 #include "storesep/core/units.hpp"
 #include "storesep/core/version.hpp"
 
@@ -393,6 +399,9 @@ void RunFixedCycle(CaptiveRun& run) {
   internal::Fill(&run.result, run.session);
 }
 
+/// Names the prediction's keys in a snapshot lacking them.
+constexpr std::string_view kLineOwner = "the 1968 prediction's";
+
 /// The 1968 prediction's state between rig points: the last two good points
 /// (Eqs. 1-3) and the interval in integration steps.
 struct LineState {
@@ -418,15 +427,13 @@ bool FlyInterval(core::Simulation* sim, const core::RunConfig& cfg, double t_j,
   return finite;
 }
 
-/// A hit (or a miss at the lower bound): the point is recorded, the next
-/// line starts there (Eq. 2) with the slope of this interval (Eq. 1).
+/// A hit (or a miss at the lower bound): the point is taken, the next line
+/// starts there (Eq. 2) with the slope of this interval (Eq. 1).
 void AcceptLinePoint(CaptiveRun& run, core::Simulation* sim, Measurement& m, LineState* s,
                      const PredictionConfig& pc) {
   internal::AcceptRow(run, sim, m);
   const double t = sim->t();
   s->last = sim->CurrentPoint();
-  run.early.Append(s->last);
-  if (run.options.progress) run.options.progress(t, run.cfg.termination.t_final_s);
   s->slope = (1.0 / (t - s->t_j)) * (m.coefficients - s->c_j);
   s->t_jm1 = s->t_j;
   s->c_jm1 = s->c_j;
@@ -454,36 +461,80 @@ void RejectLinePoint(CaptiveRun& run, double t, Measurement& m, LineState* s) {
   s->steps = std::max(s->steps / 2, s->min_steps);
 }
 
-/// 1968 coefficient prediction (Section 3.3).
-void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
-  const core::RunConfig& cfg = run.cfg;
-  const PredictionConfig& pc = run.setup.loop.prediction;
-  const double dt = cfg.integration.dt_s;
+std::vector<double> CoefficientValues(const core::Coefficients& c) {
+  const auto a = c.ToArray();
+  return {a.begin(), a.end()};
+}
+
+core::Coefficients CoefficientsAt(const core::StateSnapshot& snap, const std::string& key) {
+  const auto& v = core::SnapshotReals(snap, key, 6, kLineOwner);
+  std::array<double, 6> a{};
+  std::copy(v.begin(), v.end(), a.begin());
+  return core::Coefficients::FromArray(a);
+}
+
+/// The prediction's state and counts into a snapshot, beside the
+/// Simulation's (everything a resumed run needs to fly the same lines).
+void SaveLineState(const LineState& s, const CaptiveResult& r, core::StateSnapshot* snap) {
+  snap->reals["line.t_j_s"] = {s.t_j};
+  snap->reals["line.t_jm1_s"] = {s.t_jm1};
+  snap->reals["line.c_j"] = CoefficientValues(s.c_j);
+  snap->reals["line.c_jm1"] = CoefficientValues(s.c_jm1);
+  snap->reals["line.slope_per_s"] = CoefficientValues(s.slope);
+  snap->reals["line.last_point"] = {s.last.values.begin(), s.last.values.end()};
+  snap->integers["line.steps"] = s.steps;
+  snap->integers["line.hits_in_row"] = s.hits_in_row;
+  snap->integers["line.misses_in_row"] = s.misses_in_row;
+  snap->integers["line.hits"] = r.prediction_hits;
+  snap->integers["line.misses"] = r.prediction_misses;
+}
+
+/// The inverse of SaveLineState; the interval bounds stay the setup's.
+void RestoreLineState(const core::StateSnapshot& snap, LineState* s, CaptiveResult* r) {
+  s->t_j = core::SnapshotReals(snap, "line.t_j_s", 1, kLineOwner)[0];
+  s->t_jm1 = core::SnapshotReals(snap, "line.t_jm1_s", 1, kLineOwner)[0];
+  s->c_j = CoefficientsAt(snap, "line.c_j");
+  s->c_jm1 = CoefficientsAt(snap, "line.c_jm1");
+  s->slope = CoefficientsAt(snap, "line.slope_per_s");
+  const auto& last = core::SnapshotReals(snap, "line.last_point", core::kNumColumns, kLineOwner);
+  std::copy(last.begin(), last.end(), s->last.values.begin());
+  s->steps = core::SnapshotInteger(snap, "line.steps", kLineOwner);
+  s->hits_in_row = static_cast<int>(core::SnapshotInteger(snap, "line.hits_in_row", kLineOwner));
+  s->misses_in_row =
+      static_cast<int>(core::SnapshotInteger(snap, "line.misses_in_row", kLineOwner));
+  r->prediction_hits = core::SnapshotInteger(snap, "line.hits", kLineOwner);
+  r->prediction_misses = core::SnapshotInteger(snap, "line.misses", kLineOwner);
+}
+
+/// The interval bounds and the first interval of the setup, in steps.
+LineState InitialLineState(const PredictionConfig& pc, double dt_s) {
   auto steps_of = [&](double interval) {
-    return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt)));
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt_s)));
   };
   LineState s;
-  s.min_steps = steps_of(std::max(pc.min_interval_s, dt));
+  s.min_steps = steps_of(std::max(pc.min_interval_s, dt_s));
   s.max_steps = std::max(s.min_steps, steps_of(pc.max_interval_s));
   s.steps = std::clamp(steps_of(pc.initial_interval_s), s.min_steps, s.max_steps);
-  PredictedAero predicted(run.header.aero_source);
-  const double t0 = q0.t_s;
-  Measurement first;
-  try {
-    first = run.session.MeasureAt(q0);
-  } catch (const core::SourceFault& fault) {
-    run.FinishBeforeFirstPoint(fault, t0, "at the first point");
-    return;
-  }
-  s.t_j = t0;
-  s.c_j = first.coefficients;  // the slope is zero: the first interval holds C_0
-  predicted.Set(s.t_j, s.c_j, s.slope);
-  auto sim = std::make_unique<core::Simulation>(cfg, predicted);
-  s.last = sim->CurrentPoint();
+  return s;
+}
+
+/// A good point into the record, then its snapshot (the Simulation's at
+/// `last_good`, the line's, the session's): a run killed after it resumes
+/// here (docs/file-formats.md, "Per-point snapshots").
+void RecordLinePoint(CaptiveRun& run, const LineState& s, const core::StateSnapshot& last_good) {
   run.early.Append(s.last);
-  if (run.options.progress) run.options.progress(sim->t(), cfg.termination.t_final_s);
-  core::StateSnapshot last_good;
-  sim->Save(&last_good);
+  core::StateSnapshot snap = last_good;
+  SaveLineState(s, run.result, &snap);
+  run.early.AppendSnapshot(snap);
+  if (run.options.progress) run.options.progress(s.last[core::Column::kT], run.cfg.termination.t_final_s);
+}
+
+/// The prediction's loop from the last good point to the end: fly an
+/// interval on the line, measure, take the point or fly it again.
+void FlyLines(CaptiveRun& run, std::unique_ptr<core::Simulation> sim, PredictedAero& predicted,
+              LineState& s, core::StateSnapshot& last_good) {
+  const core::RunConfig& cfg = run.cfg;
+  const PredictionConfig& pc = run.setup.loop.prediction;
   core::Termination end;
   for (;;) {
     if (internal::EndReached(*sim, cfg, &end)) break;
@@ -511,6 +562,7 @@ void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
       AcceptLinePoint(run, sim.get(), m, &s, pc);
       predicted.Set(s.t_j, s.c_j, s.slope);
       sim->Save(&last_good);
+      RecordLinePoint(run, s, last_good);
     } else {
       RejectLinePoint(run, t, m, &s);
       predicted.Set(s.t_j, s.c_j, s.slope);
@@ -521,6 +573,45 @@ void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
   run.result.passes = static_cast<std::int64_t>(s.last[core::Column::kPass]);
   run.result.has_last = true;
   run.Finish(end, last_good);
+}
+
+/// 1968 coefficient prediction (Section 3.3).
+void RunLinePrediction(CaptiveRun& run, const core::AeroQuery& q0) {
+  LineState s = InitialLineState(run.setup.loop.prediction, run.cfg.integration.dt_s);
+  PredictedAero predicted(run.header.aero_source);
+  const double t0 = q0.t_s;
+  Measurement first;
+  try {
+    first = run.session.MeasureAt(q0);
+  } catch (const core::SourceFault& fault) {
+    run.FinishBeforeFirstPoint(fault, t0, "at the first point");
+    return;
+  }
+  s.t_j = t0;
+  s.c_j = first.coefficients;  // the slope is zero: the first interval holds C_0
+  predicted.Set(s.t_j, s.c_j, s.slope);
+  auto sim = std::make_unique<core::Simulation>(run.cfg, predicted);
+  s.last = sim->CurrentPoint();
+  core::StateSnapshot last_good;
+  sim->Save(&last_good);
+  RecordLinePoint(run, s, last_good);
+  FlyLines(run, std::move(sim), predicted, s, last_good);
+}
+
+/// A killed 1968-prediction run from its last good point's snapshot: the
+/// line, the Simulation and the counts as they were there, the rig moved
+/// back to that point first.
+void ResumeLinePrediction(CaptiveRun& run) {
+  const core::StateSnapshot& resume = *run.options.resume;
+  LineState s = InitialLineState(run.setup.loop.prediction, run.cfg.integration.dt_s);
+  RestoreLineState(resume, &s, &run.result);
+  PredictedAero predicted(run.header.aero_source);
+  predicted.Set(s.t_j, s.c_j, s.slope);
+  auto sim = std::make_unique<core::Simulation>(run.cfg, predicted, resume);
+  if (!ReturnToLastPoint(run, *sim)) return;
+  core::StateSnapshot last_good;
+  sim->Save(&last_good);
+  FlyLines(run, std::move(sim), predicted, s, last_good);
 }
 
 }  // namespace
@@ -537,10 +628,11 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
                          core::RecordSink* sink, const CaptiveOptions& options) {
   const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
   const PredictionMode mode = setup.loop.prediction.mode;
-  if (options.resume && mode != PredictionMode::kFixed) {
+  if (options.resume && mode == PredictionMode::kModel) {
     throw std::invalid_argument(fmt::format(
-        "resuming a captive run needs the fixed data cycle; rig.prediction.mode = \"{}\" runs "
-        "cannot be resumed by this build (docs/rig.md, \"Resuming a captive run\")",
+        "resuming a captive run needs the fixed data cycle or the 1968 prediction; "
+        "rig.prediction.mode = \"{}\" runs cannot be resumed by this build (docs/rig.md, "
+        "\"Resuming a captive run\")",
         PredictionModeName(mode)));
   }
   if (mode == PredictionMode::kModel) {
@@ -564,7 +656,12 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
   const double t0 = model.t0();
   const core::AeroQuery q0 = model.Query(t0, model.Convert(t0, model.InitialState()));
   if (options.resume) {
-    if (ReopenLoop(run, model, *options.resume)) RunFixedCycle(run);
+    if (!ReopenLoop(run, model, *options.resume)) return result;
+    if (mode == PredictionMode::kAdaptive) {
+      ResumeLinePrediction(run);
+    } else {
+      RunFixedCycle(run);
+    }
     return result;
   }
   if (!OpenLoop(run, model, q0)) return result;

@@ -9,6 +9,7 @@
 #include <numbers>
 #include <thread>
 
+#include "storesep/core/snapshot_codec.hpp"
 #include "storesep/core/units.hpp"
 
 #include "number_format.hpp"
@@ -766,24 +767,15 @@ namespace storesep::rig {
 
 namespace {
 
+constexpr std::string_view kOwner = "the rig session's";
+
 const std::vector<double>& Reals(const core::StateSnapshot& s, const std::string& key,
                                  std::size_t size) {
-  const auto it = s.reals.find(key);
-  if (it == s.reals.end() || (size > 0 && it->second.size() != size)) {
-    throw std::runtime_error(fmt::format(
-        "snapshot lacks the rig session's '{}' ({} values): not a captive run's snapshot", key,
-        size));
-  }
-  return it->second;
+  return core::SnapshotReals(s, key, size, kOwner);
 }
 
 std::int64_t Integer(const core::StateSnapshot& s, const std::string& key) {
-  const auto it = s.integers.find(key);
-  if (it == s.integers.end()) {
-    throw std::runtime_error(
-        fmt::format("snapshot lacks the rig session's '{}': not a captive run's snapshot", key));
-  }
-  return it->second;
+  return core::SnapshotInteger(s, key, kOwner);
 }
 
 }  // namespace

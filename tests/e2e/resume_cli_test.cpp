@@ -110,6 +110,39 @@ class ResumeCli : public storesep::testing::ScratchDirTest {
     }
     return child.Stop(SIGKILL) == -SIGKILL;
   }
+
+  /// `kills` captive runs on the virtual tunnel (with `options`), each killed
+  /// after a random number of points (seeded) and resumed, against the
+  /// uninterrupted run's record.
+  void ExpectKilledCaptiveRunsResume(const std::vector<std::string>& options, int kills,
+                                     unsigned seed) {
+    const std::string vt = Data("rig/vt_finned_store.toml");
+    std::vector<std::string> run = {"captive", Deck(), "--rig", "sim:" + vt};
+    run.insert(run.end(), options.begin(), options.end());
+    std::string command;
+    for (const std::string& a : run) command += a + " ";
+    const Result full = Storesep(command + "-o " + Path("full.h5"));
+    ASSERT_EQ(full.exit_code, 0) << full.output;
+    const TrajectoryRecord reference = ReadTrajectoryRecord(Path("full.h5"));
+    ASSERT_GT(reference.size(), 10u);
+
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<std::size_t> at(1, reference.size() - 5);
+    int killed_mid_run = 0;
+    for (int k = 0; k < kills; ++k) {
+      const std::string rec = Path("killed" + std::to_string(k) + ".h5");
+      const std::size_t points = at(rng);
+      std::vector<std::string> args = run;
+      args.insert(args.end(), {"-o", rec});
+      if (KillAfter(args, rec, points)) ++killed_mid_run;
+      const Result r = Storesep(command + "--resume " + rec);
+      ASSERT_EQ(r.exit_code, 0) << "kill " << k << " after " << points << " points: " << r.output;
+      ExpectSameRecord(ReadTrajectoryRecord(rec), reference,
+                       "kill " + std::to_string(k) + " after " + std::to_string(points) + " points");
+    }
+    // A run that ended before its kill resumes to "nothing to resume": most must not.
+    EXPECT_GE(killed_mid_run, kills * 3 / 4);
+  }
 };
 
 // The acceptance test of issue 18 point 7: a captive run on the virtual
@@ -117,28 +150,14 @@ class ResumeCli : public storesep::testing::ScratchDirTest {
 // uninterrupted run's record. The kill points are drawn with a fixed seed
 // (reproducible); where within a point's HDF5 writes the kill lands is not.
 TEST_F(ResumeCli, ACaptiveRunKilledAtTwentyRandomPointsResumesToTheUninterruptedRecord) {
-  const std::string vt = Data("rig/vt_finned_store.toml");
-  const Result full = Storesep("captive " + Deck() + " --rig sim:" + vt + " -o " + Path("full.h5"));
-  ASSERT_EQ(full.exit_code, 0) << full.output;
-  const TrajectoryRecord reference = ReadTrajectoryRecord(Path("full.h5"));
-  ASSERT_GT(reference.size(), 50u);
+  ExpectKilledCaptiveRunsResume({}, 20, 18);
+}
 
-  std::mt19937 rng(18);
-  std::uniform_int_distribution<std::size_t> at(1, reference.size() - 5);
-  int killed_mid_run = 0;
-  for (int k = 0; k < 20; ++k) {
-    const std::string rec = Path("killed" + std::to_string(k) + ".h5");
-    const std::size_t points = at(rng);
-    if (KillAfter({"captive", Deck(), "--rig", "sim:" + vt, "-o", rec}, rec, points)) {
-      ++killed_mid_run;
-    }
-    const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " --resume " + rec);
-    ASSERT_EQ(r.exit_code, 0) << "kill " << k << " after " << points << " points: " << r.output;
-    ExpectSameRecord(ReadTrajectoryRecord(rec), reference,
-                     "kill " + std::to_string(k) + " after " + std::to_string(points) + " points");
-  }
-  // A run that ended before its kill resumes to "nothing to resume": most must not.
-  EXPECT_GE(killed_mid_run, 15);
+// The 1968 prediction keeps its line (the last two good points, the slope,
+// the interval, the hit and miss counts) in each point's snapshot beside the
+// Simulation's: a run killed after a miss flies that interval again.
+TEST_F(ResumeCli, AnAdaptiveCaptiveRunKilledAtRandomPointsResumesToTheUninterruptedRecord) {
+  ExpectKilledCaptiveRunsResume({"--prediction", "adaptive"}, 8, 68);
 }
 
 TEST_F(ResumeCli, ARunKilledAtRandomPointsResumesToTheUninterruptedRecord) {
@@ -223,15 +242,17 @@ TEST_F(ResumeCli, ResumeAndOutputTogetherAreAUsageError) {
   EXPECT_THAT(neither.output, HasSubstr("--resume"));
 }
 
-TEST_F(ResumeCli, AnAdaptiveCaptiveRunIsRefusedBeforeTheRecordIsTouched) {
+// Mode "model" keeps its bias estimator outside the snapshots: refused
+// before the model file is read or the record touched.
+TEST_F(ResumeCli, AModelModeCaptiveRunIsRefusedBeforeTheRecordIsTouched) {
   const std::string vt = Data("rig/vt_finned_store.toml");
   const std::string rec = Path("a.h5");
   ASSERT_TRUE(KillAfter({"captive", Deck(), "--rig", "sim:" + vt, "-o", rec}, rec, 5));
   const auto before = fs::last_write_time(rec);
-  const Result r =
-      Storesep("captive " + Deck() + " --rig sim:" + vt + " --prediction adaptive --resume " + rec);
+  const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " --model " +
+                            Path("no_model.h5") + " --resume " + rec);
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_THAT(r.output, HasSubstr("fixed data cycle"));
+  EXPECT_THAT(r.output, HasSubstr("\"model\" runs cannot be resumed"));
   EXPECT_EQ(fs::last_write_time(rec), before);
 }
 

@@ -7,6 +7,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "storesep/core/record.hpp"
@@ -29,6 +30,15 @@ std::vector<std::uint8_t> EncodeSnapshot(const StateSnapshot& snapshot);
 
 /// The inverse of EncodeSnapshot. Throws SnapshotFormatError.
 StateSnapshot DecodeSnapshot(std::span<const std::uint8_t> bytes);
+
+/// The reals at `key` (exactly `size` of them; any number if `size` is 0) and
+/// the integer at `key`, for a driver restoring its own keys. Throw
+/// std::runtime_error naming the key and `owner` ("the rig session's") if the
+/// snapshot lacks them: it is not that driver's snapshot.
+const std::vector<double>& SnapshotReals(const StateSnapshot& s, const std::string& key,
+                                         std::size_t size, std::string_view owner);
+std::int64_t SnapshotInteger(const StateSnapshot& s, const std::string& key,
+                             std::string_view owner);
 
 /// FNV-1a, 64 bits: the per-row check of /snapshots (a torn row, not an
 /// attacker, is what it guards against).
