@@ -269,7 +269,7 @@ struct ClosedFormAeroConfig {
 };
 
 /// The points a grid file may hold unless raised (aero.flowfield.max_grid_points,
-/// `fit --max-grid-points`): 1,000,000 points are about 150 MB read.
+/// `fit --max-grid-points`): bounded work, issue 18.
 inline constexpr int kDefaultMaxGridPoints = 1'000'000;
 
 /// A flow-field model (storesep::flowfield): file paths and names only, so
