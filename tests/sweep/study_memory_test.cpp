@@ -7,6 +7,7 @@
 #include <string>
 
 #include "storesep/core/trajectory_point.hpp"
+#include "storesep/sweep/case_result.hpp"
 #include "storesep/sweep/study.hpp"
 #include "sweep/fixtures.hpp"
 
