@@ -56,7 +56,9 @@ void Refusing(const std::string& path, Read read) {
 inline void ReadRecord(const std::string& p) {
   Refusing<std::runtime_error>(p, core::ReadTrajectoryRecord);
 }
-inline void ReadGrid(const std::string& p) { Refusing<flowfield::GridError>(p, flowfield::ReadGridHdf5); }
+inline void ReadGrid(const std::string& p) {
+  Refusing<flowfield::GridError>(p, [](const std::string& q) { return flowfield::ReadGridHdf5(q); });
+}
 inline void ReadModel(const std::string& p) { Refusing<std::runtime_error>(p, fitting::ReadModelFile); }
 inline void ReadSweepResult(const std::string& p) {
   Refusing<std::runtime_error>(p, sweep::ReadSweepFile);
