@@ -253,6 +253,11 @@ void RejectReading(CaptiveRun& run, Measurement& m, BiasState* s,
   s->cap_steps = std::max<std::int64_t>(flown_steps / 2, 1);
 }
 
+core::Termination StopAtLastGood(const core::SourceFault& fault, double t_j) {
+  return Aborted(
+      fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), t_j), t_j);
+}
+
 }  // namespace
 
 core::AuxTableSpec ModelBiasTableSpec() {
@@ -316,10 +321,20 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
     Measurement m;
     try {
       m = run.session.MeasureAt(q, /*defer_row=*/true);
+    } catch (const PoseLimitStop& limit) {
+      // The fixed cycle stops at the first data point beyond a limit; so
+      // does this loop: it measures nearer, halving the interval down to
+      // the data cycle, and stops there.
+      if (flown > record_every) {
+        s.cap_steps = std::max<std::int64_t>(flown / 2, record_every);
+        pending.clear();
+        sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
+        continue;
+      }
+      end = StopAtLastGood(limit, s.t_j);
+      break;
     } catch (const core::SourceFault& fault) {
-      end = Aborted(
-          fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), s.t_j),
-          s.t_j);
+      end = StopAtLastGood(fault, s.t_j);
       break;
     }
     const core::Coefficients c_model = model.aero().Evaluate(q).coefficients;

@@ -373,7 +373,7 @@ RigRow RigSession::UnreadRow(const RigCoordinates& cmd, const ModelPose& target,
 void RigSession::CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& target, double t_s,
                                  const char* what) {
   RigRow row = UnreadRow(cmd, target, t_s, RigEvent::kLimitStop);
-  auto stop = [&](const std::string& message) {
+  auto stop_drives = [&] {
     WriteRow(row);
     if (!client_->broken()) {
       try {
@@ -381,9 +381,15 @@ void RigSession::CheckBeforeMove(const RigCoordinates& cmd, const ModelPose& tar
       } catch (const std::exception&) {
       }
     }
-    throw core::SourceFault(message);
   };
-  if (pending_stop_) stop(*pending_stop_);
+  auto stop = [&](const std::string& message) {
+    stop_drives();
+    throw PoseLimitStop(message);
+  };
+  if (pending_stop_) {
+    stop_drives();
+    throw core::SourceFault(*pending_stop_);
+  }
   const TravelLimits& lim = setup_.limits;
   const auto c = cmd.ToArray();
   for (int i = 0; i < 6; ++i) {

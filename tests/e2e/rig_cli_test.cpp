@@ -64,6 +64,8 @@ class Rigd {
     return "tcp://127.0.0.1:" + std::to_string(port_) + query;
   }
   int Stop() { return child_->Stop(SIGTERM); }
+  /// The rig lost: SIGKILL, no goodbye to its client.
+  void Kill() { child_->Stop(SIGKILL); }
   /// Its stdout so far (after Stop: all of it).
   std::string Output() { return child_->ReadUntil("rig time\n", 2.0); }
 
@@ -90,12 +92,24 @@ class RigCli : public storesep::testing::ScratchDirTest {
   /// relative field path made absolute).
   std::string TunnelWith(const std::string& name, const std::string& base,
                          const std::string& extra) const {
+    return Write(name, TunnelText(base) + "\n" + extra + "\n");
+  }
+  /// A copy of data/rig/vt_finned_store.toml with another tunnel seed (its
+  /// scatter and positioning error; the same installation).
+  std::string SeededTunnel(int seed) const {
+    std::string text = TunnelText("vt_finned_store.toml");
+    const std::string one = "\nseed = 1\n";
+    text.replace(text.find(one), one.size(), "\nseed = " + std::to_string(seed) + "\n");
+    return Write("vt_seed" + std::to_string(seed) + ".toml", text);
+  }
+  /// A data/rig file's text with its relative field path made absolute.
+  static std::string TunnelText(const std::string& base) {
     std::ifstream in(Data("rig/" + base));
     std::string text((std::istreambuf_iterator<char>(in)), {});
     const std::string rel = "config = \"../flowfield/virtual_tunnel.toml\"";
     text.replace(text.find(rel), rel.size(),
                  "config = \"" + Data("flowfield/virtual_tunnel.toml") + "\"");
-    return Write(name, text + "\n" + extra + "\n");
+    return text;
   }
   static std::string Deck() { return Data("decks/finned_store_2000lb.toml"); }
 };
@@ -230,7 +244,7 @@ TEST_F(RigCli, CriticalMomentNeedsAStrongBalance) {
 
 TEST_F(RigCli, ALimitStopsBeforeTheMoveWithReasonAndTimeInTheRecord) {
   // The sample case flown for 2 s runs out of vertical travel (+14.7 in., the
-  // Section 3.7 table) at about 1.29 s.
+  // Section 3.7 table) at about 1.65 s.
   const std::string longer = Write("long.toml", "[termination]\nt_final_s = 2.0\n");
   const Result r = Storesep("captive " + Deck() + " " + longer + " --rig sim:" + Data("rig/vt_finned_store.toml") + " -o " +
                             Path("c.h5"));
@@ -667,6 +681,73 @@ TEST_F(ModelCaptiveCli, AFaultStopsTheRunWithEveryRigPointRecordedAndTcpIsIdenti
               0)
         << name;
   EXPECT_EQ(a.termination.reason, b.termination.reason);
+}
+
+/// The rows of `rec`'s /rig table, each with every column.
+std::vector<std::vector<double>> RigRows(const storesep::core::TrajectoryRecord& rec) {
+  const auto& rig = rec.aux.at("rig");
+  std::vector<std::vector<double>> rows(rig.rows);
+  for (const std::string& name : rig.column_names)
+    for (std::size_t i = 0; i < rig.rows; ++i) rows[i].push_back(rig.column(name)[i]);
+  return rows;
+}
+
+TEST_F(ModelCaptiveCli, ARigdKilledMidRunEndsItWithEveryPointItMeasured) {
+  // The lost rig of issue 17's faults: `storesep rigd` killed with SIGKILL
+  // while a model-mode run is under way. Its record must be the
+  // uninterrupted run's (in process: the same records, tested above) up to
+  // the last reading, bit for bit, and end at the last good rig point.
+  const std::string model = CarriageModel();
+  const std::string vt = Data("rig/vt_finned_store.toml");
+  ASSERT_EQ(Captive("sim:" + vt, model, "whole.h5").exit_code, 0);
+  const auto whole = storesep::core::ReadTrajectoryRecord(Path("whole.h5"));
+  // 0.05 real s per rig s: a rig point takes about 0.4 s, the run about 7 s.
+  Rigd rigd(vt, {"--time-scale", "0.05"});
+  ASSERT_GT(rigd.port(), 0);
+  Child client({STORESEP_EXE, "captive", Deck(), "--rig", rigd.url("?timeout_s=5"), "--setup", vt,
+                "--model", model, "-o", Path("lost.h5")});
+  // Kill the rig once the record holds three trajectory points (the writer
+  // keeps the file readable while it runs: docs/file-formats.md, SWMR).
+  for (;;) {
+    ASSERT_FALSE(client.Exited()) << "the run ended before the rig was killed";
+    try {
+      if (fs::exists(Path("lost.h5")) &&
+          storesep::core::ReadTrajectoryRecord(Path("lost.h5")).size() >= 3)
+        break;
+    } catch (const std::exception&) {
+      // not readable yet: the header is being written
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  rigd.Kill();
+  EXPECT_EQ(client.Stop(0), 1);
+  const auto lost = storesep::core::ReadTrajectoryRecord(Path("lost.h5"));
+  EXPECT_TRUE(lost.finished);
+  EXPECT_EQ(lost.termination.kind, storesep::core::TerminationKind::kAborted);
+  EXPECT_THAT(lost.termination.reason, HasSubstr("the rig closed the connection"));
+  EXPECT_THAT(lost.termination.reason, HasSubstr("the last good point is kept"));
+  // Every /rig row but the fault's is the uninterrupted run's.
+  const auto a = RigRows(whole), b = RigRows(lost);
+  ASSERT_GE(b.size(), 2u);
+  ASSERT_LT(b.size(), a.size());
+  EXPECT_EQ(b.back()[1], 7.0);  // event: the fault
+  for (std::size_t i = 0; i + 1 < b.size(); ++i)
+    ASSERT_EQ(std::memcmp(a[i].data(), b[i].data(), sizeof(double) * a[i].size()), 0)
+        << "/rig row " << i;
+  // The trajectory is the uninterrupted one's up to its last good rig point.
+  ASSERT_GE(lost.size(), 3u);
+  ASSERT_LT(lost.size(), whole.size());
+  EXPECT_EQ(lost.sources.back(), "rig");
+  EXPECT_NEAR(lost.column("t_s").back(), lost.termination.t_s, 1e-12);
+  for (const std::string& name : lost.column_names)
+    ASSERT_EQ(std::memcmp(lost.column(name).data(), whole.column(name).data(),
+                          sizeof(double) * lost.size()),
+              0)
+        << name;
+  EXPECT_EQ(std::vector<std::string>(whole.sources.begin(), whole.sources.begin() + lost.size()),
+            lost.sources);
+  RecordProperty("points_kept", std::to_string(lost.size()));
+  RecordProperty("rig_rows_kept", std::to_string(b.size()));
 }
 
 // Issue 18 point 6: the rig session rules (docs/rig-protocol.md section 5).

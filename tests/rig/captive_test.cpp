@@ -20,6 +20,9 @@ namespace {
 
 using core::Column;
 using testing::CaptiveRun;
+using testing::ExpectNoMoveAfter;
+using testing::LastIndexOf;
+using testing::NthIndexOf;
 using ::testing::HasSubstr;
 
 struct Deviation {
@@ -156,31 +159,6 @@ TEST(Captive, WithDeflectionsAndPositioningErrorStaysWithinTheStatedBound) {
 
 // ---------------------------------------------------------------------------
 // Limits (Section 3.7): stop before commanding the move.
-
-/// The /rig rows after the last trajectory point must hold no sent move, and
-/// the tunnel must have executed every move the client sent, no more.
-void ExpectNoMoveAfter(const VirtualTunnel& tunnel, std::size_t fault_request) {
-  const std::vector<std::string> log = tunnel.request_log();
-  ASSERT_LE(fault_request, log.size());
-  for (std::size_t i = fault_request; i < log.size(); ++i) {
-    EXPECT_NE(log[i], "move") << "a move was sent after the fault (request " << i + 1 << ")";
-  }
-}
-
-std::size_t LastIndexOf(const std::vector<std::string>& log, const std::string& what) {
-  for (std::size_t i = log.size(); i > 0; --i) {
-    if (log[i - 1] == what) return i;  // 1-based
-  }
-  return 0;
-}
-
-std::size_t NthIndexOf(const std::vector<std::string>& log, const std::string& what, int n) {
-  int seen = 0;
-  for (std::size_t i = 0; i < log.size(); ++i) {
-    if (log[i] == what && ++seen == n) return i + 1;
-  }
-  return 0;
-}
 
 /// Every trajectory point up to the fault is there: data points at the
 /// cycle's times with none missing, the last before the fault time.

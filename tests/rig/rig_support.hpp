@@ -12,6 +12,7 @@
 #include "storesep/flowfield/flow_field_source.hpp"
 #include "storesep/rig/captive.hpp"
 #include "storesep/rig/kinematics.hpp"
+#include "storesep/rig/model_captive.hpp"
 #include "storesep/rig/setup.hpp"
 #include "storesep/rig/transport.hpp"
 #include "storesep/rig/virtual_tunnel.hpp"
@@ -44,6 +45,7 @@ class RecordingSink final : public core::RecordSink {
   }
   void AppendAux(std::size_t table, const std::vector<double>& row) override {
     if (table == 0) rig_rows.push_back(row);
+    if (table == 1) second_rows.push_back(row);
   }
   /// Column `name` of /rig over all rows.
   std::vector<double> RigColumn(const std::string& name) const {
@@ -61,6 +63,8 @@ class RecordingSink final : public core::RecordSink {
   int begins = 0;
   std::vector<core::TrajectoryPoint> points;
   std::vector<std::vector<double>> rig_rows;
+  /// The second auxiliary table's rows (mode "model": /model_bias).
+  std::vector<std::vector<double>> second_rows;
   core::Termination termination;
   core::StateSnapshot snapshot;
   bool finished = false;
@@ -113,7 +117,8 @@ struct CaptiveRun {
 inline CaptiveRun RunCaptiveInProcess(const core::RunConfig& config,
                                       const rig::VirtualTunnelConfig& vt,
                                       const rig::RigSetup* client_setup = nullptr,
-                                      rig::VirtualTunnel** tunnel_out = nullptr) {
+                                      rig::VirtualTunnel** tunnel_out = nullptr,
+                                      const rig::PredictionModel* model = nullptr) {
   static std::vector<std::unique_ptr<rig::VirtualTunnel>> keep;  // outlive the runs for inspection
   keep.push_back(std::make_unique<rig::VirtualTunnel>(vt));
   rig::VirtualTunnel* tunnel = keep.back().get();
@@ -122,7 +127,7 @@ inline CaptiveRun RunCaptiveInProcess(const core::RunConfig& config,
   run.result = rig::RunCaptive(
       config, "# test deck\n", client_setup ? *client_setup : vt.setup,
       std::make_unique<rig::RigClient>(rig::ConnectInProcess(tunnel, 5.0, "sim:test")), &run.sink,
-      rig::CaptiveOptions{"sim:test", nullptr, {}});
+      rig::CaptiveOptions{"sim:test", nullptr, {}, model});
   return run;
 }
 
@@ -182,6 +187,33 @@ inline std::vector<core::TrajectoryPoint> ModelReference(core::RunConfig config,
   VectorSink sink;
   sim.Run(&sink, core::RecordHeader{});
   return sink.points;
+}
+
+// Fault tests: the tunnel's request log (1-based request numbers).
+
+/// The /rig rows after the last trajectory point must hold no sent move, and
+/// the tunnel must have executed every move the client sent, no more.
+inline void ExpectNoMoveAfter(const rig::VirtualTunnel& tunnel, std::size_t fault_request) {
+  const std::vector<std::string> log = tunnel.request_log();
+  ASSERT_LE(fault_request, log.size());
+  for (std::size_t i = fault_request; i < log.size(); ++i) {
+    EXPECT_NE(log[i], "move") << "a move was sent after the fault (request " << i + 1 << ")";
+  }
+}
+
+inline std::size_t LastIndexOf(const std::vector<std::string>& log, const std::string& what) {
+  for (std::size_t i = log.size(); i > 0; --i) {
+    if (log[i - 1] == what) return i;  // 1-based
+  }
+  return 0;
+}
+
+inline std::size_t NthIndexOf(const std::vector<std::string>& log, const std::string& what, int n) {
+  int seen = 0;
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    if (log[i] == what && ++seen == n) return i + 1;
+  }
+  return 0;
 }
 
 }  // namespace storesep::testing

@@ -29,6 +29,16 @@
 namespace storesep::rig {
 
 /// What a /rig row records (the `event` column).
+/// A limit of the pose a move would need (a travel limit, the nose-wall or
+/// the sting clearance, Section 3.7): nothing was sent for it, and a pose
+/// nearer the last point may be within. Mode "model" backs up and measures
+/// nearer (model_captive.cpp); every other driver ends the run as for any
+/// SourceFault.
+class PoseLimitStop final : public core::SourceFault {
+ public:
+  using core::SourceFault::SourceFault;
+};
+
 enum class RigEvent {
   kStationKeeping = 1,        ///< Reset CTS
   kInitialPosition = 2,       ///< Set CTS to IP (each step of IP modes 1 and 2)
