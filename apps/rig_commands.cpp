@@ -110,6 +110,9 @@ class FittedPredictionModel final : public rig::PredictionModel {
         file_, flowfield::StorePose::FromMatrix(from.p_cg_P_ft, from.R_BP),
         flowfield::StorePose::FromMatrix(to.p_cg_P_ft, to.R_BP));
   }
+  double GridExcursion(const core::AeroQuery& q) const override {
+    return fitting::GridExcursion(file_, flowfield::StorePose::FromMatrix(q.p_cg_P_ft, q.R_BP));
+  }
   core::Coefficients ReadingSigma() const override {
     std::array<double, 6> s{};
     for (std::size_t k = 0; k < 6; ++k) s[k] = file_.fit.stats[k].noise_sigma;

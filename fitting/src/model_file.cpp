@@ -527,6 +527,21 @@ core::Coefficients ModelErrorChangeSigma(const ModelFile& file, const flowfield:
   return core::Coefficients::FromArray(out);
 }
 
+double GridExcursion(const ModelFile& file, const flowfield::StorePose& pose) {
+  const ModelFormError& mf = file.fit.model_form;
+  if (mf.empty()) return 0.0;
+  const PoseBox& box = file.fit.model->coverage();
+  const PoseVector q = PoseVectorOf(pose);
+  double worst = 0.0;
+  for (std::size_t d = 0; d < 6; ++d) {
+    const double spacing = 2.0 * mf.resolution[d];
+    if (spacing <= 0.0) continue;  // one station: the grid does not step along it
+    const double beyond = std::max({0.0, box.min[d] - q[d], q[d] - box.max[d]});
+    worst = std::max(worst, beyond / spacing);
+  }
+  return worst;
+}
+
 std::unique_ptr<flowfield::FlowFieldAeroSource> MakeFittedAeroSource(const ModelFile& file,
                                                                      std::string label) {
   return std::make_unique<flowfield::FlowFieldAeroSource>(file.free_stream, file.fit.model,

@@ -48,6 +48,11 @@ namespace {
 /// rig point is taken where the predicted sigma times this reaches the band.
 constexpr double kBandSigmas = 3.0;
 
+/// Grid spacings beyond the grid's pose box from which the model is taken
+/// to extrapolate (PredictionModel::GridExcursion): a store within one
+/// spacing of the box is as near the data as a point between two stations.
+constexpr double kOutsideGrid = 1.0;
+
 /// Readings the bias line is fitted to: the last good ones (1968 Section
 /// 3.3 fits its line through two; more average the scatter down).
 constexpr std::size_t kBiasWindow = 4;
@@ -204,6 +209,9 @@ bool FlyUntilUncertain(CaptiveRun& run, core::Simulation* sim, const BiasedModel
     const double t = sim->t();
     if (n >= s.cap_steps || t >= cfg.termination.t_final_s - quarter_tick) return true;
     const core::AeroQuery q = QueryNow(*sim);
+    // Beyond its grid's data the model extrapolates and its error estimate
+    // bounds nothing: the rig measures at the data cycle, as the fixed cycle.
+    if (n >= record_every && run.options.model->GridExcursion(q) > kOutsideGrid) return true;
     const core::Coefficients sigma = PredictionSigma(*run.options.model, s, q);
     if (LeavesBand(sigma, pc)) return true;
     if (n % record_every == 0) {

@@ -1,5 +1,6 @@
-// Faults in prediction mode "model" (issue 17: "a limit, ground, e-stop or
-// lost rig mid-run stops as today, with every point recorded"). The model is
+// Prediction mode "model" on the virtual tunnel (issue 17): faults ("a limit,
+// ground, e-stop or lost rig mid-run stops as today, with every point
+// recorded") and rig points at the data cycle beyond the grid. The model is
 // the tunnel's own analytic field at the attitude to the wind (rig does not
 // depend on fitting; the faults do not care how good the model is). Every
 // check compares the record with the virtual tunnel's own request and move
@@ -20,32 +21,6 @@ using core::Column;
 using testing::CaptiveRun;
 using ::testing::HasSubstr;
 
-/// The analytic field as a PredictionModel, with a fixed reading scatter and
-/// no model error: a model that knows the tunnel.
-class FieldModel final : public PredictionModel {
- public:
-  FieldModel(double mach, std::string installation)
-      : field_(testing::MakeField("wing_pylon", /*wind_attitude=*/true)),
-        mach_(mach),
-        installation_(std::move(installation)) {}
-  const core::AeroSource& aero() const override { return *field_; }
-  core::Coefficients ErrorChangeSigma(const core::AeroQuery&,
-                                      const core::AeroQuery&) const override {
-    return {};
-  }
-  core::Coefficients ReadingSigma() const override {
-    return core::Coefficients::FromArray({0.004, 0.004, 0.004, 0.0007, 0.004, 0.004});
-  }
-  double mach() const override { return mach_; }
-  std::string installation() const override { return installation_; }
-  std::string path() const override { return "the tunnel's field (test)"; }
-
- private:
-  std::unique_ptr<core::AeroSource> field_;
-  double mach_;
-  std::string installation_;
-};
-
 struct ModelFaultCase {
   const char* name;
   const char* reason;  ///< what the termination reason must say
@@ -63,13 +38,15 @@ struct ModelRun {
   VirtualTunnel* tunnel = nullptr;
 };
 
-ModelRun RunModelMode(const std::function<void(VirtualTunnelConfig*, core::RunConfig*)>& inject) {
+ModelRun RunModelMode(const std::function<void(VirtualTunnelConfig*, core::RunConfig*)>& inject,
+                      std::pair<double, double> outside_grid = {1, 0}) {
   core::Deck deck = testing::LoadSampleDeck();
   VirtualTunnelConfig vt = testing::LoadTunnel("vt_finned_store.toml");
   vt.setup.loop.prediction.mode = PredictionMode::kModel;
   if (inject) inject(&vt, &deck.config);
-  static std::vector<std::unique_ptr<FieldModel>> keep;  // outlives the run's result
-  keep.push_back(std::make_unique<FieldModel>(deck.config.flight.mach, vt.setup.title));
+  static std::vector<std::unique_ptr<testing::FieldModel>> keep;  // outlives the run's result
+  keep.push_back(std::make_unique<testing::FieldModel>(deck.config.flight.mach, vt.setup.title,
+                                                       outside_grid));
   ModelRun r;
   r.run = testing::RunCaptiveInProcess(deck.config, vt, nullptr, &r.tunnel, keep.back().get());
   return r;
@@ -276,6 +253,40 @@ TEST(ModelFaultLimit, StopsWithinADataCycleOfWhereTheFixedCycleStops) {
   RecordProperty("fixed_end_t_s", fmt::format("{:.4f}", fixed.result.termination.t_s));
   RecordProperty("model_end_t_s", fmt::format("{:.4f}", m.run.result.termination.t_s));
   RecordProperty("limit_probes", std::to_string(probes));
+}
+
+TEST(ModelBeyondGrid, TheRigMeasuresAtTheDataCycleWhileTheModelExtrapolates) {
+  // The same model, once taken to be beyond its grid's data between 0.3 and
+  // 0.6 s: there every rig point follows the last within one data cycle
+  // (10 ms); inside, the intervals are longer.
+  const auto intervals = [](const ModelRun& m) {
+    std::vector<std::pair<double, double>> out;  // (end time, interval)
+    double last = 0.0;
+    for (const auto& p : m.run.sink.points) {
+      if (p.source != "rig" || p[Column::kT] == 0.0) continue;
+      out.emplace_back(p[Column::kT], p[Column::kT] - last);
+      last = p[Column::kT];
+    }
+    return out;
+  };
+  const ModelRun inside = RunModelMode(nullptr);
+  const ModelRun outside = RunModelMode(nullptr, {0.3, 0.6});
+  ASSERT_EQ(outside.run.result.termination.kind, core::TerminationKind::kEndTime);
+  double longest_inside = 0.0;
+  for (const auto& [t, dt] : intervals(inside))
+    if (t > 0.3 + 0.01 && t < 0.6) longest_inside = std::max(longest_inside, dt);
+  EXPECT_GT(longest_inside, 0.05);  // without the flag the model flies on there
+  std::size_t within = 0;
+  for (const auto& [t, dt] : intervals(outside)) {
+    if (t > 0.3 + 0.01 + 1e-9 && t < 0.6) {
+      EXPECT_LE(dt, 0.010 + 1e-9) << "a rig point at t = " << t;
+      ++within;
+    }
+  }
+  EXPECT_GE(within, 25u);
+  RecordProperty("rig_points_inside", std::to_string(inside.run.result.rig_points));
+  RecordProperty("rig_points_outside_0.3_0.6", std::to_string(outside.run.result.rig_points));
+  RecordProperty("longest_interval_in_window_inside_s", fmt::format("{:.3f}", longest_inside));
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "storesep/core/deck.hpp"
@@ -188,6 +189,39 @@ inline std::vector<core::TrajectoryPoint> ModelReference(core::RunConfig config,
   sim.Run(&sink, core::RecordHeader{});
   return sink.points;
 }
+
+/// The analytic field as a PredictionModel, with a fixed reading scatter and
+/// no model error: a model that knows the tunnel. `outside` (t0, t1): the
+/// store is taken to be beyond the grid's data (two spacings) between those
+/// trajectory times.
+class FieldModel final : public rig::PredictionModel {
+ public:
+  FieldModel(double mach, std::string installation, std::pair<double, double> outside = {1, 0})
+      : field_(MakeField("wing_pylon", /*wind_attitude=*/true)),
+        mach_(mach),
+        installation_(std::move(installation)),
+        outside_(outside) {}
+  const core::AeroSource& aero() const override { return *field_; }
+  core::Coefficients ErrorChangeSigma(const core::AeroQuery&,
+                                      const core::AeroQuery&) const override {
+    return {};
+  }
+  double GridExcursion(const core::AeroQuery& q) const override {
+    return q.t_s >= outside_.first && q.t_s <= outside_.second ? 2.0 : 0.0;
+  }
+  core::Coefficients ReadingSigma() const override {
+    return core::Coefficients::FromArray({0.004, 0.004, 0.004, 0.0007, 0.004, 0.004});
+  }
+  double mach() const override { return mach_; }
+  std::string installation() const override { return installation_; }
+  std::string path() const override { return "the tunnel's field (test)"; }
+
+ private:
+  std::unique_ptr<core::AeroSource> field_;
+  double mach_;
+  std::string installation_;
+  std::pair<double, double> outside_;
+};
 
 // Fault tests: the tunnel's request log (1-based request numbers).
 

@@ -60,6 +60,13 @@ core::Coefficients ModelErrorSigma(const ModelFile& file, const flowfield::Store
 core::Coefficients ModelErrorChangeSigma(const ModelFile& file, const flowfield::StorePose& from,
                                          const flowfield::StorePose& to);
 
+/// Issue 17: how far a pose lies beyond the grid's pose box, in grid
+/// spacings (twice the model-form error's resolution, the half median
+/// spacing of the grid's stations): the largest over the coordinates the grid
+/// steps along; 0 inside the box, and 0 for a file without a model-form
+/// error.
+double GridExcursion(const ModelFile& file, const flowfield::StorePose& pose);
+
 /// The total-coefficient aero source of a model file: its free stream plus
 /// its fitted interference (flowfield::FlowFieldAeroSource).
 std::unique_ptr<flowfield::FlowFieldAeroSource> MakeFittedAeroSource(const ModelFile& file,

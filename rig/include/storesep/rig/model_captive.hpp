@@ -31,6 +31,10 @@ class PredictionModel {
   /// correlation over the pose).
   virtual core::Coefficients ErrorChangeSigma(const core::AeroQuery& from,
                                               const core::AeroQuery& to) const = 0;
+  /// How far the store lies beyond the grid's data, in grid spacings (0
+  /// inside): beyond one the model extrapolates and the loop measures at the
+  /// data cycle.
+  virtual double GridExcursion(const core::AeroQuery& q) const = 0;
   /// 1-sigma scatter of one reading, per coefficient (the fit's noise
   /// estimate of a grid measured on the same installation).
   virtual core::Coefficients ReadingSigma() const = 0;
