@@ -565,8 +565,8 @@ class ModelCaptiveCli : public RigCli {
 /// Issue 17's acceptance, measured (about 30 s: two grids of 1242 and 594
 /// points, their fits, four captive runs); docs/rig.md, "Model prediction,
 /// measured", cites its RecordProperty values. Disabled because it fails
-/// the issue's bounds as measured there (tunnel time and attitude; the
-/// half-depth grid's point count); run with
+/// the issue's bounds as measured there (tunnel time, position and
+/// attitude; the half-depth grid's point count); run with
 /// --gtest_also_run_disabled_tests --gtest_filter='*ModelInTheLoop*'.
 TEST_F(ModelCaptiveCli, DISABLED_ModelInTheLoopMeetsIssue17OnTheSampleInstallation) {
   const std::string vt = Data("rig/vt_finned_store.toml");
@@ -616,6 +616,82 @@ TEST_F(ModelCaptiveCli, DISABLED_ModelInTheLoopMeetsIssue17OnTheSampleInstallati
       EXPECT_EQ(t.termination.reason, rec.termination.reason);
     }
   }
+}
+
+/// The reference's own uncertainty (docs/rig.md, "The reference's own
+/// scatter"): the fixed 10-ms captive run with the first 8 tunnel seeds from
+/// 1 whose run starts (scatter and positioning error; the same installation;
+/// a seed whose positioning error grounds the store at the initial position
+/// is skipped and named), against seed 1 and against the seeds' mean, and model mode (the model from the seed-1 grid) against
+/// each seed's fixed run. A measurement, disabled (about 2 min); run with
+/// --gtest_also_run_disabled_tests --gtest_filter='*MovesWithTheTunnelSeed*'
+/// --gtest_output=xml and read its RecordProperty values.
+TEST_F(ModelCaptiveCli, DISABLED_TheReferenceMovesWithTheTunnelSeed) {
+  const std::string model = FitModel(Data("rig/grid_finned_store.toml"), "full");
+  constexpr int kSeeds = 8;
+  std::vector<storesep::core::TrajectoryRecord> fixed;
+  Deviation model_worst;
+  std::vector<int> seeds;
+  std::string skipped;
+  for (int seed = 1; static_cast<int>(seeds.size()) < kSeeds && seed <= 3 * kSeeds; ++seed) {
+    const std::string vt = SeededTunnel(seed);
+    const std::string s = std::to_string(seed);
+    const Result f = Captive("sim:" + vt, "", "fixed" + s + ".h5");
+    if (f.exit_code == 1 && f.output.find("before the trajectory started") != std::string::npos) {
+      skipped += s + " ";
+      continue;
+    }
+    ASSERT_EQ(f.exit_code, 0) << f.output;
+    seeds.push_back(seed);
+    fixed.push_back(storesep::core::ReadTrajectoryRecord(Path("fixed" + s + ".h5")));
+    const Result m = Captive("sim:" + vt, model, "model" + s + ".h5");
+    ASSERT_EQ(m.exit_code, 0) << m.output;
+    const Deviation d =
+        LargestDeviation(fixed.back(), storesep::core::ReadTrajectoryRecord(Path("model" + s + ".h5")));
+    RecordProperty("seed" + s + "_model_rig_points", std::to_string(JsonNumber(m.output, "rig_points")));
+    RecordProperty("seed" + s + "_model_tunnel_minutes",
+                   std::to_string(JsonNumber(m.output, "tunnel_minutes")));
+    RecordProperty("seed" + s + "_model_vs_fixed_ft", std::to_string(d.position_ft));
+    RecordProperty("seed" + s + "_model_vs_fixed_deg", std::to_string(d.attitude_deg));
+    model_worst.position_ft = std::max(model_worst.position_ft, d.position_ft);
+    model_worst.attitude_deg = std::max(model_worst.attitude_deg, d.attitude_deg);
+  }
+  ASSERT_EQ(static_cast<int>(seeds.size()), kSeeds);
+  // The seeds' mean trajectory (every fixed run has the same data points).
+  storesep::core::TrajectoryRecord mean = fixed.front();
+  for (const char* c : {"x_ft", "y_ft", "z_ft", "psi_deg", "theta_deg", "phi_deg"}) {
+    std::vector<double>& m = mean.columns.at(c);
+    for (std::size_t k = 0; k < m.size(); ++k) {
+      double sum = 0.0;
+      for (const auto& r : fixed) {
+        ASSERT_EQ(r.size(), mean.size());
+        ASSERT_EQ(r.column("t_s")[k], mean.column("t_s")[k]);
+        sum += r.column(c)[k];
+      }
+      m[k] = sum / kSeeds;
+    }
+  }
+  RecordProperty("seeds_skipped", skipped);
+  Deviation vs_first, vs_mean;
+  for (std::size_t i = 0; i < seeds.size(); ++i) {
+    const std::string s = std::to_string(seeds[i]);
+    const Deviation a = LargestDeviation(fixed.front(), fixed[i]);
+    const Deviation b = LargestDeviation(mean, fixed[i]);
+    RecordProperty("seed" + s + "_fixed_vs_seed1_ft", std::to_string(a.position_ft));
+    RecordProperty("seed" + s + "_fixed_vs_seed1_deg", std::to_string(a.attitude_deg));
+    RecordProperty("seed" + s + "_fixed_vs_mean_ft", std::to_string(b.position_ft));
+    RecordProperty("seed" + s + "_fixed_vs_mean_deg", std::to_string(b.attitude_deg));
+    vs_first.position_ft = std::max(vs_first.position_ft, a.position_ft);
+    vs_first.attitude_deg = std::max(vs_first.attitude_deg, a.attitude_deg);
+    vs_mean.position_ft = std::max(vs_mean.position_ft, b.position_ft);
+    vs_mean.attitude_deg = std::max(vs_mean.attitude_deg, b.attitude_deg);
+  }
+  RecordProperty("fixed_vs_seed1_max_ft", std::to_string(vs_first.position_ft));
+  RecordProperty("fixed_vs_seed1_max_deg", std::to_string(vs_first.attitude_deg));
+  RecordProperty("fixed_vs_mean_max_ft", std::to_string(vs_mean.position_ft));
+  RecordProperty("fixed_vs_mean_max_deg", std::to_string(vs_mean.attitude_deg));
+  RecordProperty("model_vs_fixed_max_ft", std::to_string(model_worst.position_ft));
+  RecordProperty("model_vs_fixed_max_deg", std::to_string(model_worst.attitude_deg));
 }
 
 TEST_F(ModelCaptiveCli, AModelForAnotherMachOrInstallationIsRefusedBeforeAnythingIsWritten) {
