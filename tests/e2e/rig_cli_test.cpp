@@ -622,14 +622,15 @@ TEST_F(ModelCaptiveCli, DISABLED_ModelInTheLoopMeetsIssue17OnTheSampleInstallati
 /// scatter"): the fixed 10-ms captive run with the first 8 tunnel seeds from
 /// 1 whose run starts (scatter and positioning error; the same installation;
 /// a seed whose positioning error grounds the store at the initial position
-/// is skipped and named), against seed 1 and against the seeds' mean, and model mode (the model from the seed-1 grid) against
-/// each seed's fixed run. A measurement, disabled (about 2 min); run with
+/// is skipped and named), against seed 1 and against the seeds' mean, and
+/// model mode (the model from the seed-1 grid) against each seed's fixed run
+/// and the mean. A measurement, disabled (about 40 s); run with
 /// --gtest_also_run_disabled_tests --gtest_filter='*MovesWithTheTunnelSeed*'
 /// --gtest_output=xml and read its RecordProperty values.
 TEST_F(ModelCaptiveCli, DISABLED_TheReferenceMovesWithTheTunnelSeed) {
   const std::string model = FitModel(Data("rig/grid_finned_store.toml"), "full");
   constexpr int kSeeds = 8;
-  std::vector<storesep::core::TrajectoryRecord> fixed;
+  std::vector<storesep::core::TrajectoryRecord> fixed, models;
   Deviation model_worst;
   std::vector<int> seeds;
   std::string skipped;
@@ -646,8 +647,8 @@ TEST_F(ModelCaptiveCli, DISABLED_TheReferenceMovesWithTheTunnelSeed) {
     fixed.push_back(storesep::core::ReadTrajectoryRecord(Path("fixed" + s + ".h5")));
     const Result m = Captive("sim:" + vt, model, "model" + s + ".h5");
     ASSERT_EQ(m.exit_code, 0) << m.output;
-    const Deviation d =
-        LargestDeviation(fixed.back(), storesep::core::ReadTrajectoryRecord(Path("model" + s + ".h5")));
+    models.push_back(storesep::core::ReadTrajectoryRecord(Path("model" + s + ".h5")));
+    const Deviation d = LargestDeviation(fixed.back(), models.back());
     RecordProperty("seed" + s + "_model_rig_points", std::to_string(JsonNumber(m.output, "rig_points")));
     RecordProperty("seed" + s + "_model_tunnel_minutes",
                    std::to_string(JsonNumber(m.output, "tunnel_minutes")));
@@ -677,6 +678,9 @@ TEST_F(ModelCaptiveCli, DISABLED_TheReferenceMovesWithTheTunnelSeed) {
     const std::string s = std::to_string(seeds[i]);
     const Deviation a = LargestDeviation(fixed.front(), fixed[i]);
     const Deviation b = LargestDeviation(mean, fixed[i]);
+    const Deviation c = LargestDeviation(mean, models[i]);
+    RecordProperty("seed" + s + "_model_vs_mean_ft", std::to_string(c.position_ft));
+    RecordProperty("seed" + s + "_model_vs_mean_deg", std::to_string(c.attitude_deg));
     RecordProperty("seed" + s + "_fixed_vs_seed1_ft", std::to_string(a.position_ft));
     RecordProperty("seed" + s + "_fixed_vs_seed1_deg", std::to_string(a.attitude_deg));
     RecordProperty("seed" + s + "_fixed_vs_mean_ft", std::to_string(b.position_ft));
