@@ -48,6 +48,11 @@ namespace {
 /// rig point is taken where the predicted sigma times this reaches the band.
 constexpr double kBandSigmas = 3.0;
 
+/// Grid spacings beyond the grid's pose box from which the model is taken
+/// to extrapolate (PredictionModel::GridExcursion): a store within one
+/// spacing of the box is as near the data as a point between two stations.
+constexpr double kOutsideGrid = 1.0;
+
 /// Readings the bias line is fitted to: the last good ones (1968 Section
 /// 3.3 fits its line through two; more average the scatter down).
 constexpr std::size_t kBiasWindow = 4;
@@ -204,6 +209,9 @@ bool FlyUntilUncertain(CaptiveRun& run, core::Simulation* sim, const BiasedModel
     const double t = sim->t();
     if (n >= s.cap_steps || t >= cfg.termination.t_final_s - quarter_tick) return true;
     const core::AeroQuery q = QueryNow(*sim);
+    // Beyond its grid's data the model extrapolates and its error estimate
+    // bounds nothing: the rig measures at the data cycle, as the fixed cycle.
+    if (n >= record_every && run.options.model->GridExcursion(q) > kOutsideGrid) return true;
     const core::Coefficients sigma = PredictionSigma(*run.options.model, s, q);
     if (LeavesBand(sigma, pc)) return true;
     if (n % record_every == 0) {
@@ -251,6 +259,11 @@ void RejectReading(CaptiveRun& run, Measurement& m, BiasState* s,
   if (with_miss.size() > kBiasWindow) with_miss.erase(with_miss.begin());
   s->line = FitBiasLine(*run.options.model, with_miss, s->t_j, s->q_j);
   s->cap_steps = std::max<std::int64_t>(flown_steps / 2, 1);
+}
+
+core::Termination StopAtLastGood(const core::SourceFault& fault, double t_j) {
+  return Aborted(
+      fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), t_j), t_j);
 }
 
 }  // namespace
@@ -316,10 +329,20 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
     Measurement m;
     try {
       m = run.session.MeasureAt(q, /*defer_row=*/true);
+    } catch (const PoseLimitStop& limit) {
+      // The fixed cycle stops at the first data point beyond a limit; so
+      // does this loop: it measures nearer, halving the interval down to
+      // the data cycle, and stops there.
+      if (flown > record_every) {
+        s.cap_steps = std::max<std::int64_t>(flown / 2, record_every);
+        pending.clear();
+        sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
+        continue;
+      }
+      end = StopAtLastGood(limit, s.t_j);
+      break;
     } catch (const core::SourceFault& fault) {
-      end = Aborted(
-          fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), s.t_j),
-          s.t_j);
+      end = StopAtLastGood(fault, s.t_j);
       break;
     }
     const core::Coefficients c_model = model.aero().Evaluate(q).coefficients;
