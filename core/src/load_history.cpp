@@ -13,6 +13,7 @@
 #include "storesep/core/crosscheck.hpp"
 #include "storesep/core/csv_table.hpp"
 #include "storesep/core/frames.hpp"
+#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/input_file.hpp"
 #include "storesep/core/units.hpp"
@@ -112,18 +113,7 @@ hdf5::Checker ReadChecker(const std::string& path, const std::string& column = {
 
 std::vector<std::string> DatasetNames(hid_t group) {
   std::vector<std::string> names;
-  hsize_t position = 0;
-  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-    try {
-      static_cast<std::vector<std::string>*>(data)->emplace_back(name);
-      return 0;
-    } catch (...) {
-      return -1;
-    }
-  };
-  if (H5Literate(group, H5_INDEX_NAME, H5_ITER_INC, &position, collect, &names) < 0) {
-    H5Eclear2(H5E_DEFAULT);
-  }
+  if (!hdf5::ListNames(group, true, H5_INDEX_NAME, &names)) H5Eclear2(H5E_DEFAULT);
   return names;
 }
 
@@ -147,6 +137,8 @@ LoadHistoryTable ReadHdf5(const std::string& path) {
     H5Eclear2(H5E_DEFAULT);
     throw TableError(kKind, path, 0, 0, "", "not an HDF5 file");
   }
+  if (const auto problem = hdf5::Hdf5StructureProblem(path))
+    throw TableError(kKind, path, 0, 0, "", *problem);
   const hdf5::Checker c = ReadChecker(path);
   const hdf5::Handle file = hdf5::File(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), c, "opening");
   if (!hdf5::HasLink(file.get(), "load_history", c)) {

@@ -4,6 +4,7 @@
 #include "storesep/core/record.hpp"
 
 #include "storesep/core/hdf5_util.hpp"
+#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/input_file.hpp"
 #include "storesep/core/record_resume.hpp"
 #include "storesep/core/snapshot_codec.hpp"
@@ -246,54 +247,18 @@ std::vector<std::string> ReadSourceLabels(hid_t group, const std::string& path) 
 /// the file tracks it (storesep's writer does) and in name order otherwise.
 std::vector<std::string> AttributeNames(hid_t object, const std::string& path,
                                         std::string_view where) {
-  struct Collected {
-    std::vector<std::string> names;
-    bool failed = false;
-  };
-  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
-    auto* out = static_cast<Collected*>(data);
-    try {
-      out->names.emplace_back(name);
-      return 0;
-    } catch (...) {
-      out->failed = true;  // Never let a C++ exception cross HDF5's C frames.
-      return -1;
-    }
-  };
+  std::vector<std::string> names;
   for (H5_index_t index : {H5_INDEX_CRT_ORDER, H5_INDEX_NAME}) {
-    Collected collected;
-    hsize_t position = 0;
-    if (H5Aiterate2(object, index, H5_ITER_INC, &position, collect, &collected) >= 0) {
-      return collected.names;
-    }
-    if (collected.failed) throw std::bad_alloc();
+    if (hdf5::ListNames(object, false, index, &names)) return names;
     H5Eclear2(H5E_DEFAULT);  // creation order not tracked: fall back to names
   }
   ThrowHdf5(path, fmt::format("listing the attributes of {}", where));
 }
 
 std::vector<std::string> LinkNames(hid_t group, const std::string& path, std::string_view where) {
-  struct Collected {
-    std::vector<std::string> names;
-    bool failed = false;
-  };
-  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-    auto* out = static_cast<Collected*>(data);
-    try {
-      out->names.emplace_back(name);
-      return 0;
-    } catch (...) {
-      out->failed = true;
-      return -1;
-    }
-  };
+  std::vector<std::string> names;
   for (H5_index_t index : {H5_INDEX_CRT_ORDER, H5_INDEX_NAME}) {
-    Collected collected;
-    hsize_t position = 0;
-    if (H5Literate(group, index, H5_ITER_INC, &position, collect, &collected) >= 0) {
-      return collected.names;
-    }
-    if (collected.failed) throw std::bad_alloc();
+    if (hdf5::ListNames(group, true, index, &names)) return names;
     H5Eclear2(H5E_DEFAULT);
   }
   ThrowHdf5(path, fmt::format("listing the members of {}", where));
@@ -999,6 +964,8 @@ Handle OpenRecordForReading(const std::string& path) {
         fmt::format("trajectory record '{}': not an HDF5 file{}{}", path,
                     detail.empty() ? "" : " (HDF5 says: ", detail.empty() ? "" : detail + ")"));
   }
+  if (const auto problem = hdf5::Hdf5StructureProblem(path))
+    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, *problem));
   hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (file_id < 0) {
     const std::string first_detail = TakeHdf5ErrorDetail();

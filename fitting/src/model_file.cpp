@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/input_file.hpp"
 
@@ -352,6 +353,8 @@ void WriteModelFile(const std::string& path, const FitResult& r, const FitOption
 
 ModelFile ReadModelFile(const std::string& path) {
   if (const auto problem = core::InputFileProblem(path))
+    throw std::runtime_error(fmt::format("model file '{}': {}", path, *problem));
+  if (const auto problem = core::hdf5::Hdf5StructureProblem(path))
     throw std::runtime_error(fmt::format("model file '{}': {}", path, *problem));
   const File f(path,
                [&](const h5::Checker&) { return H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT); });

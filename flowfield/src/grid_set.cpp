@@ -16,6 +16,7 @@
 #include <sstream>
 
 #include "storesep/core/csv_table.hpp"
+#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/input_file.hpp"
 #include "storesep/core/json.hpp"
@@ -561,6 +562,8 @@ GridSet ReadGridHdf5(const std::string& path) {
     H5Eclear2(H5E_DEFAULT);
     throw GridError(path, 0, 0, "", "not an HDF5 file");
   }
+  if (const auto problem = core::hdf5::Hdf5StructureProblem(path))
+    throw GridError(path, 0, 0, "", *problem);
   const internal::Checker c = ReadChecker(path);
   internal::Handle file =
       internal::File(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), c, "opening for reading");
@@ -637,22 +640,9 @@ GridSet ReadGridHdf5(const std::string& path) {
   }
   {
     // Datasets in /points that are not grid columns are kept out, with a note.
-    struct Collected {
-      std::vector<std::string> names;
-    } collected;
-    hsize_t position = 0;
-    auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-      try {
-        static_cast<Collected*>(data)->names.emplace_back(name);
-        return 0;
-      } catch (...) {
-        return -1;
-      }
-    };
-    if (H5Literate(group.get(), H5_INDEX_NAME, H5_ITER_INC, &position, collect, &collected) < 0) {
-      H5Eclear2(H5E_DEFAULT);
-    }
-    for (const std::string& name : collected.names) {
+    std::vector<std::string> names;
+    if (!internal::ListNames(group.get(), true, H5_INDEX_NAME, &names)) H5Eclear2(H5E_DEFAULT);
+    for (const std::string& name : names) {
       const bool known = std::any_of(kGridColumns.begin(), kGridColumns.end(),
                                      [&](const GridColumnInfo& info) { return info.name == name; });
       if (!known)

@@ -10,6 +10,7 @@
 #include <limits>
 #include <map>
 
+#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/hdf5_util.hpp"
 #include "storesep/core/input_file.hpp"
 #include "storesep/core/trajectory_point.hpp"
@@ -290,6 +291,8 @@ class FileReader {
           throw std::runtime_error(fmt::format("sweep file '{}': {}", path, m));
         }) {
     if (const auto problem = core::InputFileProblem(path))
+      throw std::runtime_error(fmt::format("sweep file '{}': {}", path, *problem));
+    if (const auto problem = hdf5::Hdf5StructureProblem(path))
       throw std::runtime_error(fmt::format("sweep file '{}': {}", path, *problem));
     file_ = hdf5::File(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), check_,
                        "opening as HDF5");

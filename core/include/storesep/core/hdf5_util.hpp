@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstring>
 #include <functional>
+#include <new>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -257,6 +258,51 @@ inline bool HasAttribute(hid_t object, const char* name, const Checker& c) {
 
 inline bool HasLink(hid_t group, const char* name, const Checker& c) {
   return c(H5Lexists(group, name, H5P_DEFAULT), fmt::format("looking for '{}'", name)) > 0;
+}
+
+namespace detail {
+struct CollectedNames {
+  std::vector<std::string>* names;
+  bool failed = false;
+};
+inline herr_t AddName(const char* name, void* data) {
+  auto* out = static_cast<CollectedNames*>(data);
+  try {
+    out->names->emplace_back(name);
+    return 0;
+  } catch (...) {
+    out->failed = true;  // Never let a C++ exception cross HDF5's C frames.
+    return -1;
+  }
+}
+inline herr_t AddLinkName(hid_t, const char* name, const H5L_info_t*, void* data) {
+  return AddName(name, data);
+}
+inline herr_t AddAttributeName(hid_t, const char* name, const H5A_info_t*, void* data) {
+  return AddName(name, data);
+}
+}  // namespace detail
+
+/// The names of a group's links (`links`) or an object's attributes by
+/// `index`, in that index's increasing order; false when HDF5 fails (its
+/// error left on the stack) or the index is not kept. HDF5 is asked for its
+/// native order and the names are sorted here: libhdf5 1.10.8's sorted
+/// iteration of a dense link or attribute table, on failing part-way, frees
+/// entries it never filled (HDFGroup/hdf5 #5375; docs/hardening.md).
+inline bool ListNames(hid_t object, bool links, H5_index_t index,
+                      std::vector<std::string>* names) {
+  detail::CollectedNames collected{names};
+  hsize_t position = 0;
+  names->clear();
+  // Native order is creation order for the creation-order index.
+  const herr_t status =
+      links ? H5Literate(object, index, H5_ITER_NATIVE, &position, detail::AddLinkName, &collected)
+            : H5Aiterate2(object, index, H5_ITER_NATIVE, &position, detail::AddAttributeName,
+                          &collected);
+  if (collected.failed) throw std::bad_alloc();
+  if (status < 0) return false;
+  if (index == H5_INDEX_NAME) std::sort(names->begin(), names->end());
+  return true;
 }
 
 /// The most any one dataset or attribute read may allocate: a damaged file
