@@ -28,21 +28,27 @@ asan:
 	$(MAKE) test PRESET=debug-asan
 
 # Each libFuzzer harness for FUZZ_SECONDS (default 600), growing its corpus
-# under tests/fuzz/corpus; a crash is written to tests/fuzz/crashes/NAME/
-# (docs/hardening.md).
+# under tests/fuzz/corpus; a finding is written to tests/fuzz/crashes/NAME/.
+# Every harness runs; those with findings are listed at the end, and the
+# target fails then. LeakSanitizer ignores libhdf5's own allocations
+# (tests/fuzz/lsan.supp; docs/hardening.md).
 FUZZ_SECONDS ?= 600
 FUZZ_TARGETS := deck study protocol grid_csv record_h5 grid_h5 model_h5 sweep_h5 h5_edit
 fuzz:
 	bash scripts/install-deps.sh --fuzz
 	cmake --preset fuzz
 	cmake --build build/fuzz -j $(JOBS) $(addprefix --target storesep_fuzz_,$(FUZZ_TARGETS))
-	for t in $(FUZZ_TARGETS); do \
+	@failed=""; for t in $(FUZZ_TARGETS); do \
 	  mkdir -p tests/fuzz/crashes/$$t && \
 	  case $$t in *_h5) len=262144;; *) len=65536;; esac && \
-	  (cd data/studies && ../../build/fuzz/tests/storesep_fuzz_$$t \
+	  (cd data/studies && LSAN_OPTIONS=suppressions=../../tests/fuzz/lsan.supp \
+	    ../../build/fuzz/tests/storesep_fuzz_$$t \
 	    -max_total_time=$(FUZZ_SECONDS) -max_len=$$len -timeout=10 -rss_limit_mb=2048 \
-	    -artifact_prefix=../../tests/fuzz/crashes/$$t/ ../../tests/fuzz/corpus/$$t) || exit 1; \
-	done
+	    -artifact_prefix=../../tests/fuzz/crashes/$$t/ ../../tests/fuzz/corpus/$$t) \
+	  || failed="$$failed $$t"; \
+	done; \
+	if [ -n "$$failed" ]; then echo "fuzz: findings in:$$failed (tests/fuzz/crashes/)"; exit 1; fi; \
+	echo "fuzz: no findings"
 
 clean:
 	rm -rf build

@@ -132,8 +132,13 @@ foreach(name IN LISTS STORESEP_FUZZ_TARGETS)
       target_compile_definitions(storesep_bitflip_${name} PRIVATE
         STORESEP_FUZZ_READER=${STORESEP_FUZZ_READER_${name}})
     endif()
+    # The corpus and every finding kept as a regression input.
+    set(inputs ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name})
+    if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/crashes/${name})
+      list(APPEND inputs ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/crashes/${name})
+    endif()
     add_test(NAME FuzzCorpus.${name}
-             COMMAND storesep_fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}
+             COMMAND storesep_fuzz_${name} ${inputs}
              WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/data/studies)
     set_tests_properties(FuzzCorpus.${name} PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
   endif()

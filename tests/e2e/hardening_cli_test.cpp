@@ -16,6 +16,7 @@
 
 #include "storesep/flowfield/grid_set.hpp"
 #include "support/cli.hpp"
+#include "support/damaged_hdf5.hpp"
 #include "support/scratch_dir.hpp"
 
 namespace {
@@ -469,6 +470,65 @@ TEST_F(HardeningCli, ARecordMissingAColumnIsRefusedByEveryReader) {
     EXPECT_FALSE(fs::exists(Path("o.svg")));
     EXPECT_FALSE(fs::exists(Path("o.h5")));
   }
+}
+
+/// The fuzzer's findings of tests/fuzz/crashes/NAME, one file each.
+std::string FuzzFinding(const std::string& harness) {
+  const fs::path dir = fs::path(STORESEP_DATA_DIR) / ".." / "tests" / "fuzz" / "crashes" / harness;
+  for (const auto& entry : fs::directory_iterator(dir)) return entry.path().string();
+  return "";
+}
+
+// The record fuzz finding crashed libhdf5 (1.10.8) itself under ASan: a
+// checksum failure part-way through a dense group's links made H5Literate
+// free a link table it had never filled (HDFGroup/hdf5 #5375); the damaged
+// global heap of WriteFileWithADamagedGlobalHeap crashes it in any build.
+// Every command that reads HDF5 has the file's structure walked in a child
+// process first.
+TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
+  const std::string heap = Path("heap.h5");
+  ASSERT_TRUE(storesep::testing::WriteFileWithADamagedGlobalHeap(heap));
+  const std::string deck = STORESEP_DATA_DIR "/decks/finned_store_2000lb.toml";
+  const std::string grid = STORESEP_DATA_DIR "/grids/wing_pylon_grid.h5";
+  const std::string free_air = STORESEP_DATA_DIR "/grids/finned_store_free_air.h5";
+  const std::string model = Path("model.h5");
+  const CliResult fit = Storesep("fit " + grid + " --freestream " + free_air + " --folds 0 -o " + model);
+  ASSERT_EQ(fit.exit_code, 0) << fit.output;
+  const CliResult run = Storesep("run " + deck + " -o " + Path("whole.h5"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string whole = Path("whole.h5");
+  std::vector<std::string> commands;
+  for (const std::string& bad : {FuzzFinding("record_h5"), heap}) {
+    for (const std::string& args :
+         {"show " + bad, "compare " + whole + " " + bad, "plot " + bad + " -o " + Path("o.svg"),
+          "crosscheck " + bad, "run " + deck + " --resume " + bad,
+          "extend " + bad + " --model " + model + " -o " + Path("o.h5")}) {
+      commands.push_back(args);
+    }
+  }
+  for (const std::string& args :
+       {"fit " + heap + " --folds 0 -o " + Path("o.h5"),
+        "fit " + grid + " --freestream " + heap + " --folds 0 -o " + Path("o.h5"),
+        "extend " + whole + " --model " + heap + " -o " + Path("o.h5")}) {
+    commands.push_back(args);
+  }
+  for (const std::string& args : commands) {
+    const CliResult r = Storesep(args);
+    EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
+    EXPECT_THAT(r.output, HasSubstr("damaged HDF5 file")) << args;
+  }
+  // The other harnesses' findings: damaged grid, model and sweep files.
+  for (const auto& [args, file] : std::vector<std::pair<std::string, std::string>>{
+           {"fit " + FuzzFinding("grid_h5") + " --folds 0 -o " + Path("o.h5"), FuzzFinding("grid_h5")},
+           {"extend " + whole + " --model " + FuzzFinding("model_h5") + " -o " + Path("o.h5"),
+            FuzzFinding("model_h5")},
+           {"plot " + FuzzFinding("sweep_h5") + " -o " + Path("o.svg"), FuzzFinding("sweep_h5")}}) {
+    const CliResult r = Storesep(args);
+    EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
+    EXPECT_THAT(r.output, HasSubstr(file)) << args;
+  }
+  EXPECT_FALSE(fs::exists(Path("o.svg")));
+  EXPECT_FALSE(fs::exists(Path("o.h5")));
 }
 
 }  // namespace
