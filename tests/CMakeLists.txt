@@ -140,7 +140,9 @@ foreach(name IN LISTS STORESEP_FUZZ_TARGETS)
     add_test(NAME FuzzCorpus.${name}
              COMMAND storesep_fuzz_${name} ${inputs}
              WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/data/studies)
-    set_tests_properties(FuzzCorpus.${name} PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S})
+    # Under the sanitizer presets: libhdf5's own leaks ignored, as `make fuzz` does.
+    set_tests_properties(FuzzCorpus.${name} PROPERTIES TIMEOUT ${STORESEP_TEST_TIMEOUT_S}
+      ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/fuzz/lsan.supp")
   endif()
   target_link_libraries(storesep_fuzz_${name} PRIVATE ${STORESEP_FUZZ_LIBS_${name}})
   if(DEFINED STORESEP_FUZZ_READER_${name})
