@@ -498,7 +498,10 @@ TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   const std::string whole = Path("whole.h5");
   std::vector<std::string> commands;
-  for (const std::string& bad : {FuzzFinding("record_h5"), heap}) {
+  // crosscheck tells a record from a deck by its extension.
+  const std::string finding = Path("finding.h5");
+  fs::copy_file(FuzzFinding("record_h5"), finding);
+  for (const std::string& bad : {finding, heap}) {
     for (const std::string& args :
          {"show " + bad, "compare " + whole + " " + bad, "plot " + bad + " -o " + Path("o.svg"),
           "crosscheck " + bad, "run " + deck + " --resume " + bad,
@@ -507,7 +510,7 @@ TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
     }
   }
   for (const std::string& args :
-       {"fit " + heap + " --folds 0 -o " + Path("o.h5"),
+       {"fit " + heap + " --freestream " + free_air + " --folds 0 -o " + Path("o.h5"),
         "fit " + grid + " --freestream " + heap + " --folds 0 -o " + Path("o.h5"),
         "extend " + whole + " --model " + heap + " -o " + Path("o.h5")}) {
     commands.push_back(args);
@@ -519,7 +522,8 @@ TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
   }
   // The other harnesses' findings: damaged grid, model and sweep files.
   for (const auto& [args, file] : std::vector<std::pair<std::string, std::string>>{
-           {"fit " + FuzzFinding("grid_h5") + " --folds 0 -o " + Path("o.h5"), FuzzFinding("grid_h5")},
+           {"fit " + FuzzFinding("grid_h5") + " --freestream " + free_air + " --folds 0 -o " + Path("o.h5"),
+            FuzzFinding("grid_h5")},
            {"extend " + whole + " --model " + FuzzFinding("model_h5") + " -o " + Path("o.h5"),
             FuzzFinding("model_h5")},
            {"plot " + FuzzFinding("sweep_h5") + " -o " + Path("o.svg"), FuzzFinding("sweep_h5")}}) {
