@@ -284,17 +284,20 @@ inline herr_t AddAttributeName(hid_t, const char* name, const H5A_info_t*, void*
 }  // namespace detail
 
 /// The names of a group's links (`links`) or an object's attributes by
-/// `index`, in that index's increasing order; false when HDF5 fails (its
-/// error left on the stack) or the index is not kept. HDF5 is asked for its
-/// native order and the names are sorted here: libhdf5 1.10.8's sorted
-/// iteration of a dense link or attribute table, on failing part-way, frees
-/// entries it never filled (HDFGroup/hdf5 #5375; docs/hardening.md).
+/// `index`; false when HDF5 fails (its error left on the stack) or the index
+/// is not kept. HDF5 is asked for its native order, and names are sorted
+/// here: libhdf5 1.10.8's sorted iteration of a dense link or attribute
+/// table, on failing part-way, frees entries it never filled (HDFGroup/hdf5
+/// #5375; docs/hardening.md). By creation order, native order is the
+/// index's own where the order is indexed (storesep's record and grid
+/// writers), else the order of the link or attribute messages (creation
+/// order unless members were deleted), or hash order for a dense group
+/// without that index.
 inline bool ListNames(hid_t object, bool links, H5_index_t index,
                       std::vector<std::string>* names) {
   detail::CollectedNames collected{names};
   hsize_t position = 0;
   names->clear();
-  // Native order is creation order for the creation-order index.
   const herr_t status =
       links ? H5Literate(object, index, H5_ITER_NATIVE, &position, detail::AddLinkName, &collected)
             : H5Aiterate2(object, index, H5_ITER_NATIVE, &position, detail::AddAttributeName,
