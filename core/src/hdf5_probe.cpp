@@ -1,16 +1,25 @@
 #include "storesep/core/hdf5_probe.hpp"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <hdf5.h>
+#include <poll.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
+#include <climits>
 #include <csignal>
 #include <cstring>
+#include <mutex>
+#include <set>
 #include <string>
 #include <system_error>
+#include <tuple>
 #include <vector>
 
 #include "storesep/core/hdf5_util.hpp"
@@ -175,10 +184,25 @@ void QuietCrashes() {
   _exit(0);
 }
 
-std::string ReadAll(int in) {
+/// The child's answer, or nothing if it has not finished within `limit_s`
+/// (it is then killed: a walk that libhdf5 never ends is bounded work too).
+std::optional<std::string> ReadAnswer(int in, pid_t child, double limit_s) {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point deadline =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(limit_s));
   std::string text;
   char chunk[512];
   for (;;) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+    if (left <= 0) {
+      kill(child, SIGKILL);
+      return std::nullopt;
+    }
+    pollfd ready{in, POLLIN, 0};
+    const int n_ready = poll(&ready, 1, static_cast<int>(std::min<long long>(left, INT_MAX)));
+    if (n_ready < 0 && errno != EINTR) throw std::system_error(errno, std::generic_category(), "poll");
+    if (n_ready <= 0) continue;
     const ssize_t n = read(in, chunk, sizeof chunk);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) return text;
@@ -208,9 +232,42 @@ std::optional<std::string> Verdict(int status, const std::string& answer) {
   return "damaged HDF5 file (HDF5 says: " + answer + ")";
 }
 
-}  // namespace
+/// A file as the walk saw it: device, inode, size and change times (ns).
+using FileVersion = std::tuple<dev_t, ino_t, off_t, long long, long long>;
 
-std::optional<std::string> Hdf5StructureProblem(const std::string& path) {
+std::optional<FileVersion> VersionOf(const std::string& path) {
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) return std::nullopt;
+  return FileVersion{st.st_dev, st.st_ino, st.st_size,
+                     st.st_mtim.tv_sec * 1000000000LL + st.st_mtim.tv_nsec,
+                     st.st_ctim.tv_sec * 1000000000LL + st.st_ctim.tv_nsec};
+}
+
+/// The file versions that walked clean in this process: a sweep's cases
+/// open the same grid and model files again and again.
+class CleanWalks {
+ public:
+  bool Contains(const FileVersion& v) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return clean_.count(v) > 0;
+  }
+  void Add(const FileVersion& v) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (clean_.size() < kMaxRemembered) clean_.insert(v);
+  }
+
+ private:
+  static constexpr std::size_t kMaxRemembered = 4096;
+  std::mutex mutex_;
+  std::set<FileVersion> clean_;
+};
+
+CleanWalks& Remembered() {
+  static CleanWalks walks;
+  return walks;
+}
+
+std::optional<std::string> Walked(const std::string& path, double limit_s) {
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) throw std::system_error(errno, std::generic_category(), "pipe");
   const pid_t child = fork();
@@ -225,9 +282,24 @@ std::optional<std::string> Hdf5StructureProblem(const std::string& path) {
     RunChild(path, fds[1]);
   }
   close(fds[1]);
-  const std::string answer = ReadAll(fds[0]);
+  const std::optional<std::string> answer = ReadAnswer(fds[0], child, limit_s);
   close(fds[0]);
-  return Verdict(WaitFor(child), answer);
+  const int status = WaitFor(child);
+  if (!answer) {
+    return fmt::format("damaged HDF5 file (the HDF5 library did not finish walking it in {:.6g} s)",
+                       limit_s);
+  }
+  return Verdict(status, *answer);
+}
+
+}  // namespace
+
+std::optional<std::string> Hdf5StructureProblem(const std::string& path, double limit_s) {
+  const std::optional<FileVersion> version = VersionOf(path);
+  if (version && Remembered().Contains(*version)) return std::nullopt;
+  std::optional<std::string> problem = Walked(path, limit_s);
+  if (!problem && version && VersionOf(path) == version) Remembered().Add(*version);
+  return problem;
 }
 
 }  // namespace storesep::core::hdf5

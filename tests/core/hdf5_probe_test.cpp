@@ -107,6 +107,17 @@ TEST_F(Hdf5Probe, MetadataFailingItsChecksumIsNamedWithHdf5sReason) {
   EXPECT_THAT(*problem, HasSubstr("checksum"));
 }
 
+// The child killed at the time limit: the file is refused, and the
+// refusal is not remembered as a clean walk.
+TEST_F(Hdf5Probe, AWalkBeyondItsTimeLimitIsKilledAndTheFileRefused) {
+  const std::string path = Path("dense.h5");
+  WriteDenseFile(path, check_);
+  const auto problem = Hdf5StructureProblem(path, 1e-9);
+  ASSERT_TRUE(problem.has_value());
+  EXPECT_THAT(*problem, HasSubstr("did not finish walking it in 1e-09 s"));
+  EXPECT_EQ(Hdf5StructureProblem(path), std::nullopt);
+}
+
 TEST_F(Hdf5Probe, WhatIsNotHdf5IsLeftToTheReader) {
   std::ofstream(Path("text.h5")) << "not HDF5\n";
   EXPECT_EQ(Hdf5StructureProblem(Path("text.h5")), std::nullopt);

@@ -19,7 +19,13 @@ namespace storesep::core::hdf5 {
 /// library failed reading it: ...)" for a crash or "damaged HDF5 file (HDF5
 /// says: ...)" for an error. Each reader throws its own error with it,
 /// naming the file. storesep calls HDF5 from one thread at a time, so the
-/// child never inherits HDF5's lock held by another thread.
-std::optional<std::string> Hdf5StructureProblem(const std::string& path);
+/// child never inherits HDF5's lock held by another thread. A walk that has
+/// not finished in `limit_s` is killed and the file named damaged (the
+/// default: a 10-MB sweep result walks in about 0.1 s). A file that walked
+/// clean is remembered by device, inode, size and change times for the rest
+/// of the process, and not walked again (a sweep's cases reopen theirs).
+inline constexpr double kWalkLimitS = 60.0;
+std::optional<std::string> Hdf5StructureProblem(const std::string& path,
+                                                double limit_s = kWalkLimitS);
 
 }  // namespace storesep::core::hdf5
