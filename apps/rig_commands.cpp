@@ -283,11 +283,6 @@ CaptiveInputs ReadCaptiveInputs(const CaptiveArgs& args) {
   in.setup = rig::ApplyDeckRigChoices(in.setup, in.deck.config.rig, args.decks.back());
   rig::CheckDeckAgainstSetup(in.deck.config, args.decks.back(), in.setup);
   if (in.setup.loop.prediction.mode == rig::PredictionMode::kModel) {
-    if (!args.resume.empty()) {  // refused before the model file is read
-      throw std::invalid_argument(
-          "--resume needs the fixed data cycle or the 1968 prediction (adaptive); "
-          "rig.prediction.mode = \"model\" runs cannot be resumed by this build");
-    }
     const std::string& model_file = in.deck.config.rig.prediction.model_file;
     if (model_file.empty())
       throw std::invalid_argument(

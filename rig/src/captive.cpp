@@ -174,6 +174,19 @@ void CaptiveRun::FinishBeforeFirstPoint(const core::SourceFault& fault, double t
   Finish(Aborted(fmt::format("{} ({}; no trajectory point)", fault.what(), where), t0_s), {});
 }
 
+bool ReturnToLastPoint(CaptiveRun& run, const core::Simulation& sim) {
+  try {
+    run.session.ReturnToLastPoint(run.session.TargetPose(QueryNow(sim)), sim.t());
+  } catch (const core::SourceFault& fault) {
+    run.LeaveUnfinished(Aborted(
+        fmt::format("{} (while resuming at t = {:.4f} s; the record is as it was)", fault.what(),
+                    sim.t()),
+        sim.t()));
+    return false;
+  }
+  return true;
+}
+
 }  // namespace internal
 
 void CheckDeckAgainstSetup(const core::RunConfig& c, const std::string& deck_name,
@@ -360,21 +373,6 @@ bool ReopenLoop(CaptiveRun& run, const core::TrajectoryModel& model,
   return true;
 }
 
-/// Before a resumed run goes on: the rig back at the last good point. False
-/// (the record left unfinished, resumable) if it could not get there.
-bool ReturnToLastPoint(CaptiveRun& run, const core::Simulation& sim) {
-  try {
-    run.session.ReturnToLastPoint(run.session.TargetPose(internal::QueryNow(sim)), sim.t());
-  } catch (const core::SourceFault& fault) {
-    run.LeaveUnfinished(internal::Aborted(
-        fmt::format("{} (while resuming at t = {:.4f} s; the record is as it was)", fault.what(),
-                    sim.t()),
-        sim.t()));
-    return false;
-  }
-  return true;
-}
-
 /// Fixed data cycle: the core samples the rig at every data point.
 void RunFixedCycle(CaptiveRun& run) {
   RigAeroSource source(&run.session, run.options.url);
@@ -388,7 +386,7 @@ void RunFixedCycle(CaptiveRun& run) {
     run.FinishBeforeFirstPoint(fault, core::TrajectoryModel(run.cfg).t0(), "at the first point");
     return;
   }
-  if (resume && !ReturnToLastPoint(run, *sim)) return;
+  if (resume && !internal::ReturnToLastPoint(run, *sim)) return;
   if (run.options.progress) sim->SetProgress(run.options.progress);
   const core::RunSummary summary = sim->Run(&run.early, run.header, /*record_first=*/!resume);
   run.result.passes = summary.passes;
@@ -608,7 +606,7 @@ void ResumeLinePrediction(CaptiveRun& run) {
   PredictedAero predicted(run.header.aero_source);
   predicted.Set(s.t_j, s.c_j, s.slope);
   auto sim = std::make_unique<core::Simulation>(run.cfg, predicted, resume);
-  if (!ReturnToLastPoint(run, *sim)) return;
+  if (!internal::ReturnToLastPoint(run, *sim)) return;
   core::StateSnapshot last_good;
   sim->Save(&last_good);
   FlyLines(run, std::move(sim), predicted, s, last_good);
@@ -628,13 +626,6 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
                          core::RecordSink* sink, const CaptiveOptions& options) {
   const RigSetup setup = ApplyDeckRigChoices(installation, config.rig, "the deck");
   const PredictionMode mode = setup.loop.prediction.mode;
-  if (options.resume && mode == PredictionMode::kModel) {
-    throw std::invalid_argument(fmt::format(
-        "resuming a captive run needs the fixed data cycle or the 1968 prediction; "
-        "rig.prediction.mode = \"{}\" runs cannot be resumed by this build (docs/rig.md, "
-        "\"Resuming a captive run\")",
-        PredictionModeName(mode)));
-  }
   if (mode == PredictionMode::kModel) {
     if (!options.model)
       throw std::invalid_argument(
@@ -657,10 +648,10 @@ CaptiveResult RunCaptive(const core::RunConfig& config, const std::string& deck_
   const core::AeroQuery q0 = model.Query(t0, model.Convert(t0, model.InitialState()));
   if (options.resume) {
     if (!ReopenLoop(run, model, *options.resume)) return result;
-    if (mode == PredictionMode::kAdaptive) {
-      ResumeLinePrediction(run);
-    } else {
-      RunFixedCycle(run);
+    switch (mode) {
+      case PredictionMode::kFixed: RunFixedCycle(run); break;
+      case PredictionMode::kAdaptive: ResumeLinePrediction(run); break;
+      case PredictionMode::kModel: internal::ResumeModelPrediction(run); break;
     }
     return result;
   }

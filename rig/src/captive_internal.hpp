@@ -94,8 +94,15 @@ void AcceptRow(CaptiveRun& run, core::Simulation* sim, Measurement& m);
 /// A miss: its /rig row (event 9, not accepted) and the miss count.
 void RejectRow(CaptiveRun& run, Measurement& m);
 
+/// Before a resumed run goes on: the rig back at the last good point. False
+/// (the record left unfinished, resumable) if it could not get there.
+bool ReturnToLastPoint(CaptiveRun& run, const core::Simulation& sim);
+
 /// Mode "model" (model_captive.cpp); `q0` is the release state's query.
 void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0);
+/// Mode "model" continued from `run.options.resume`, the snapshot of its
+/// last good rig point (the session's state restored and the loop reopened).
+void ResumeModelPrediction(CaptiveRun& run);
 
 /// The /model_bias table (index 1 of a model-mode record): per trajectory
 /// point its source and the bias in force.

@@ -4,11 +4,18 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <initializer_list>
 #include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string_view>
 #include <vector>
 
 #include "captive_internal.hpp"
+#include "storesep/core/snapshot_codec.hpp"
 
 namespace storesep::rig {
 
@@ -266,6 +273,112 @@ core::Termination StopAtLastGood(const core::SourceFault& fault, double t_j) {
       fmt::format("{} (after t = {:.4f} s; the last good point is kept)", fault.what(), t_j), t_j);
 }
 
+/// Names the model prediction's keys in a snapshot lacking them.
+constexpr std::string_view kBiasOwner = "the model prediction's";
+
+/// An AeroQuery's fields as one array (scalars, then the vectors and
+/// matrices column-major), for the snapshot: the bias window's poses weight
+/// the line fitted after a resume exactly as they did before the kill.
+constexpr std::size_t kQueryValues = 7 + 4 * 3 + 3 * 9;
+
+std::vector<double> QueryValues(const core::AeroQuery& q) {
+  std::vector<double> v = {q.t_s, q.mach, q.q_psf, q.U_R_fps, q.alpha_rad, q.beta_rad, q.U_A_fps};
+  for (const core::Vec3* x : {&q.w_B_radps, &q.p_cg_P_ft, &q.p_cg_F_ft, &q.v_cg_I_fps})
+    v.insert(v.end(), x->data(), x->data() + 3);
+  for (const core::Mat3* m : {&q.R_BP, &q.R_BF, &q.R_BI}) v.insert(v.end(), m->data(), m->data() + 9);
+  return v;
+}
+
+core::AeroQuery QueryFrom(const double* v) {
+  core::AeroQuery q;
+  for (double* x : {&q.t_s, &q.mach, &q.q_psf, &q.U_R_fps, &q.alpha_rad, &q.beta_rad, &q.U_A_fps})
+    *x = *v++;
+  for (core::Vec3* x : {&q.w_B_radps, &q.p_cg_P_ft, &q.p_cg_F_ft, &q.v_cg_I_fps}) {
+    std::copy(v, v + 3, x->data());
+    v += 3;
+  }
+  for (core::Mat3* m : {&q.R_BP, &q.R_BF, &q.R_BI}) {
+    std::copy(v, v + 9, m->data());
+    v += 9;
+  }
+  return q;
+}
+
+std::vector<double> Concatenated(std::initializer_list<const std::array<double, 6>*> parts) {
+  std::vector<double> v;
+  for (const auto* p : parts) v.insert(v.end(), p->begin(), p->end());
+  return v;
+}
+
+/// The estimator's state at a good rig point and the counts into a
+/// snapshot, beside the Simulation's (the window of readings with their
+/// poses, the line in force, the interval cap, the last point).
+void SaveBiasState(const BiasState& s, const CaptiveResult& r, core::StateSnapshot* snap) {
+  snap->reals["bias.t_j_s"] = {s.t_j};
+  snap->reals["bias.q_j"] = QueryValues(s.q_j);
+  std::vector<double> queries, biases;
+  for (const BiasReading& b : s.readings) {
+    const std::vector<double> q = QueryValues(b.q);
+    queries.insert(queries.end(), q.begin(), q.end());
+    const auto c = b.bias.ToArray();
+    biases.insert(biases.end(), c.begin(), c.end());
+  }
+  snap->reals["bias.reading_queries"] = std::move(queries);
+  snap->reals["bias.readings"] = std::move(biases);
+  const BiasLine& l = s.line;
+  snap->reals["bias.line_t_j_s"] = {l.t_j};
+  snap->reals["bias.line"] = Concatenated({&l.a, &l.c, &l.var_a, &l.cov_ac, &l.var_c});
+  snap->reals["bias.last_point"] = {s.last.values.begin(), s.last.values.end()};
+  snap->integers["bias.cap_steps"] = s.cap_steps;
+  snap->integers["bias.hits"] = r.prediction_hits;
+  snap->integers["bias.misses"] = r.prediction_misses;
+}
+
+/// The inverse of SaveBiasState.
+void RestoreBiasState(const core::StateSnapshot& snap, BiasState* s, CaptiveResult* r) {
+  s->t_j = core::SnapshotReals(snap, "bias.t_j_s", 1, kBiasOwner)[0];
+  s->q_j = QueryFrom(core::SnapshotReals(snap, "bias.q_j", kQueryValues, kBiasOwner).data());
+  const auto& queries = core::SnapshotReals(snap, "bias.reading_queries", 0, kBiasOwner);
+  const auto& biases = core::SnapshotReals(snap, "bias.readings", 0, kBiasOwner);
+  const std::size_t n = biases.size() / 6;
+  if (n == 0 || n > kBiasWindow || biases.size() != 6 * n || queries.size() != kQueryValues * n)
+    throw std::runtime_error(fmt::format(
+        "snapshot's bias.readings and bias.reading_queries hold {} and {} values: not 1 to {} "
+        "readings of the model prediction's",
+        biases.size(), queries.size(), kBiasWindow));
+  s->readings.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    std::array<double, 6> c{};
+    std::copy_n(biases.begin() + static_cast<std::ptrdiff_t>(6 * i), 6, c.begin());
+    s->readings.push_back(
+        {QueryFrom(queries.data() + kQueryValues * i), core::Coefficients::FromArray(c)});
+  }
+  BiasLine& l = s->line;
+  l.t_j = core::SnapshotReals(snap, "bias.line_t_j_s", 1, kBiasOwner)[0];
+  const auto& line = core::SnapshotReals(snap, "bias.line", 30, kBiasOwner);
+  auto it = line.begin();
+  for (std::array<double, 6>* part : {&l.a, &l.c, &l.var_a, &l.cov_ac, &l.var_c}) {
+    std::copy_n(it, 6, part->begin());
+    it += 6;
+  }
+  const auto& last = core::SnapshotReals(snap, "bias.last_point", core::kNumColumns, kBiasOwner);
+  std::copy(last.begin(), last.end(), s->last.values.begin());
+  s->last.source = "rig";
+  s->cap_steps = core::SnapshotInteger(snap, "bias.cap_steps", kBiasOwner);
+  r->prediction_hits = core::SnapshotInteger(snap, "bias.hits", kBiasOwner);
+  r->prediction_misses = core::SnapshotInteger(snap, "bias.misses", kBiasOwner);
+}
+
+/// After a good rig point is in the record: its snapshot (the Simulation's
+/// at `last_good`, the estimator's, the session's), from which a run killed
+/// later resumes (docs/file-formats.md, "Per-point snapshots").
+void RecordRigPointSnapshot(CaptiveRun& run, const BiasState& s,
+                            const core::StateSnapshot& last_good) {
+  core::StateSnapshot snap = last_good;
+  SaveBiasState(s, run.result, &snap);
+  run.early.AppendSnapshot(snap);
+}
+
 }  // namespace
 
 core::AuxTableSpec ModelBiasTableSpec() {
@@ -283,43 +396,63 @@ core::AuxTableSpec ModelBiasTableSpec() {
   return spec;
 }
 
-void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
+namespace {
+
+/// The intervals of the setup in integration steps: the longest, the first,
+/// and the data cycle at which model points are recorded (K_int steps).
+struct ModelIntervals {
+  std::int64_t max_steps = 1;
+  std::int64_t initial_steps = 1;
+  int record_every = 1;
+};
+
+ModelIntervals IntervalsOf(const CaptiveRun& run) {
+  const PredictionConfig& pc = run.setup.loop.prediction;
+  const double dt = run.cfg.integration.dt_s;
+  auto steps_of = [&](double interval) {
+    return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt)));
+  };
+  ModelIntervals iv;
+  iv.max_steps = steps_of(pc.model_max_interval_s);
+  iv.initial_steps = std::min(iv.max_steps, steps_of(pc.initial_interval_s));
+  iv.record_every = std::max(1, run.data_cycle_steps);
+  return iv;
+}
+
+/// The record's termination says what the run cost (issue 17).
+void FinishModelRun(CaptiveRun& run, const BiasState& s, core::Termination end,
+                    const core::StateSnapshot& last_good) {
+  run.result.last = s.last;
+  run.result.passes = static_cast<std::int64_t>(s.last[core::Column::kPass]);
+  run.result.has_last = true;
+  const RigSession& session = run.session;
+  const std::int64_t trajectory_points = run.result.prediction_hits + run.result.prediction_misses;
+  end.reason += fmt::format(
+      "; {} rig points ({} on the trajectory, {} misses: {:.0f} %), {} moves, {:.2f} tunnel "
+      "minutes",
+      session.points(), trajectory_points + 1, run.result.prediction_misses,
+      trajectory_points > 0 ? 100.0 * static_cast<double>(run.result.prediction_misses) /
+                                  static_cast<double>(trajectory_points)
+                            : 0.0,
+      session.moves(), session.rig_time_s() / 60.0);
+  run.Finish(end, last_good);
+}
+
+/// The loop from the last good rig point to the end: fly on the model plus
+/// the bias until its uncertainty leaves the band, measure, take the reading
+/// (and its snapshot) or fly the interval again.
+void FlyModel(CaptiveRun& run, BiasState& s, BiasedModelAero& aero,
+              std::unique_ptr<core::Simulation> sim, core::StateSnapshot& last_good) {
   const core::RunConfig& cfg = run.cfg;
   const PredictionModel& model = *run.options.model;
   const PredictionConfig& pc = run.setup.loop.prediction;
   const double dt = cfg.integration.dt_s;
-  auto steps_of = [&](double interval) {
-    return std::max<std::int64_t>(1, static_cast<std::int64_t>(std::llround(interval / dt)));
-  };
-  const std::int64_t max_steps = steps_of(pc.model_max_interval_s);
-  // Model points are recorded at the deck's data cycle (K_int steps).
-  const int record_every = std::max(1, run.data_cycle_steps);
-  Measurement first;
-  try {
-    first = run.session.MeasureAt(q0);
-  } catch (const core::SourceFault& fault) {
-    run.FinishBeforeFirstPoint(fault, q0.t_s, "at the first point");
-    return;
-  }
-  BiasState s;
-  s.t_j = q0.t_s, s.q_j = q0;
-  s.readings.push_back({q0, first.coefficients - model.aero().Evaluate(q0).coefficients});
-  s.line = FitBiasLine(model, s.readings, s.t_j, q0);
-  s.cap_steps = std::min(max_steps, steps_of(pc.initial_interval_s));
-  BiasedModelAero aero(model.aero(), run.header.aero_source);
-  aero.Set(s.line);
-  auto sim = std::make_unique<core::Simulation>(cfg, aero);
-  s.last = sim->CurrentPoint();
-  s.last.source = "rig";
-  run.early.Append(s.last);
-  run.early.AppendAux(1, BiasRow(s.t_j, kSourceRig, s.line.At(s.t_j), s.Sigma()));
-  core::StateSnapshot last_good;
-  sim->Save(&last_good);
+  const ModelIntervals iv = IntervalsOf(run);
   std::vector<Pending> pending;
   core::Termination end;
   for (;;) {
     if (EndReached(*sim, cfg, &end)) break;
-    if (!FlyUntilUncertain(run, sim.get(), aero, s, record_every, &pending)) {
+    if (!FlyUntilUncertain(run, sim.get(), aero, s, iv.record_every, &pending)) {
       end = NonFinite(s.t_j);
       break;
     }
@@ -333,8 +466,8 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
       // The fixed cycle stops at the first data point beyond a limit; so
       // does this loop: it measures nearer, halving the interval down to
       // the data cycle, and stops there.
-      if (flown > record_every) {
-        s.cap_steps = std::max<std::int64_t>(flown / 2, record_every);
+      if (flown > iv.record_every) {
+        s.cap_steps = std::max<std::int64_t>(flown / 2, iv.record_every);
         pending.clear();
         sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
         continue;
@@ -353,9 +486,10 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
     for (std::size_t k = 0; k < 6; ++k) hit = hit && std::abs(cm[k] - cp[k]) <= pc.band[k];
     m.row.predicted = c_pred;
     if (hit || flown <= 1) {  // at the integration step the point is taken (1968)
-      AcceptReading(run, sim.get(), m, &s, bias_read, q, &pending, max_steps);
+      AcceptReading(run, sim.get(), m, &s, bias_read, q, &pending, iv.max_steps);
       aero.Set(s.line);
       sim->Save(&last_good);
+      RecordRigPointSnapshot(run, s, last_good);
     } else {
       RejectReading(run, m, &s, bias_read, q, flown);
       pending.clear();
@@ -363,21 +497,49 @@ void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
       sim = std::make_unique<core::Simulation>(cfg, aero, last_good);
     }
   }
-  run.result.last = s.last;
-  run.result.passes = static_cast<std::int64_t>(s.last[core::Column::kPass]);
-  run.result.has_last = true;
-  // The record's termination says what the run cost (issue 17).
-  const RigSession& session = run.session;
-  const std::int64_t trajectory_points = run.result.prediction_hits + run.result.prediction_misses;
-  end.reason += fmt::format(
-      "; {} rig points ({} on the trajectory, {} misses: {:.0f} %), {} moves, {:.2f} tunnel "
-      "minutes",
-      session.points(), trajectory_points + 1, run.result.prediction_misses,
-      trajectory_points > 0 ? 100.0 * static_cast<double>(run.result.prediction_misses) /
-                                  static_cast<double>(trajectory_points)
-                            : 0.0,
-      session.moves(), session.rig_time_s() / 60.0);
-  run.Finish(end, last_good);
+  FinishModelRun(run, s, end, last_good);
+}
+
+}  // namespace
+
+void RunModelPrediction(CaptiveRun& run, const core::AeroQuery& q0) {
+  const PredictionModel& model = *run.options.model;
+  Measurement first;
+  try {
+    first = run.session.MeasureAt(q0);
+  } catch (const core::SourceFault& fault) {
+    run.FinishBeforeFirstPoint(fault, q0.t_s, "at the first point");
+    return;
+  }
+  BiasState s;
+  s.t_j = q0.t_s, s.q_j = q0;
+  s.readings.push_back({q0, first.coefficients - model.aero().Evaluate(q0).coefficients});
+  s.line = FitBiasLine(model, s.readings, s.t_j, q0);
+  s.cap_steps = IntervalsOf(run).initial_steps;
+  BiasedModelAero aero(model.aero(), run.header.aero_source);
+  aero.Set(s.line);
+  auto sim = std::make_unique<core::Simulation>(run.cfg, aero);
+  s.last = sim->CurrentPoint();
+  s.last.source = "rig";
+  run.early.Append(s.last);
+  run.early.AppendAux(1, BiasRow(s.t_j, kSourceRig, s.line.At(s.t_j), s.Sigma()));
+  core::StateSnapshot last_good;
+  sim->Save(&last_good);
+  RecordRigPointSnapshot(run, s, last_good);
+  FlyModel(run, s, aero, std::move(sim), last_good);
+}
+
+void ResumeModelPrediction(CaptiveRun& run) {
+  const core::StateSnapshot& resume = *run.options.resume;
+  BiasState s;
+  RestoreBiasState(resume, &s, &run.result);
+  BiasedModelAero aero(run.options.model->aero(), run.header.aero_source);
+  aero.Set(s.line);
+  auto sim = std::make_unique<core::Simulation>(run.cfg, aero, resume);
+  if (!ReturnToLastPoint(run, *sim)) return;
+  core::StateSnapshot last_good;
+  sim->Save(&last_good);
+  FlyModel(run, s, aero, std::move(sim), last_good);
 }
 
 }  // namespace internal

@@ -6,12 +6,14 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -20,6 +22,7 @@
 
 #include "support/child_process.hpp"
 #include "support/cli.hpp"
+#include "support/model_fit.hpp"
 #include "support/scratch_dir.hpp"
 
 namespace {
@@ -63,18 +66,31 @@ std::size_t PointsNow(const std::string& path) {
 }
 
 /// A resumed record against the uninterrupted one: every /points column and
-/// label bit for bit, the same end, and (for a captive run) every /rig row
-/// but the resume's own rows, except the rig-time columns (the move back
-/// takes rig time the uninterrupted run did not spend).
+/// label bit for bit, the same end, every auxiliary table but /rig bit for
+/// bit, and (for a captive run) every /rig row but the resume's own rows,
+/// except the rig-time columns (the move back takes rig time the
+/// uninterrupted run did not spend).
 void ExpectSameRecord(const TrajectoryRecord& resumed, const TrajectoryRecord& full,
                       const std::string& what) {
   SCOPED_TRACE(what);
   ASSERT_TRUE(resumed.finished);
-  EXPECT_EQ(resumed.termination.reason, full.termination.reason);
+  // Mode "model"'s reason ends with the run's moves and tunnel time: the
+  // resumed session counts its own (docs/hardening.md, "Not fixed").
+  const std::regex cost(", [0-9]+ moves, [0-9.]+ tunnel minutes$");
+  EXPECT_EQ(std::regex_replace(resumed.termination.reason, cost, ""),
+            std::regex_replace(full.termination.reason, cost, ""));
   ASSERT_EQ(resumed.size(), full.size());
   EXPECT_EQ(resumed.sources, full.sources);
   for (const std::string& name : full.column_names) {
     EXPECT_TRUE(SameBits(resumed.column(name), full.column(name))) << "/points/" << name;
+  }
+  // Tables without rig time (mode "model"'s /model_bias) bit for bit.
+  for (const auto& [table, b] : full.aux) {
+    if (table == "rig") continue;
+    const storesep::core::AuxTable& a = resumed.aux.at(table);
+    ASSERT_EQ(a.rows, b.rows) << "/" << table;
+    for (const std::string& name : b.column_names)
+      EXPECT_TRUE(SameBits(a.column(name), b.column(name))) << "/" << table << "/" << name;
   }
   const auto rig = full.aux.find("rig");
   if (rig == full.aux.end()) return;
@@ -242,18 +258,23 @@ TEST_F(ResumeCli, ResumeAndOutputTogetherAreAUsageError) {
   EXPECT_THAT(neither.output, HasSubstr("--resume"));
 }
 
-// Mode "model" keeps its bias estimator outside the snapshots: refused
-// before the model file is read or the record touched.
-TEST_F(ResumeCli, AModelModeCaptiveRunIsRefusedBeforeTheRecordIsTouched) {
-  const std::string vt = Data("rig/vt_finned_store.toml");
-  const std::string rec = Path("a.h5");
-  ASSERT_TRUE(KillAfter({"captive", Deck(), "--rig", "sim:" + vt, "-o", rec}, rec, 5));
-  const auto before = fs::last_write_time(rec);
-  const Result r = Storesep("captive " + Deck() + " --rig sim:" + vt + " --model " +
-                            Path("no_model.h5") + " --resume " + rec);
-  EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_THAT(r.output, HasSubstr("\"model\" runs cannot be resumed"));
-  EXPECT_EQ(fs::last_write_time(rec), before);
+// Mode "model" keeps its bias estimator (the window of readings with their
+// poses, the line in force, the interval cap, the hit and miss counts) in
+// each rig point's snapshot: a run killed between rig points, with model
+// points held or after a miss, flies the same intervals again. The full
+// grid's model (about 20 s to measure and fit): the carriage sweep's is too
+// uncertain to fly beyond one step, so every point would be a rig point.
+TEST_F(ResumeCli, AModelModeCaptiveRunKilledAtRandomPointsResumesToTheUninterruptedRecord) {
+  const std::string model =
+      storesep::testing::FitModelInto(dir_, Data("rig/grid_finned_store.toml"), "full");
+  ExpectKilledCaptiveRunsResume({"--model", model}, 5, 17);
+  // What the kills must have cut through: model points between rig points
+  // (/model_bias source 2) and a miss flown again (/rig event 9).
+  const TrajectoryRecord full = ReadTrajectoryRecord(Path("full.h5"));
+  const auto& sources = full.aux.at("model_bias").column("source");
+  EXPECT_GT(std::count(sources.begin(), sources.end(), 2.0), 50);
+  const auto& events = full.aux.at("rig").column("event");
+  EXPECT_GE(std::count(events.begin(), events.end(), 9.0), 1);
 }
 
 TEST_F(ResumeCli, ATunnelNoiseOtherThanKeyedOrSequentialIsRefusedNamingTheKey) {

@@ -33,6 +33,7 @@
 #include "support/child_process.hpp"
 #include "support/cli.hpp"
 #include "support/line_socket.hpp"
+#include "support/model_fit.hpp"
 #include "support/scratch_dir.hpp"
 
 namespace {
@@ -531,30 +532,10 @@ class ModelCaptiveCli : public RigCli {
  protected:
   /// Free-air set, grid on the sample installation from `schedule`, model.
   std::string FitModel(const std::string& schedule, const std::string& name) {
-    const std::string fs = Path("fs.h5");
-    if (!fs::exists(fs)) {
-      const Result r = Storesep("grid " + Data("rig/free_air_finned_store.toml") + " --rig sim:" +
-                                Data("rig/vt_demo_free_air.toml") + " -o " + fs);
-      EXPECT_EQ(r.exit_code, 0) << r.output;
-    }
-    const Result g = Storesep("grid " + schedule + " --rig sim:" + Data("rig/vt_finned_store.toml") +
-                              " -o " + Path(name + "_grid.h5"));
-    EXPECT_EQ(g.exit_code, 0) << g.output;
-    const Result f = Storesep("fit " + Path(name + "_grid.h5") + " --freestream " + fs + " -o " +
-                              Path(name + "_model.h5"));
-    EXPECT_EQ(f.exit_code, 0) << f.output;
-    return Path(name + "_model.h5");
+    return storesep::testing::FitModelInto(dir_, schedule, name);
   }
-  /// The near-carriage sweep of grid_finned_store.toml alone (162 points):
-  /// a model that is quick to fit, for the refusals and the faults.
-  std::string CarriageModel() {
-    return FitModel(Write("carriage.toml",
-                          "title = \"carriage sweep\"\naxes = \"pylon\"\n[[sweep]]\nrun = 4\n"
-                          "z_ft = [1.25, 0.75]\nx_ft = [-1.0, -0.25, 0.5]\n"
-                          "dtheta_deg = [-4.0, 2.0, 8.0]\ndpsi_deg = [-3.0, 0.0, 3.0]\n"
-                          "dphi_deg = [-4.0, 2.0, 8.0]\n"),
-                    "carriage");
-  }
+  /// A model that is quick to fit, for the refusals and the faults.
+  std::string CarriageModel() { return storesep::testing::FitCarriageModelInto(dir_); }
   Result Captive(const std::string& rig, const std::string& model, const std::string& out,
                  const std::string& extra = "") {
     return Storesep("captive " + Deck() + " " + extra + " --rig " + rig +

@@ -48,8 +48,8 @@ struct CaptiveOptions {
   /// Resume (captive --resume): the snapshot of the record's last good point
   /// (core::ReadForResume) and the points the record keeps. The sink has
   /// begun already; the rig is moved back to that point, then the run goes
-  /// on as the uninterrupted one would. The fixed data cycle and the 1968
-  /// prediction; mode "model" is std::invalid_argument.
+  /// on as the uninterrupted one would. Every prediction mode; mode
+  /// "model" needs the record's `model` again.
   const core::StateSnapshot* resume = nullptr;
   std::size_t resumed_points = 0;
 };
