@@ -4,7 +4,6 @@
 #include "storesep/core/record.hpp"
 
 #include "storesep/core/hdf5_util.hpp"
-#include "storesep/core/hdf5_probe.hpp"
 #include "storesep/core/input_file.hpp"
 #include "storesep/core/record_resume.hpp"
 #include "storesep/core/snapshot_codec.hpp"
@@ -964,8 +963,12 @@ Handle OpenRecordForReading(const std::string& path) {
         fmt::format("trajectory record '{}': not an HDF5 file{}{}", path,
                     detail.empty() ? "" : " (HDF5 says: ", detail.empty() ? "" : detail + ")"));
   }
-  if (const auto problem = hdf5::Hdf5StructureProblem(path))
-    throw std::runtime_error(fmt::format("trajectory record '{}': {}", path, *problem));
+  // No walk in a child here (core/hdf5_probe.hpp), unlike the other readers:
+  // a record is written under SWMR and read while it is written or after its
+  // writer was killed, and the walk of the whole file met a killed writer's
+  // metadata in flight ("incorrect metadata checksum") that the record's own
+  // reads do not, refusing a resumable record. The fuzz finding on records
+  // is met by listing names in native order.
   hid_t file_id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (file_id < 0) {
     const std::string first_detail = TakeHdf5ErrorDetail();

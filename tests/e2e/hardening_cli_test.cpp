@@ -563,9 +563,10 @@ std::string FuzzFinding(const std::string& harness) {
 // The record fuzz finding crashed libhdf5 (1.10.8) itself under ASan: a
 // checksum failure part-way through a dense group's links made H5Literate
 // free a link table it had never filled (HDFGroup/hdf5 #5375); the damaged
-// global heap of WriteFileWithADamagedGlobalHeap crashes it in any build.
-// Every command that reads HDF5 has the file's structure walked in a child
-// process first.
+// global heap of WriteFileWithADamagedGlobalHeap crashes it in any build
+// where a reader takes the string with the file's own type. Every reader
+// lists names in native order; every one but the record's has the file's
+// structure walked in a child process first.
 TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
   const std::string heap = Path("heap.h5");
   ASSERT_TRUE(storesep::testing::WriteFileWithADamagedGlobalHeap(heap));
@@ -582,12 +583,17 @@ TEST_F(HardeningCli, AFileTheHdf5LibraryFailsOnIsRefusedByEveryReaderNamingIt) {
   // crosscheck tells a record from a deck by its extension.
   const std::string finding = Path("finding.h5");
   fs::copy_file(FuzzFinding("record_h5"), finding);
+  // A record is read without the walk (core/src/record.cpp says why): its
+  // reader's own checks refuse these two, naming the file and HDF5's reason.
   for (const std::string& bad : {finding, heap}) {
     for (const std::string& args :
          {"show " + bad, "compare " + whole + " " + bad, "plot " + bad + " -o " + Path("o.svg"),
           "crosscheck " + bad, "run " + deck + " --resume " + bad,
           "extend " + bad + " --model " + model + " -o " + Path("o.h5")}) {
-      commands.push_back(args);
+      const CliResult r = Storesep(args);
+      EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
+      EXPECT_THAT(r.output, HasSubstr("trajectory record '" + bad + "'")) << args;
+      EXPECT_THAT(r.output, HasSubstr("HDF5 says")) << args;
     }
   }
   for (const std::string& args :
