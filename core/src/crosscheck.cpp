@@ -15,6 +15,7 @@
 #include "storesep/core/cvode_integrator.hpp"
 #include "storesep/core/deck.hpp"
 #include "storesep/core/simulation.hpp"
+#include "storesep/core/summary_json.hpp"
 #include "storesep/core/units.hpp"
 #include "run_series.hpp"
 #include "storesep/core/step_choice.hpp"
@@ -668,10 +669,7 @@ Json WorkJson(const IntegrationWork& w, const std::string& description) {
           {"method", w.method},
           {"rhs_evaluations", w.rhs_evaluations},
           {"steps", w.steps},
-          {"termination",
-           {{"kind", TerminationKindName(w.termination.kind)},
-            {"reason", w.termination.reason},
-            {"t_s", w.termination.t_s}}}};
+          {"termination", TerminationJson(w.termination)}};
 }
 
 Json StateJson(const StateDeviation& s) {
